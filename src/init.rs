@@ -2,7 +2,7 @@
 //! domain, and the named initial profile. Particle volume is dx^d, so mass = density * dx^d.
 
 use crate::cpu::eos::EquationOfState;
-use crate::cpu::{FIXED, FLUID, Particles};
+use crate::cpu::{FIXED, FLUID, INFLOW, Particles, Scalars};
 use crate::real::Real;
 use crate::scene::{Case, ProfileKind};
 use std::f64::consts::PI;
@@ -50,7 +50,8 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
     let g = case.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
     let hydrostatic = |z: f64| density_at(background + case.rho0 * g * (surface - z));
 
-    let mut particles = Particles::default();
+    let scalars = Scalars::of(case);
+    let mut particles = Particles { scalar_count: scalars.count(), ..Particles::default() };
     let mut rng = SplitMix64(case.seed);
     for mut x in lattice::<D>(&case.fill_lo, &case.fill_counts(), case.dx) {
         if case.perturbation > 0.0 {
@@ -81,7 +82,22 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
         counts[v] = case.base_layers;
         for x in lattice::<D>(&lo, &counts, case.dx) {
             let rho = if case.profile == ProfileKind::Hydrostatic { hydrostatic(x[v]) } else { density_at(background) };
-            particles.push(x.map(T::from_f64), [T::ZERO; D], T::from_f64(rho), T::from_f64(rho * volume), FIXED);
+            // The base inside the source is its inflow buffer, moving up with the source's fluid.
+            let inflow = case.source.as_ref().filter(|s| s.contains(&x[..v]));
+            let (vel, kind) = match inflow {
+                Some(s) => (std::array::from_fn(|k| if k == v { s.velocity } else { 0.0 }), INFLOW),
+                None => ([0.0; D], FIXED),
+            };
+            particles.push(x.map(T::from_f64), vel.map(T::from_f64), T::from_f64(rho), T::from_f64(rho * volume), kind);
+            if let Some(s) = inflow {
+                let first = particles.scalars.len() - scalars.count();
+                if let Some(b) = scalars.buoyancy {
+                    particles.scalars[first + b] = T::from_f64(s.buoyancy);
+                }
+                if let Some(c) = scalars.tracer {
+                    particles.scalars[first + c] = T::ONE;
+                }
+            }
         }
     }
     particles

@@ -194,6 +194,7 @@ fn gather_matches_cpu() {
 #[test]
 fn kick_predict_drift_match_cpu() {
     let Some(g) = gpu() else { return };
+    use plumesph::cpu::inject::Predicted;
     use plumesph::cpu::integrate::{Wrap, drift, kick, predict};
     use plumesph::cpu::{FIXED, FLUID, Particles, Rates};
     use plumesph::gpu::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
@@ -234,9 +235,10 @@ fn kick_predict_drift_match_cpu() {
     stage.record_first_half(&mut encoder);
     g.queue.submit([encoder.finish()]);
 
-    let (mut vp, mut rp) = (vec![[0.0f32; 2]; n], vec![0.0f32; n]);
+    let mut p = Predicted { vel: vec![[0.0f32; 2]; n], rho: vec![0.0f32; n], scalars: Vec::new() };
     kick(&mut s, &r, 0.5 * dt);
-    predict(&s, &r, 0.5 * dt, &mut vp, &mut rp);
+    predict(&s, &r, 0.5 * dt, &mut p);
+    let (vp, rp) = (p.vel, p.rho);
     drift(&mut s, dt, &wrap);
 
     let read4 =

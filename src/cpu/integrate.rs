@@ -8,10 +8,13 @@
 //! waves by (omega dt)^2/4 per step, unstable at any dt. The prediction (Monaghan 1994, sec. 4; 2005,
 //! sec. 10) makes the coupling a trapezoidal predictor-corrector, whose residual growth (omega dt)^4/4
 //! is far below the viscous damping of the resolved modes.
-//! Positions wrap into the domain on periodic axes. Fixed particles never move; their density evolves
-//! like the fluid's.
+//! Transported scalars (buoyancy, tracer) follow the density's scheme.
+//! Positions wrap into the domain on periodic axes. Fixed particles never move; inflow particles move
+//! at their prescribed velocity (their acceleration is zero); both have a density that evolves like the
+//! fluid's.
 
-use super::particles::{FLUID, Particles, Rates};
+use super::inject::Predicted;
+use super::particles::{FIXED, Particles, Rates};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
 
@@ -22,17 +25,19 @@ pub fn kick<T: Real, const D: usize>(s: &mut Particles<T, D>, rates: &Rates<T, D
         }
     });
     s.rho.par_iter_mut().zip(rates.drho.par_iter()).with_min_len(4096).for_each(|(r, d)| *r += half_dt * *d);
+    s.scalars.par_iter_mut().zip(rates.dscalar.par_iter()).with_min_len(4096).for_each(|(x, d)| *x += half_dt * *d);
 }
 
 /// The predicted velocity and density for the rates pass: u* = u_half + dt/2 a^n, rho* = rho_half + dt/2
 /// Drho^n (called after the first kick, so that is u^n + dt a^n and rho^n + dt Drho^n).
-pub fn predict<T: Real, const D: usize>(
-    s: &Particles<T, D>,
-    rates: &Rates<T, D>,
-    half_dt: T,
-    vel: &mut [Vector<T, D>],
-    rho: &mut [T],
-) {
+pub fn predict<T: Real, const D: usize>(s: &Particles<T, D>, rates: &Rates<T, D>, half_dt: T, p: &mut Predicted<T, D>) {
+    let Predicted { vel, rho, scalars } = p;
+    scalars
+        .par_iter_mut()
+        .zip(s.scalars.par_iter())
+        .zip(rates.dscalar.par_iter())
+        .with_min_len(4096)
+        .for_each(|((p, x), d)| *p = *x + half_dt * *d);
     vel.par_iter_mut().zip(s.vel.par_iter()).zip(rates.acc.par_iter()).with_min_len(4096).for_each(|((p, v), a)| {
         for k in 0..D {
             p[k] = v[k] + half_dt * a[k];
@@ -71,7 +76,7 @@ impl<T: Real, const D: usize> Wrap<T, D> {
 pub fn drift<T: Real, const D: usize>(s: &mut Particles<T, D>, dt: T, wrap: &Wrap<T, D>) {
     let any_periodic = wrap.periodic.iter().any(|&p| p);
     s.pos.par_iter_mut().zip(s.vel.par_iter()).zip(s.kind.par_iter()).with_min_len(4096).for_each(|((x, v), &kind)| {
-        if kind != FLUID {
+        if kind == FIXED {
             return;
         }
         for k in 0..D {

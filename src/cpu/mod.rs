@@ -2,8 +2,10 @@
 //! that runs them in order for a scene's effects.
 
 pub mod bin;
+pub mod buoyancy;
 pub mod eos;
 pub mod grid;
+pub mod inject;
 pub mod integrate;
 pub mod particles;
 pub mod rates;
@@ -12,5 +14,5 @@ pub mod scatter;
 pub mod shift;
 pub mod solver;
 
-pub use particles::{FIXED, FLUID, Particles, Rates};
+pub use particles::{FIXED, FLUID, INFLOW, Particles, Rates, Scalars};
 pub use solver::Solver;

@@ -3,9 +3,12 @@
 
 use crate::real::{Real, Vector};
 
-/// Fluid particles move; fixed (base) particles take part in density and pressure but never move.
+/// Fluid particles move; fixed (base) particles take part in density and pressure but never move;
+/// inflow particles (the source's buffer in the base) move at the inflow velocity, unaffected by forces,
+/// and become fluid as they cross the top of the base.
 pub const FLUID: u8 = 0;
 pub const FIXED: u8 = 1;
+pub const INFLOW: u8 = 2;
 
 #[derive(Clone, Debug, Default)]
 pub struct Particles<T, const D: usize> {
@@ -15,6 +18,31 @@ pub struct Particles<T, const D: usize> {
     pub mass: Vec<T>,
     pub kind: Vec<u8>,
     pub id: Vec<u64>,
+    /// Transported scalars (buoyancy, tracer: see [`Scalars`]), `scalar_count` per particle, interleaved;
+    /// empty for a scene with neither.
+    pub scalars: Vec<T>,
+    pub scalar_count: usize,
+}
+
+/// Which transported scalars a scene carries, and where each sits in a particle's scalar record.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Scalars {
+    pub buoyancy: Option<usize>,
+    pub tracer: Option<usize>,
+}
+
+impl Scalars {
+    pub fn new(buoyancy: bool, tracer: bool) -> Self {
+        Scalars { buoyancy: buoyancy.then_some(0), tracer: tracer.then_some(buoyancy as usize) }
+    }
+
+    pub fn of(case: &crate::scene::Case) -> Self {
+        Scalars::new(case.effects.buoyancy.is_some(), case.effects.tracer.is_some())
+    }
+
+    pub fn count(&self) -> usize {
+        self.buoyancy.is_some() as usize + self.tracer.is_some() as usize
+    }
 }
 
 impl<T: Real, const D: usize> Particles<T, D> {
@@ -34,17 +62,62 @@ impl<T: Real, const D: usize> Particles<T, D> {
             mass: vec![T::ZERO; n],
             kind: vec![FLUID; n],
             id: vec![0; n],
+            scalars: Vec::new(),
+            scalar_count: 0,
         }
     }
 
+    /// The same with room for `scalar_count` scalars per particle.
+    pub fn with_scalars(n: usize, scalar_count: usize) -> Self {
+        Particles { scalars: vec![T::ZERO; n * scalar_count], scalar_count, ..Self::with_len(n) }
+    }
+
+    /// Keeps the particles for which `keep` is true, in order (the scalars with them).
+    pub fn retain(&mut self, keep: &[bool]) {
+        let mut it = keep.iter();
+        self.pos.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.vel.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.rho.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.mass.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.kind.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.id.retain(|_| *it.next().unwrap());
+        retain_strided(&mut self.scalars, self.scalar_count, keep);
+    }
+
+    /// Appends a particle with id = its index and zero scalars.
     pub fn push(&mut self, pos: Vector<T, D>, vel: Vector<T, D>, rho: T, mass: T, kind: u8) {
-        self.id.push(self.pos.len() as u64);
+        self.push_with_id(pos, vel, rho, mass, kind, self.pos.len() as u64);
+    }
+
+    pub fn push_with_id(&mut self, pos: Vector<T, D>, vel: Vector<T, D>, rho: T, mass: T, kind: u8, id: u64) {
+        self.id.push(id);
+        self.scalars.extend(std::iter::repeat_n(T::ZERO, self.scalar_count));
         self.pos.push(pos);
         self.vel.push(vel);
         self.rho.push(rho);
         self.mass.push(mass);
         self.kind.push(kind);
     }
+}
+
+/// Keeps the records (of `stride` values each) whose flag is true, in order.
+pub fn retain_strided<V: Copy>(values: &mut Vec<V>, stride: usize, keep: &[bool]) {
+    if stride == 0 {
+        return;
+    }
+    let mut out = 0;
+    for (i, &k) in keep.iter().enumerate() {
+        if k {
+            values.copy_within(i * stride..(i + 1) * stride, out * stride);
+            out += 1;
+        }
+    }
+    values.truncate(out * stride);
 }
 
 /// Per-particle results of the rates stage.
@@ -56,6 +129,8 @@ pub struct Rates<T, const D: usize> {
     pub drho: Vec<T>,
     /// Gradients for particle shifting; empty unless the scene shifts particles.
     pub shift: Vec<ShiftGradients<T, D>>,
+    /// Rates of the transported scalars, interleaved like `Particles::scalars`.
+    pub dscalar: Vec<T>,
 }
 
 impl<T: Real, const D: usize> Rates<T, D> {
@@ -64,7 +139,18 @@ impl<T: Real, const D: usize> Rates<T, D> {
             acc: vec![[T::ZERO; D]; n],
             drho: vec![T::ZERO; n],
             shift: if shifting { vec![ShiftGradients::default(); n] } else { Vec::new() },
+            dscalar: Vec::new(),
         }
+    }
+
+    /// Resizes every array to n particles (after injection or removal); the rates pass overwrites them.
+    pub fn resize(&mut self, n: usize, scalar_count: usize) {
+        self.acc.resize(n, [T::ZERO; D]);
+        self.drho.resize(n, T::ZERO);
+        if !self.shift.is_empty() {
+            self.shift.resize(n, ShiftGradients::default());
+        }
+        self.dscalar.resize(n * scalar_count, T::ZERO);
     }
 }
 

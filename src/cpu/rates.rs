@@ -11,6 +11,10 @@
 //!   mean density. The seed study keeps only the beta (anti-penetration) part, so alpha defaults to 0.
 //! - viscosity (Morris, Fox & Zhu 1997, eq. 8) for a constant kinematic nu:
 //!   Du_i/Dt += sum_j m_j nu (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2) u_ij
+//! - scalar diffusion (Cleary & Monaghan 1999, eq. 9, the scalar form of Morris's term) of buoyancy and
+//!   tracer, with constant diffusivities kappa:
+//!   Dphi_i/Dt = sum_j m_j kappa (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2) (phi_i - phi_j);
+//!   the pair terms are antisymmetric, so sum_i m_i phi_i is conserved to round-off among fluid particles.
 //! - body force: the scene's constant acceleration.
 //! - shifting gradients (Lind et al. 2012), when the scene shifts particles: grad C (with the tensile
 //!   correction), grad rho and grad u, for the shift and its Taylor correction of rho and u.
@@ -34,6 +38,8 @@ pub struct RatesParams<T, const D: usize> {
     pub body_force: Vector<T, D>,
     /// 1 / W(dx), for the tensile correction of the shifting gradient.
     pub inv_w_dx: T,
+    /// Diffusivities of the transported scalars, in their record order.
+    pub kappa: [T; 2],
 }
 
 /// Lind et al. (2012), eq. 13: grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad_i W_ij, R = 0.2, n = 4.
@@ -47,6 +53,8 @@ pub struct Terms {
     pub viscosity: bool,
     /// Gradients for particle shifting (concentration, density, velocity).
     pub shifting: bool,
+    /// Transported scalars diffused in the pass (0, 1 or 2).
+    pub scalars: usize,
 }
 
 pub struct RatesInput<'a, T, const D: usize> {
@@ -58,6 +66,8 @@ pub struct RatesInput<'a, T, const D: usize> {
     /// Every particle's neighbour record (from the `eos` stage), in cell order: the position, and the
     /// velocity and density the pass evaluates the rates with (the leapfrog's predicted values).
     pub neighbours: &'a [Neighbour<T, D>],
+    /// Predicted scalars, `Terms::scalars` per particle, in cell order.
+    pub scalars: &'a [T],
 }
 
 /// Runs the pass specialised for `terms`: each term is a const generic, so the loop a scene runs holds
@@ -85,12 +95,32 @@ fn rates_for<T: Real, const D: usize, K: Shape>(terms: Terms, input: &RatesInput
         i: &RatesInput<'_, T, D>,
         o: &mut Rates<T, D>,
     ) {
-        if t.shifting { run::<T, D, K, P, AV, V, true>(i, o) } else { run::<T, D, K, P, AV, V, false>(i, o) }
+        if t.shifting { d::<T, D, K, P, AV, V, true>(t, i, o) } else { d::<T, D, K, P, AV, V, false>(t, i, o) }
+    }
+    fn d<T: Real, const D: usize, K: Shape, const P: bool, const AV: bool, const V: bool, const S: bool>(
+        t: Terms,
+        i: &RatesInput<'_, T, D>,
+        o: &mut Rates<T, D>,
+    ) {
+        match t.scalars {
+            0 => run::<T, D, K, P, AV, V, S, 0>(i, o),
+            1 => run::<T, D, K, P, AV, V, S, 1>(i, o),
+            _ => run::<T, D, K, P, AV, V, S, 2>(i, o),
+        }
     }
     if terms.pressure { a::<T, D, K, true>(terms, input, out) } else { a::<T, D, K, false>(terms, input, out) }
 }
 
-fn run<T: Real, const D: usize, K: Shape, const PRESSURE: bool, const AV: bool, const VISC: bool, const SHIFT: bool>(
+fn run<
+    T: Real,
+    const D: usize,
+    K: Shape,
+    const PRESSURE: bool,
+    const AV: bool,
+    const VISC: bool,
+    const SHIFT: bool,
+    const NS: usize,
+>(
     input: &RatesInput<'_, T, D>,
     out: &mut Rates<T, D>,
 ) {
@@ -109,19 +139,43 @@ fn run<T: Real, const D: usize, K: Shape, const PRESSURE: bool, const AV: bool, 
         }
         a
     };
+    // Scalar rates are written through a raw view so each branch below stays one zipped iterator.
+    let dscalar = SyncSlice(out.dscalar.as_mut_ptr(), out.dscalar.len());
+    let store = |i: usize, ds: [T; NS]| dscalar.store(i, &ds);
     let pairs = out.acc.par_iter_mut().zip(out.drho.par_iter_mut());
     if SHIFT {
         pairs.zip(out.shift.par_iter_mut()).enumerate().with_min_len(256).for_each(|(i, ((acc, drho), shift))| {
-            let (d, a) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT>(i, input, Some(shift));
+            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, NS>(i, input, Some(shift));
             *drho = d;
             *acc = finish(i, a);
+            store(i, ds);
         });
     } else {
         pairs.enumerate().with_min_len(256).for_each(|(i, (acc, drho))| {
-            let (d, a) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT>(i, input, None);
+            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, NS>(i, input, None);
             *drho = d;
             *acc = finish(i, a);
+            store(i, ds);
         });
+    }
+}
+
+/// A raw mutable slice shared across the rayon workers, each writing its own particle's records.
+#[derive(Clone, Copy)]
+struct SyncSlice<T>(*mut T, usize);
+unsafe impl<T: Send> Send for SyncSlice<T> {}
+unsafe impl<T: Send> Sync for SyncSlice<T> {}
+
+impl<T: Copy> SyncSlice<T> {
+    /// Writes record i (records.len() values) of the slice.
+    fn store(&self, i: usize, record: &[T]) {
+        let n = record.len();
+        if n == 0 {
+            return;
+        }
+        assert!(i * n + n <= self.1);
+        // SAFETY: in bounds (asserted); record i is written by the one worker that owns particle i.
+        unsafe { std::ptr::copy_nonoverlapping(record.as_ptr(), self.0.add(i * n), n) };
     }
 }
 
@@ -134,12 +188,13 @@ fn particle_rates<
     const AV: bool,
     const VISC: bool,
     const SHIFT: bool,
+    const NS: usize,
 >(
     i: usize,
     input: &RatesInput<'_, T, D>,
     shift_out: Option<&mut ShiftGradients<T, D>>,
-) -> (T, Vector<T, D>) {
-    let RatesInput { params, grid, start, kind, neighbours } = *input;
+) -> (T, Vector<T, D>, [T; NS]) {
+    let RatesInput { params, grid, start, kind, neighbours, scalars } = *input;
     let kernel = &params.kernel;
     let h = kernel.h;
     let eps_h2 = T::from_f64(0.01) * h * h;
@@ -149,6 +204,8 @@ fn particle_rates<
     let mut drho = T::ZERO;
     let mut acc = [T::ZERO; D];
     let mut sh = ShiftGradients::<T, D>::default();
+    let mut ds = [T::ZERO; NS];
+    let phi_i: [T; NS] = std::array::from_fn(|s| scalars[i * NS + s]);
     let cell = grid.coords(&xi);
     for &(first, last, shift) in grid.neighbour_runs(&cell).as_slice() {
         let (a, b) = (start[first] as usize, start[last + 1] as usize);
@@ -200,11 +257,13 @@ fn particle_rates<
                     / (T::from_f64(0.5) * (rho_i + rho_j));
                 c_r -= m_j * pi * f;
             }
-            let c_v = if VISC {
-                m_j * params.nu * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2))
-            } else {
-                T::ZERO
-            };
+            // Morris's diffusion coefficient without the diffusivity, shared by viscosity and scalars.
+            let diffusion =
+                if VISC || NS > 0 { m_j * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2)) } else { T::ZERO };
+            let c_v = if VISC { params.nu * diffusion } else { T::ZERO };
+            for s in 0..NS {
+                ds[s] += params.kappa[s] * diffusion * (phi_i[s] - scalars[(a + o) * NS + s]);
+            }
             for k in 0..D {
                 acc[k] += c_r * r[k];
                 if VISC {
@@ -216,5 +275,5 @@ fn particle_rates<
     if let Some(out) = shift_out {
         *out = sh;
     }
-    (drho, acc)
+    (drho, acc, ds)
 }

@@ -29,4 +29,16 @@ pub fn gather<T: Real, const D: usize>(src: &Particles<T, D>, order: &[u32], dst
     gather_one(&src.mass, order, &mut dst.mass);
     gather_one(&src.kind, order, &mut dst.kind);
     gather_one(&src.id, order, &mut dst.id);
+    gather_strided(&src.scalars, src.scalar_count, order, &mut dst.scalars);
+}
+
+/// Gathers records of `stride` values each.
+pub fn gather_strided<V: Copy + Send + Sync>(src: &[V], stride: usize, order: &[u32], dst: &mut [V]) {
+    if stride == 0 {
+        return;
+    }
+    dst.par_chunks_mut(stride).zip(order.par_iter()).with_min_len(4096).for_each(|(d, &o)| {
+        let o = o as usize * stride;
+        d.copy_from_slice(&src[o..o + stride]);
+    });
 }

@@ -2,17 +2,19 @@
 //! allocates nothing) and runs one kick-drift-kick step as a fixed sequence of stages.
 
 use super::bin::bin;
+use super::buoyancy::{BuoyancyInput, buoyancy};
 use super::eos::{EquationOfState, eos};
 use super::grid::Grid;
+use super::inject::{Inflow, Predicted, inject, remove};
 use super::integrate::{Wrap, drift, kick, predict};
-use super::particles::{FLUID, Neighbour, Particles, Rates};
+use super::particles::{FIXED, FLUID, Neighbour, Particles, Rates, Scalars};
 use super::rates::{RatesInput, RatesParams, Terms, rates};
 use super::scan::scan;
-use super::scatter::{gather, gather_one, scatter_order};
+use super::scatter::{gather, gather_one, gather_strided, scatter_order};
 use super::shift::shift;
 use crate::kernel::Kernel;
 use crate::output::{Field, Snapshot};
-use crate::real::{Real, Vector, dot};
+use crate::real::{Real, dot};
 use crate::scene::{Case, DtLimit};
 use rayon::prelude::*;
 
@@ -26,11 +28,19 @@ pub struct Solver<T: Real, const D: usize> {
     pub state: Particles<T, D>,
     sorted: Particles<T, D>,
     pub rates: Rates<T, D>,
-    /// Predicted velocity and density for the rates pass, with their sorted copies.
-    vel_pred: Vec<Vector<T, D>>,
-    rho_pred: Vec<T>,
-    vel_pred_sorted: Vec<Vector<T, D>>,
-    rho_pred_sorted: Vec<T>,
+    /// Which scalars the particles carry (buoyancy, tracer).
+    pub scalars: Scalars,
+    /// Predicted velocity, density and scalars for the rates pass, with their sorted copies.
+    pred: Predicted<T, D>,
+    pred_sorted: Predicted<T, D>,
+    inflow: Option<Inflow<T, D>>,
+    /// Height of the open top (fluid at or above it is removed).
+    open_top: Option<T>,
+    keep: Vec<bool>,
+    /// Particles injected and removed since t = 0, and the id the next injected particle gets.
+    pub injected: u64,
+    pub removed: u64,
+    pub next_id: u64,
     /// Neighbour records (position, predicted velocity and density, mass, p/rho^2) from the `eos` stage.
     neighbours: Vec<Neighbour<T, D>>,
     cell: Vec<u32>,
@@ -70,8 +80,10 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// A solver at t = 0 for the initial particles; computes the initial rates and time step.
     pub fn new(case: &Case, particles: Particles<T, D>) -> Result<Self, BlowUp> {
         let mut s = Self::assemble(case, particles, 0.0, 0);
-        s.vel_pred.copy_from_slice(&s.state.vel);
-        s.rho_pred.copy_from_slice(&s.state.rho);
+        s.next_id = s.state.id.iter().max().map_or(0, |&m| m + 1);
+        s.pred.vel.copy_from_slice(&s.state.vel);
+        s.pred.rho.copy_from_slice(&s.state.rho);
+        s.pred.scalars.copy_from_slice(&s.state.scalars);
         s.sort();
         s.compute_rates();
         s.control_dt()?;
@@ -98,6 +110,20 @@ impl<T: Real, const D: usize> Solver<T, D> {
             (0..n).map(|i| std::array::from_fn(|k| T::from_f64(d[i * D + k]))).collect()
         };
         let scalar = |d: &Vec<f64>| -> Vec<T> { d.iter().map(|&x| T::from_f64(x)).collect() };
+        let kinds = Scalars::of(case);
+        let ns = kinds.count();
+        // Scalars and their rates, interleaved in record order.
+        let interleave = |suffix: &str| -> anyhow::Result<Vec<T>> {
+            let mut out = vec![T::ZERO; n * ns];
+            for (name, slot) in [("buoyancy", kinds.buoyancy), ("tracer", kinds.tracer)] {
+                if let Some(k) = slot {
+                    for (i, &x) in get(&format!("{name}{suffix}"), 1)?.iter().enumerate() {
+                        out[i * ns + k] = T::from_f64(x);
+                    }
+                }
+            }
+            Ok(out)
+        };
         let particles = Particles {
             pos: vec(get("position", D)?),
             vel: vec(get("velocity", D)?),
@@ -105,10 +131,18 @@ impl<T: Real, const D: usize> Solver<T, D> {
             mass: scalar(get("mass", 1)?),
             kind: snap.kind.clone(),
             id: snap.id.clone(),
+            scalars: interleave("")?,
+            scalar_count: ns,
         };
         let mut s = Self::assemble(case, particles, snap.time, snap.step);
         s.rates.acc = vec(get("acceleration", D)?);
         s.rates.drho = scalar(get("density_rate", 1)?);
+        s.rates.dscalar = interleave("_rate")?;
+        let counter =
+            |name: &str| snap.counter(name).ok_or_else(|| anyhow::anyhow!("the snapshot has no `{name}` counter"));
+        s.injected = counter("injected")?;
+        s.removed = counter("removed")?;
+        s.next_id = counter("next_id")?;
         s.control_dt().map_err(|b| {
             anyhow::anyhow!("the snapshot holds a non-finite {} (particle {})", b.quantity, b.particle_id)
         })?;
@@ -122,12 +156,24 @@ impl<T: Real, const D: usize> Solver<T, D> {
         let e = &case.effects;
         let (av_alpha, av_beta) = e.artificial_viscosity.unwrap_or((0.0, 0.0));
         let body = e.body_force.clone().unwrap_or_else(|| vec![0.0; D]);
+        let scalars = Scalars::of(case);
+        let ns = scalars.count();
+        let mut kappa = [T::ZERO; 2];
+        if let (Some(k), Some(b)) = (scalars.buoyancy, &e.buoyancy) {
+            kappa[k] = T::from_f64(b.diffusivity);
+        }
+        if let (Some(k), Some(t)) = (scalars.tracer, &e.tracer) {
+            kappa[k] = T::from_f64(t.diffusivity);
+        }
+        let predicted =
+            |n: usize| Predicted { vel: vec![[T::ZERO; D]; n], rho: vec![T::ZERO; n], scalars: vec![T::ZERO; n * ns] };
         Solver {
             terms: Terms {
                 pressure: e.pressure.is_some(),
                 artificial_viscosity: e.artificial_viscosity.is_some(),
                 viscosity: e.viscosity.is_some(),
                 shifting: e.particle_shifting.is_some(),
+                scalars: ns,
             },
             params: RatesParams {
                 kernel: Kernel::new(case.kernel, case.h, D),
@@ -137,16 +183,26 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 nu: T::from_f64(e.viscosity.unwrap_or(0.0)),
                 body_force: std::array::from_fn(|k| T::from_f64(body[k])),
                 inv_w_dx: T::from_f64(1.0 / Kernel::<f64>::new(case.kernel, case.h, D).value(case.dx)),
+                kappa,
             },
             eos: e.pressure.as_ref().map(|p| EquationOfState::new(p, case.rho0, case.c0)),
             wrap: Wrap { periodic: grid.periodic, lo: grid.lo, length: grid.length },
             grid,
-            sorted: Particles::with_len(n),
-            rates: Rates::with_len(n, e.particle_shifting.is_some()),
-            vel_pred: vec![[T::ZERO; D]; n],
-            rho_pred: vec![T::ZERO; n],
-            vel_pred_sorted: vec![[T::ZERO; D]; n],
-            rho_pred_sorted: vec![T::ZERO; n],
+            sorted: Particles::with_scalars(n, ns),
+            rates: {
+                let mut r = Rates::with_len(n, e.particle_shifting.is_some());
+                r.dscalar = vec![T::ZERO; n * ns];
+                r
+            },
+            scalars,
+            pred: predicted(n),
+            pred_sorted: predicted(n),
+            inflow: Inflow::new(case, scalars),
+            open_top: case.open_top.then(|| T::from_f64(case.hi[D - 1])),
+            keep: Vec::new(),
+            injected: 0,
+            removed: 0,
+            next_id: 0,
             neighbours: vec![Neighbour::default(); n],
             cell: vec![0; n],
             count: vec![0; cells],
@@ -173,36 +229,82 @@ impl<T: Real, const D: usize> Solver<T, D> {
 
     /// Counting sort by cell: bin, scan, scatter (the state and the predicted values).
     fn sort(&mut self) {
+        self.resize_scratch();
         bin(&self.grid, &self.state.pos, &mut self.cell, &mut self.count);
         scan(&self.count, &mut self.start);
         scatter_order(&self.cell, &self.start, &mut self.next, &mut self.order);
         gather(&self.state, &self.order, &mut self.sorted);
         std::mem::swap(&mut self.state, &mut self.sorted);
-        gather_one(&self.vel_pred, &self.order, &mut self.vel_pred_sorted);
-        gather_one(&self.rho_pred, &self.order, &mut self.rho_pred_sorted);
-        std::mem::swap(&mut self.vel_pred, &mut self.vel_pred_sorted);
-        std::mem::swap(&mut self.rho_pred, &mut self.rho_pred_sorted);
+        let ns = self.scalars.count();
+        gather_one(&self.pred.vel, &self.order, &mut self.pred_sorted.vel);
+        gather_one(&self.pred.rho, &self.order, &mut self.pred_sorted.rho);
+        gather_strided(&self.pred.scalars, ns, &self.order, &mut self.pred_sorted.scalars);
+        std::mem::swap(&mut self.pred, &mut self.pred_sorted);
+    }
+
+    /// Matches every per-particle scratch array to the particle count, which injection and removal
+    /// change (amortised: capacity is kept).
+    fn resize_scratch(&mut self) {
+        let n = self.state.len();
+        if self.sorted.len() == n {
+            return;
+        }
+        let ns = self.scalars.count();
+        let s = &mut self.sorted;
+        s.pos.resize(n, [T::ZERO; D]);
+        s.vel.resize(n, [T::ZERO; D]);
+        s.rho.resize(n, T::ZERO);
+        s.mass.resize(n, T::ZERO);
+        s.kind.resize(n, FLUID);
+        s.id.resize(n, 0);
+        s.scalars.resize(n * ns, T::ZERO);
+        let p = &mut self.pred_sorted;
+        p.vel.resize(n, [T::ZERO; D]);
+        p.rho.resize(n, T::ZERO);
+        p.scalars.resize(n * ns, T::ZERO);
+        self.rates.resize(n, ns);
+        self.neighbours.resize(n, Neighbour::default());
+        self.cell.resize(n, 0);
+        self.order.resize(n, 0);
     }
 
     /// Equation of state and the rates pass, with the predicted velocity and density.
     fn compute_rates(&mut self) {
-        eos(self.eos.as_ref(), &self.state, &self.vel_pred, &self.rho_pred, &mut self.neighbours);
+        eos(self.eos.as_ref(), &self.state, &self.pred.vel, &self.pred.rho, &mut self.neighbours);
         let input = RatesInput {
             params: &self.params,
             grid: &self.grid,
             start: &self.start,
             kind: &self.state.kind,
             neighbours: &self.neighbours,
+            scalars: &self.pred.scalars,
         };
         rates(self.terms, &input, &mut self.rates);
+        if let (Some(index), Some(b)) = (self.scalars.buoyancy, &self.case.effects.buoyancy) {
+            let input = BuoyancyInput {
+                kind: &self.state.kind,
+                vel: &self.pred.vel,
+                scalars: &self.pred.scalars,
+                stride: self.scalars.count(),
+                index,
+                n_squared: T::from_f64(b.stratification * b.stratification),
+            };
+            buoyancy(&input, &mut self.rates);
+        }
     }
 
     /// One kick-drift-kick step of length dt.
     pub fn advance(&mut self, dt: f64) -> Result<(), BlowUp> {
         let half = T::from_f64(0.5 * dt);
         kick(&mut self.state, &self.rates, half);
-        predict(&self.state, &self.rates, half, &mut self.vel_pred, &mut self.rho_pred);
+        predict(&self.state, &self.rates, half, &mut self.pred);
         drift(&mut self.state, T::from_f64(dt), &self.wrap);
+        if let Some(inflow) = &self.inflow {
+            self.injected += inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id) as u64;
+        }
+        if let Some(top) = self.open_top {
+            self.removed += remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
+        }
         self.sort();
         self.compute_rates();
         kick(&mut self.state, &self.rates, half);
@@ -240,7 +342,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 let finite =
                     v2.is_finite() && a2.is_finite() && rho.is_finite() && s.pos[i].iter().all(|x| x.is_finite());
                 let fluid = s.kind[i] == FLUID;
-                let (v2, a2) = if fluid { (v2.to_f64(), a2.to_f64()) } else { (0.0, 0.0) };
+                // Inflow particles move too: their speed enters the acoustic limit.
+                let (v2, a2) = if s.kind[i] != FIXED { (v2.to_f64(), a2.to_f64()) } else { (0.0, 0.0) };
                 let dev = if fluid { (rho * inv_rho0 - 1.0).abs() } else { 0.0 };
                 (v2, a2, rho, (dev, i), if finite { None } else { Some(i) })
             })
@@ -293,22 +396,36 @@ impl<T: Real, const D: usize> Solver<T, D> {
             None => vec![0.0; s.len()],
         };
         let field = |name: &str, components, data| Field { name: name.to_string(), components, data };
+        let mut fields = vec![
+            field("position", D, vec(&s.pos)),
+            field("velocity", D, vec(&s.vel)),
+            field("density", 1, scalar(&s.rho)),
+            field("pressure", 1, pressure),
+            field("mass", 1, scalar(&s.mass)),
+            field("acceleration", D, vec(&self.rates.acc)),
+            field("density_rate", 1, scalar(&self.rates.drho)),
+        ];
+        let ns = self.scalars.count();
+        let column = |v: &[T], k: usize| v.iter().skip(k).step_by(ns).map(|c| c.to_f64()).collect::<Vec<f64>>();
+        for (name, slot) in [("buoyancy", self.scalars.buoyancy), ("tracer", self.scalars.tracer)] {
+            if let Some(k) = slot {
+                fields.push(field(name, 1, column(&s.scalars, k)));
+                fields.push(field(&format!("{name}_rate"), 1, column(&self.rates.dscalar, k)));
+            }
+        }
         Snapshot {
             dimension: D,
             time: self.time,
             step: self.step,
             scene: self.case.text.clone(),
-            fields: vec![
-                field("position", D, vec(&s.pos)),
-                field("velocity", D, vec(&s.vel)),
-                field("density", 1, scalar(&s.rho)),
-                field("pressure", 1, pressure),
-                field("mass", 1, scalar(&s.mass)),
-                field("acceleration", D, vec(&self.rates.acc)),
-                field("density_rate", 1, scalar(&self.rates.drho)),
-            ],
+            fields,
             kind: s.kind.clone(),
             id: s.id.clone(),
+            counters: vec![
+                ("injected".into(), self.injected),
+                ("removed".into(), self.removed),
+                ("next_id".into(), self.next_id),
+            ],
         }
     }
 }

@@ -61,6 +61,12 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// Uploads a CPU f32 solver's state (sorted, with its rates) and builds every stage once.
     pub fn from_cpu(ctx: &'a GpuContext, cpu: &Solver<f32, D>) -> Result<Self> {
         let case = cpu.case.clone();
+        let e = &case.effects;
+        ensure!(
+            case.source.is_none() && !case.open_top && e.buoyancy.is_none() && e.tracer.is_none(),
+            "{}: sources, the open top, buoyancy and tracers do not run on the GPU path yet; use --backend cpu",
+            case.path.display()
+        );
         let st = &cpu.state;
         let n = st.len() as u32;
         ensure!(st.id.iter().all(|&i| i <= u32::MAX as u64), "particle ids beyond u32 are not on the GPU path");
@@ -272,6 +278,11 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 field("density_rate", 1, w(&acc)),
             ],
             kind: kind.iter().map(|&k| k as u8).collect(),
+            counters: vec![
+                ("injected".into(), 0),
+                ("removed".into(), 0),
+                ("next_id".into(), id.iter().max().map_or(0, |&m| m as u64 + 1)),
+            ],
             id: id.iter().map(|&i| i as u64).collect(),
         })
     }

@@ -24,9 +24,11 @@ pub struct Snapshot {
     /// Fields in a fixed order: position, velocity, density, pressure, mass, acceleration,
     /// density_rate, then any field an effect adds.
     pub fields: Vec<Field>,
-    /// 0 fluid, 1 fixed (base).
+    /// 0 fluid, 1 fixed (base), 2 inflow (the source's buffer).
     pub kind: Vec<u8>,
     pub id: Vec<u64>,
+    /// Run counters stored as root attributes (see [`snapshot::COUNTERS`]), e.g. particles injected.
+    pub counters: Vec<(String, u64)>,
 }
 
 impl Snapshot {
@@ -40,5 +42,9 @@ impl Snapshot {
 
     pub fn field(&self, name: &str) -> Option<&Field> {
         self.fields.iter().find(|f| f.name == name)
+    }
+
+    pub fn counter(&self, name: &str) -> Option<u64> {
+        self.counters.iter().find(|(n, _)| n == name).map(|&(_, v)| v)
     }
 }

@@ -14,7 +14,23 @@ use std::path::Path;
 pub const FORMAT: &str = "plumesph-snapshot-1";
 
 /// Fields read back first, in this order; any others follow alphabetically.
-const FIELD_ORDER: [&str; 7] = ["position", "velocity", "density", "pressure", "mass", "acceleration", "density_rate"];
+const FIELD_ORDER: [&str; 11] = [
+    "position",
+    "velocity",
+    "density",
+    "pressure",
+    "mass",
+    "acceleration",
+    "density_rate",
+    "buoyancy",
+    "buoyancy_rate",
+    "tracer",
+    "tracer_rate",
+];
+
+/// Run counters kept as u64 root attributes when present: particles injected and removed since t = 0,
+/// and the id the next injected particle gets (so that a restart continues the numbering).
+pub const COUNTERS: [&str; 3] = ["injected", "removed", "next_id"];
 
 /// Writes `s` to `path` atomically (temporary file in the same directory, then rename).
 pub fn write_snapshot(path: &Path, s: &Snapshot) -> Result<()> {
@@ -98,6 +114,9 @@ fn write_h5(path: &Path, s: &Snapshot) -> Result<()> {
     file.new_attr::<u64>().create("particle_count")?.write_scalar(&(s.len() as u64))?;
     file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(FORMAT)?)?;
     file.new_attr::<VarLenUnicode>().create("scene")?.write_scalar(&vlen(&s.scene)?)?;
+    for (name, value) in &s.counters {
+        file.new_attr::<u64>().create(name.as_str())?.write_scalar(value)?;
+    }
     let n = s.len();
     for f in &s.fields {
         let ds = if f.components == 1 {
@@ -224,5 +243,10 @@ fn read(path: &Path) -> Result<Snapshot> {
         fields,
         kind: kind.read_raw::<u8>().map_err(|e| read_err("kind", e))?,
         id: id.read_raw::<u64>().map_err(|e| read_err("id", e))?,
+        counters: COUNTERS
+            .iter()
+            .filter(|&&c| file.attr(c).is_ok())
+            .map(|&c| Ok((c.to_string(), attr::<u64>(&file, c)?)))
+            .collect::<Result<Vec<_>>>()?,
     })
 }

@@ -1,7 +1,10 @@
 //! Scenes: a TOML case file, checked completely before any work starts, resolved into a [`Case`].
 
+mod eddy;
 mod locate;
 pub mod spec;
+
+pub use eddy::eddy_viscosity;
 
 use crate::kernel::KernelKind;
 use spec::SceneSpec;
@@ -52,6 +55,46 @@ pub struct Effects {
     pub body_force: Option<Vec<f64>>,
     /// Particle shifting coefficient A.
     pub particle_shifting: Option<f64>,
+    pub buoyancy: Option<Buoyancy>,
+    pub tracer: Option<Tracer>,
+}
+
+/// Buoyancy relative to the ambient (Boussinesq): N and the diffusivity kappa of b.
+#[derive(Clone, Debug)]
+pub struct Buoyancy {
+    pub stratification: f64,
+    pub diffusivity: f64,
+}
+
+/// A passive tracer with diffusivity kappa_c.
+#[derive(Clone, Debug)]
+pub struct Tracer {
+    pub diffusivity: f64,
+}
+
+/// An inflow slot (2-D) or disc (3-D) in the base.
+#[derive(Clone, Debug)]
+pub struct Source {
+    /// Horizontal coordinates of the centre (dimension - 1 of them).
+    pub centre: Vec<f64>,
+    /// Slot width or disc diameter.
+    pub width: f64,
+    pub velocity: f64,
+    pub buoyancy: f64,
+}
+
+impl Source {
+    /// Whether a horizontal position (the first dimension - 1 coordinates) lies in the slot or disc.
+    pub fn contains(&self, x: &[f64]) -> bool {
+        let r2: f64 = self.centre.iter().zip(x).map(|(c, x)| (x - c) * (x - c)).sum();
+        r2 <= 0.25 * self.width * self.width
+    }
+
+    /// Top-hat source scales (docs/physics.md; no pi): area A (slot width, or disc radius squared),
+    /// volume flux Q0 = A w0, momentum flux M0 = A w0^2, buoyancy flux F0 = A w0 b0.
+    pub fn area(&self, dimension: usize) -> f64 {
+        if dimension == 2 { self.width } else { 0.25 * self.width * self.width }
+    }
 }
 
 /// A validated scene with everything that follows from it.
@@ -80,6 +123,11 @@ pub struct Case {
     pub snapshot_interval: f64,
     pub fixed_dt: Option<f64>,
     pub effects: Effects,
+    pub source: Option<Source>,
+    /// Particles crossing the top are removed.
+    pub open_top: bool,
+    /// The entrainment coefficient nu_T was derived from, if the scene gave one.
+    pub entrainment: Option<f64>,
 }
 
 /// Which limit sets the time step.
@@ -88,6 +136,7 @@ pub enum DtLimit {
     Acoustic,
     Viscous,
     Force,
+    Buoyancy,
     Fixed,
 }
 
@@ -97,6 +146,7 @@ impl DtLimit {
             DtLimit::Acoustic => "acoustic CFL, cfl h/(c + max|u|)",
             DtLimit::Viscous => "viscous diffusion, 0.125 h^2/nu",
             DtLimit::Force => "acceleration, 0.25 sqrt(h/max|a|)",
+            DtLimit::Buoyancy => "buoyancy frequency, 0.25/N",
             DtLimit::Fixed => "fixed by time.dt",
         }
     }
@@ -179,8 +229,15 @@ impl Case {
         let c = self.sound_speed(max_density).max(self.c0);
         let mut dt = self.cfl * self.h / (c + max_speed);
         let mut limit = DtLimit::Acoustic;
-        if let Some(nu) = self.effects.viscosity {
-            let dv = 0.125 * self.h * self.h / nu;
+        let diffusivity = [
+            self.effects.viscosity.unwrap_or(0.0),
+            self.effects.buoyancy.as_ref().map_or(0.0, |b| b.diffusivity),
+            self.effects.tracer.as_ref().map_or(0.0, |t| t.diffusivity),
+        ]
+        .into_iter()
+        .fold(0.0, f64::max);
+        if diffusivity > 0.0 {
+            let dv = 0.125 * self.h * self.h / diffusivity;
             if dv < dt {
                 dt = dv;
                 limit = DtLimit::Viscous;
@@ -193,14 +250,33 @@ impl Case {
                 limit = DtLimit::Force;
             }
         }
+        // The buoyancy oscillation w'' = -N^2 w: leapfrog is stable for N dt < 2; 0.25 keeps its phase
+        // error below 0.3 % per period.
+        let n = self.effects.buoyancy.as_ref().map_or(0.0, |b| b.stratification);
+        if n > 0.0 && 0.25 / n < dt {
+            dt = 0.25 / n;
+            limit = DtLimit::Buoyancy;
+        }
         (dt, limit)
     }
 
     /// Speed and acceleration scales known before the run: the profile's velocity and the body force.
+    /// Speed and acceleration scales known before the run: the profile's velocity, the inflow speed, the
+    /// body force and the source buoyancy.
     pub fn initial_scales(&self) -> (f64, f64) {
-        let accel =
+        let mut accel =
             self.effects.body_force.as_ref().map(|g| g.iter().map(|x| x * x).sum::<f64>().sqrt()).unwrap_or(0.0);
-        (self.profile_velocity.abs(), accel)
+        let mut speed = self.profile_velocity.abs();
+        if let Some(s) = &self.source {
+            speed = speed.max(s.velocity);
+            accel += s.buoyancy.abs();
+        }
+        (speed, accel)
+    }
+
+    /// Fixed-particle layers below the domain: the base, and the inflow buffer inside it.
+    pub fn base_depth(&self) -> f64 {
+        self.base_layers as f64 * self.dx
     }
 
     /// Bytes held per particle by the CPU solver (src/cpu/solver.rs): the state and its sorted copy
@@ -301,6 +377,92 @@ impl Validator<'_> {
             return Err(self.err(key, format!("holds {x}; every component must be finite")));
         }
         Ok(())
+    }
+
+    fn source(
+        &self,
+        src: &spec::SourceSpec,
+        d: usize,
+        dom: &spec::DomainSpec,
+        dx: f64,
+        base_layers: usize,
+    ) -> Result<Source, SceneError> {
+        if base_layers == 0 {
+            return Err(self.err("source", "sits in the base, but the scene has no [base]; add [base] with layers"));
+        }
+        self.vector("source.centre", &src.centre, d - 1)?;
+        self.positive("source.width", src.width)?;
+        self.positive("source.velocity", src.velocity)?;
+        if !src.buoyancy.is_finite() {
+            return Err(self.err("source.buoyancy", format!("is {}; give a finite value", src.buoyancy)));
+        }
+        if src.width < 2.0 * dx {
+            return Err(self.err(
+                "source.width",
+                format!("is {}, less than two particle spacings (dx = {dx}); widen it or reduce dx", src.width),
+            ));
+        }
+        for k in 0..d - 1 {
+            let (a, b) = (src.centre[k] - 0.5 * src.width, src.centre[k] + 0.5 * src.width);
+            if a < dom.min[k] || b > dom.max[k] {
+                return Err(self.err(
+                    "source.centre",
+                    format!(
+                        "the source spans {a}..{b} along axis {k}, outside the domain {}..{}",
+                        dom.min[k], dom.max[k]
+                    ),
+                ));
+            }
+        }
+        Ok(Source { centre: src.centre.clone(), width: src.width, velocity: src.velocity, buoyancy: src.buoyancy })
+    }
+
+    fn viscosity(
+        &self,
+        v: &spec::ViscositySpec,
+        source: Option<&Source>,
+        d: usize,
+        dom: &spec::DomainSpec,
+    ) -> Result<f64, SceneError> {
+        match (v.nu, v.entrainment) {
+            (Some(nu), None) => {
+                self.positive("effects.viscosity.nu", nu)?;
+                if v.reference_height.is_some() {
+                    return Err(self.err("effects.viscosity.reference_height", "is used only with `entrainment`"));
+                }
+                Ok(nu)
+            }
+            (None, Some(alpha)) => {
+                if !(alpha.is_finite() && alpha > 0.0 && alpha < 1.0) {
+                    return Err(self.err(
+                        "effects.viscosity.entrainment",
+                        format!("is {alpha}; give the top-hat entrainment coefficient, 0 < alpha < 1 (about 0.1)"),
+                    ));
+                }
+                let Some(src) = source else {
+                    return Err(self.err(
+                        "effects.viscosity.entrainment",
+                        "derives nu_T from the source's scales, but the scene has no [source]; give `nu` instead",
+                    ));
+                };
+                let height = dom.max[d - 1] - dom.min[d - 1];
+                let z_ref = v.reference_height.unwrap_or(0.5 * height);
+                if !(z_ref.is_finite() && z_ref > 0.0 && z_ref <= height) {
+                    return Err(self.err(
+                        "effects.viscosity.reference_height",
+                        format!("is {z_ref}; give a height above the source within the domain (0 < z <= {height})"),
+                    ));
+                }
+                Ok(eddy_viscosity(d, src, alpha, z_ref))
+            }
+            (Some(_), Some(_)) => {
+                Err(self.err("effects.viscosity.entrainment", "give either `nu` or `entrainment`, not both"))
+            }
+            (None, None) => Err(self.err(
+                "effects.viscosity",
+                "needs `nu` (a kinematic or eddy viscosity) or `entrainment` (alpha, with a [source])",
+            )),
+        }
     }
 
     fn resolve(&self, s: SceneSpec) -> Result<Case, SceneError> {
@@ -505,13 +667,6 @@ impl Validator<'_> {
                 Some((av.alpha, av.beta))
             }
         };
-        let viscosity = match &e.viscosity {
-            None => None,
-            Some(v) => {
-                self.positive("effects.viscosity.nu", v.nu)?;
-                Some(v.nu)
-            }
-        };
         let body_force = match &e.body_force {
             None => None,
             Some(b) => {
@@ -537,6 +692,81 @@ impl Validator<'_> {
                 Some(sh.coefficient)
             }
         };
+
+        if dom.open_top && dom.periodic[d - 1] {
+            return Err(self.err(
+                "domain.open_top",
+                format!("an open top needs a non-periodic vertical axis, but domain.periodic[{}] is true", d - 1),
+            ));
+        }
+        let source = match &s.source {
+            None => None,
+            Some(src) => Some(self.source(src, d, dom, dx, base_layers)?),
+        };
+        let viscosity = match &e.viscosity {
+            None => None,
+            Some(v) => Some(self.viscosity(v, source.as_ref(), d, dom)?),
+        };
+        let entrainment = e.viscosity.as_ref().and_then(|v| v.entrainment);
+        let scalar_diffusivity = |key: &str, number: Option<f64>, number_name: &str, given: Option<f64>| {
+            match (number, given) {
+                (Some(_), Some(_)) => Err(self.err(
+                    &format!("{key}.diffusivity"),
+                    format!("give either `{number_name}` or `diffusivity`, not both"),
+                )),
+                (None, Some(k)) => {
+                    if !(k.is_finite() && k >= 0.0) {
+                        return Err(
+                            self.err(&format!("{key}.diffusivity"), format!("is {k}; give a finite value >= 0"))
+                        );
+                    }
+                    Ok(k)
+                }
+                (Some(pr), None) => {
+                    self.positive(&format!("{key}.{number_name}"), pr)?;
+                    match viscosity {
+                        Some(nu) => Ok(nu / pr),
+                        None => Err(self.err(
+                            &format!("{key}.{number_name}"),
+                            "sets the diffusivity as nu / number, but the scene has no [effects.viscosity]; give `diffusivity` instead",
+                        )),
+                    }
+                }
+                // Default: the eddy viscosity's diffusivity (number 1), or none without viscosity.
+                (None, None) => Ok(viscosity.unwrap_or(0.0)),
+            }
+        };
+        let buoyancy = match &e.buoyancy {
+            None => None,
+            Some(b) => {
+                let n = b.stratification;
+                if !(n.is_finite() && n >= 0.0) {
+                    return Err(self.err(
+                        "effects.buoyancy.stratification",
+                        format!("is {n}; give the buoyancy frequency N >= 0 (0 for a uniform ambient)"),
+                    ));
+                }
+                let kappa = scalar_diffusivity("effects.buoyancy", b.prandtl, "prandtl", b.diffusivity)?;
+                Some(Buoyancy { stratification: n, diffusivity: kappa })
+            }
+        };
+        let tracer = match &e.tracer {
+            None => None,
+            Some(t) => {
+                Some(Tracer { diffusivity: scalar_diffusivity("effects.tracer", t.schmidt, "schmidt", t.diffusivity)? })
+            }
+        };
+        if let Some(src) = &source {
+            if src.buoyancy != 0.0 && buoyancy.is_none() {
+                return Err(self.err(
+                    "source.buoyancy",
+                    "is not zero, but the scene has no [effects.buoyancy]; add it or set buoyancy = 0",
+                ));
+            }
+            if !dom.open_top {
+                return Err(self.err("source", "adds fluid, which needs a way out: set domain.open_top = true"));
+            }
+        }
 
         let init = &s.initial;
         match init.profile {
@@ -606,7 +836,18 @@ impl Validator<'_> {
             cfl: t.cfl,
             snapshot_interval: t.snapshot_interval,
             fixed_dt: t.dt,
-            effects: Effects { pressure, artificial_viscosity, viscosity, body_force, particle_shifting },
+            effects: Effects {
+                pressure,
+                artificial_viscosity,
+                viscosity,
+                body_force,
+                particle_shifting,
+                buoyancy,
+                tracer,
+            },
+            source,
+            open_top: dom.open_top,
+            entrainment,
         };
 
         if let Some(dt) = t.dt {

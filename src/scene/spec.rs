@@ -19,6 +19,9 @@ pub struct SceneSpec {
     pub time: TimeSpec,
     #[serde(default)]
     pub effects: EffectsSpec,
+    /// An inflow through the base: a slot (2-D) or a disc (3-D).
+    #[serde(default)]
+    pub source: Option<SourceSpec>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -27,6 +30,9 @@ pub struct DomainSpec {
     pub min: Vec<f64>,
     pub max: Vec<f64>,
     pub periodic: Vec<bool>,
+    /// Particles that cross the top (domain.max along the vertical) leave the domain and are removed.
+    #[serde(default)]
+    pub open_top: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -130,6 +136,49 @@ pub struct EffectsSpec {
     pub viscosity: Option<ViscositySpec>,
     pub body_force: Option<BodyForceSpec>,
     pub particle_shifting: Option<ShiftingSpec>,
+    pub buoyancy: Option<BuoyancySpec>,
+    pub tracer: Option<TracerSpec>,
+}
+
+/// A slot (2-D) or disc (3-D) in the base through which fluid enters at a constant rate: the base's
+/// layers there are an inflow buffer of particles moving up at `velocity`; each becomes fluid as it
+/// crosses the top of the base and is replaced at the bottom of the buffer, keeping the lattice regular.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    /// Horizontal position of the source's centre (1 component in 2-D, 2 in 3-D).
+    pub centre: Vec<f64>,
+    /// Slot width (2-D) or disc diameter (3-D).
+    pub width: f64,
+    /// Inflow speed w0 (> 0: it sets the injection rate, w0/dx particles per lattice column per time).
+    pub velocity: f64,
+    /// Buoyancy b0 of the injected fluid relative to the ambient at the source (needs effects.buoyancy).
+    #[serde(default)]
+    pub buoyancy: f64,
+}
+
+/// Buoyancy b of each particle relative to the ambient stratification (Boussinesq): Du/Dt gets b along
+/// the vertical, Db/Dt = kappa lap b - w N^2.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BuoyancySpec {
+    /// Buoyancy frequency N of the ambient (1/time); 0 for a uniform ambient.
+    #[serde(default)]
+    pub stratification: f64,
+    /// Turbulent Prandtl number: kappa = nu / prandtl (default 1). Exclusive with `diffusivity`.
+    pub prandtl: Option<f64>,
+    /// kappa given directly (0 switches diffusion of b off).
+    pub diffusivity: Option<f64>,
+}
+
+/// A passive tracer: 1 in injected fluid, 0 in the ambient; Dc/Dt = kappa_c lap c.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TracerSpec {
+    /// Turbulent Schmidt number: kappa_c = nu / schmidt (default 1). Exclusive with `diffusivity`.
+    pub schmidt: Option<f64>,
+    /// kappa_c given directly (0 switches diffusion of the tracer off).
+    pub diffusivity: Option<f64>,
 }
 
 /// Fickian particle shifting (Lind, Xu, Stansby & Rogers 2012, JCP 231, 1499): keeps particles from
@@ -188,8 +237,14 @@ fn default_beta() -> f64 {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ViscositySpec {
-    /// Kinematic viscosity nu (laminar, or a constant eddy viscosity).
-    pub nu: f64,
+    /// Kinematic viscosity nu (laminar, or a constant eddy viscosity nu_T).
+    pub nu: Option<f64>,
+    /// Or the entrainment coefficient alpha (top-hat), from which nu_T follows with the source's scales
+    /// (docs/physics.md, "Eddy viscosity"). Needs [source].
+    pub entrainment: Option<f64>,
+    /// Height above the source at which nu_T is matched to the self-similar flow (planar flows and
+    /// plumes, whose nu_T varies with height) [default: half the domain's height].
+    pub reference_height: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]

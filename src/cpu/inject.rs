@@ -1,0 +1,108 @@
+//! Stages `inject` and `remove`: the source's inflow buffer and the open top.
+//!
+//! The buffer is the part of the base inside the source's slot or disc: a lattice of inflow particles
+//! moving up at the inflow speed w0, unaffected by forces. An inflow particle that crosses the top of
+//! the base becomes fluid (carrying the source's buoyancy and tracer 1), and a new inflow particle takes
+//! its place one buffer depth lower, so the lattice stays regular and each lattice column injects one
+//! particle every dx/w0: the rate is exact by construction, and fluid never appears in occupied space.
+//! Particles that cross the top of the domain (an open top) are removed.
+
+use super::particles::{FLUID, INFLOW, Particles};
+use crate::real::{Real, Vector};
+use crate::scene::Case;
+
+/// The predicted values that travel with each particle between the prediction and the rates pass.
+#[derive(Clone, Debug, Default)]
+pub struct Predicted<T, const D: usize> {
+    pub vel: Vec<Vector<T, D>>,
+    pub rho: Vec<T>,
+    pub scalars: Vec<T>,
+}
+
+/// The inflow buffer's geometry and the state of the particles it creates.
+#[derive(Clone, Debug)]
+pub struct Inflow<T, const D: usize> {
+    /// Height of the top of the base, where inflow particles become fluid.
+    pub top: T,
+    /// Buffer depth (the base's thickness): a replacement starts this far below.
+    pub depth: T,
+    pub velocity: Vector<T, D>,
+    pub rho0: T,
+    /// Scalar record of injected fluid (buoyancy b0, tracer 1).
+    pub scalars: Vec<T>,
+}
+
+impl<T: Real, const D: usize> Inflow<T, D> {
+    pub fn new(case: &Case, scalars: super::particles::Scalars) -> Option<Self> {
+        let src = case.source.as_ref()?;
+        let v = D - 1;
+        let mut record = vec![T::ZERO; scalars.count()];
+        if let Some(b) = scalars.buoyancy {
+            record[b] = T::from_f64(src.buoyancy);
+        }
+        if let Some(c) = scalars.tracer {
+            record[c] = T::ONE;
+        }
+        Some(Inflow {
+            top: T::from_f64(case.lo[v]),
+            depth: T::from_f64(case.base_depth()),
+            velocity: std::array::from_fn(|k| if k == v { T::from_f64(src.velocity) } else { T::ZERO }),
+            rho0: T::from_f64(case.rho0),
+            scalars: record,
+        })
+    }
+}
+
+/// Converts the inflow particles above the base into fluid and refills the buffer below; returns how
+/// many became fluid. New particles get ids from `next_id` on, in index order (deterministic).
+pub fn inject<T: Real, const D: usize>(
+    s: &mut Particles<T, D>,
+    pred: &mut Predicted<T, D>,
+    inflow: &Inflow<T, D>,
+    next_id: &mut u64,
+) -> usize {
+    let v = D - 1;
+    let ns = s.scalar_count;
+    let n = s.len();
+    let mut injected = 0;
+    for i in 0..n {
+        if s.kind[i] != INFLOW || s.pos[i][v] < inflow.top {
+            continue;
+        }
+        s.kind[i] = FLUID;
+        injected += 1;
+        let mut x = s.pos[i];
+        x[v] -= inflow.depth;
+        let mass = s.mass[i];
+        s.push_with_id(x, inflow.velocity, inflow.rho0, mass, INFLOW, *next_id);
+        *next_id += 1;
+        let first = s.scalars.len() - ns;
+        s.scalars[first..].copy_from_slice(&inflow.scalars);
+        pred.vel.push(inflow.velocity);
+        pred.rho.push(inflow.rho0);
+        pred.scalars.extend_from_slice(&inflow.scalars);
+    }
+    injected
+}
+
+/// Removes the fluid particles at or above `top`; returns how many.
+pub fn remove<T: Real, const D: usize>(
+    s: &mut Particles<T, D>,
+    pred: &mut Predicted<T, D>,
+    top: T,
+    keep: &mut Vec<bool>,
+) -> usize {
+    let v = D - 1;
+    keep.clear();
+    keep.extend(s.pos.iter().zip(&s.kind).map(|(x, &k)| k != FLUID || x[v] < top));
+    let removed = keep.iter().filter(|&&k| !k).count();
+    if removed > 0 {
+        s.retain(keep);
+        let mut it = keep.iter();
+        pred.vel.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        pred.rho.retain(|_| *it.next().unwrap());
+        super::particles::retain_strided(&mut pred.scalars, s.scalar_count, keep);
+    }
+    removed
+}
