@@ -1,6 +1,7 @@
 //! plumesph: weakly compressible SPH for free shear flows (jets, plumes, stratified plumes), with a CPU
 //! reference solver built from the same stages the GPU path runs.
 
+pub mod bench;
 pub mod check;
 pub mod cpu;
 pub mod gpu;

@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use plumesph::bench::{BenchBackend, BenchOptions, BenchPrecision};
 use plumesph::run::{Precision, RunOptions, run};
 use plumesph::scene::Case;
 use std::path::PathBuf;
@@ -73,6 +74,37 @@ enum Command {
         /// Pick the GPU adapter whose name contains this text.
         #[arg(long)]
         adapter: Option<String>,
+    },
+    /// Throughput: particle-steps per second of the CPU path (f64, f32) and the GPU path on periodic
+    /// boxes (2-D Taylor-Green flow, 3-D perturbed fluid at rest) at the sizes given, with the bytes
+    /// each holds per particle; prints a markdown table (docs/performance.md says how to read it).
+    Bench {
+        /// Particle counts, rounded to n^d (e.g. 10k,100k,1m or 5000).
+        #[arg(long, value_delimiter = ',', value_parser = plumesph::bench::parse_size, default_value = "10k,100k,1m")]
+        sizes: Vec<usize>,
+        /// Dimensions to measure.
+        #[arg(long, value_delimiter = ',', value_parser = plumesph::bench::parse_dimension, default_value = "2,3")]
+        dims: Vec<usize>,
+        #[arg(long, value_enum, default_value = "both")]
+        backend: BenchBackend,
+        /// Pick the GPU adapter whose name contains this text (see `plumesph adapters`).
+        #[arg(long)]
+        adapter: Option<String>,
+        /// Precision of the CPU rows (the GPU runs f32).
+        #[arg(long, value_enum, default_value = "both")]
+        precision: BenchPrecision,
+        /// Timed steps per case, at least (after 2 untimed warm-up steps).
+        #[arg(long, default_value_t = 5)]
+        steps: usize,
+        /// Keep timing each case until this much wall time has passed, too.
+        #[arg(long, default_value_t = 1.0)]
+        min_seconds: f64,
+        /// Also write the rows to this CSV file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Worker threads of the CPU path [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// List the GPU adapters wgpu finds (name, backend, device type, key limits).
     Adapters,
@@ -161,6 +193,21 @@ fn main_inner() -> Result<()> {
             println!("  position  {:.3e} dx", d.position);
             println!("  velocity  {:.3e} of the largest speed ({:.3e})", d.velocity, d.velocity_scale);
             println!("  density   {:.3e} rho0", d.density);
+            Ok(())
+        }
+        Command::Bench { sizes, dims, backend, adapter, precision, steps, min_seconds, csv, threads } => {
+            set_threads(threads)?;
+            let mut opts = BenchOptions::new(backend, precision);
+            opts.sizes = sizes;
+            opts.dims = dims;
+            opts.adapter = adapter;
+            opts.steps = steps;
+            opts.min_seconds = min_seconds;
+            let rows = plumesph::bench::run(&opts, &mut std::io::stdout())?;
+            if let Some(path) = csv {
+                plumesph::bench::write_csv(&path, &rows)?;
+            }
+            anyhow::ensure!(!rows.is_empty(), "no case was measured (see the messages above)");
             Ok(())
         }
         Command::Adapters => {

@@ -94,3 +94,23 @@ fn taylor_green_decay_on_the_gpu() {
     // The CPU test's bound (tests/taylor_green.rs, docs/verification.md): the same physics in f32.
     assert!(error < 0.03, "max|u| error {error}");
 }
+
+#[test]
+fn buffer_bytes_counts_the_particle_and_grid_buffers() {
+    let Some(g) = gpu() else { return };
+    use plumesph::cpu::grid::Grid;
+    use plumesph::gpu::solver::GpuSolver;
+    let case = Case::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
+    assert!(case.effects.particle_shifting.is_some(), "the test counts the shifting gradients");
+    let cpu = plumesph::cpu::Solver::<f32, 2>::new(&case, plumesph::init::initial_particles(&case)).unwrap();
+    let gpu = GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
+    let n = gpu.len() as u64;
+    let cells = Grid::<f32, 2>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h).cell_count() as u64;
+    // Per particle: pos, vel, acc, pred (vec4) and kind, id (u32); sorted copies of pos, vel, pred,
+    // kind, id; cell key, order, p/rho^2; 80 bytes of shifting gradients. Per cell: count, start and
+    // the scatter's next slot. On top: the scan's block sums, control partials, uniforms (a few KiB).
+    let floor = n * (64 + 8 + 56 + 12 + 80) + cells * 12;
+    let bytes = gpu.buffer_bytes();
+    eprintln!("{n} particles, {cells} cells: {bytes} bytes ({:.1} per particle)", bytes as f64 / n as f64);
+    assert!(bytes >= floor && bytes < floor + n + cells + 8192, "{bytes} bytes, expected just above {floor}");
+}

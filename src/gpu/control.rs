@@ -71,6 +71,11 @@ impl GpuControl {
         Ok(GpuControl { partials, finish, bad, result, staging, _buffers: [params, partial] })
     }
 
+    /// Bytes of the buffers this stage allocated, the mappable staging buffer included.
+    pub fn bytes(&self) -> u64 {
+        self._buffers.iter().chain([&self.bad, &self.result, &self.staging]).map(wgpu::Buffer::size).sum()
+    }
+
     pub fn record(&self, ctx: &GpuContext, encoder: &mut wgpu::CommandEncoder) {
         ctx.queue.write_buffer(&self.bad, 0, bytemuck::bytes_of(&u32::MAX));
         let mut pass =

@@ -64,6 +64,11 @@ impl GpuIntegrate {
         self.drift.record(&mut pass);
     }
 
+    /// Bytes of the buffers this stage allocated.
+    pub fn bytes(&self) -> u64 {
+        self.params.size()
+    }
+
     /// The closing kick, after the rates.
     pub fn record_kick(&self, encoder: &mut wgpu::CommandEncoder) {
         self.kick.record_pass(encoder, "kick");

@@ -135,6 +135,11 @@ impl GpuRates {
         Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused] })
     }
 
+    /// Bytes of the buffers this stage allocated.
+    pub fn bytes(&self) -> u64 {
+        self._uniforms.iter().map(wgpu::Buffer::size).sum()
+    }
+
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
         let mut pass = encoder
             .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("eos, rates"), timestamp_writes: None });

@@ -98,6 +98,11 @@ impl GpuScan {
         Ok(GpuScan { passes: b.passes, _buffers: b.buffers })
     }
 
+    /// Bytes of the buffers this stage allocated (the block sums of every level and the parameters).
+    pub fn bytes(&self) -> u64 {
+        self._buffers.iter().map(wgpu::Buffer::size).sum()
+    }
+
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
         let mut pass =
             encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("scan"), timestamp_writes: None });

@@ -42,6 +42,11 @@ impl GpuShift {
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&u));
     }
 
+    /// Bytes of the buffers this stage allocated (the gradients belong to the caller).
+    pub fn bytes(&self) -> u64 {
+        self.params.size()
+    }
+
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
         self.dispatch.record_pass(encoder, "shift");
     }

@@ -29,6 +29,9 @@ pub struct GpuSolver<'a, const D: usize> {
     kind: wgpu::Buffer,
     id: wgpu::Buffer,
     sorted: [wgpu::Buffer; 5],
+    /// Cell key, cell count, cell start, sort order and p/rho^2: only the stages' bind groups use
+    /// them, but the solver keeps them so that `buffer_bytes` can count them.
+    work: [wgpu::Buffer; 5],
     integrate: GpuIntegrate,
     bin: GpuBin,
     scan: GpuScan,
@@ -157,6 +160,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             kind,
             id,
             sorted,
+            work: [cell, count, start, order, p_term],
             integrate,
             bin,
             scan,
@@ -238,6 +242,23 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
 
     pub fn len(&self) -> usize {
         self.n as usize
+    }
+
+    /// Bytes of every buffer this solver allocated on the device (particle arrays, sorted copies, grid
+    /// arrays, scan levels, shifting gradients, uniforms, the control reduction and its staging copy):
+    /// what a run of this scene holds on the GPU, bar the transient read-backs of snapshots.
+    pub fn buffer_bytes(&self) -> u64 {
+        let particles = [&self.pos, &self.vel, &self.acc, &self.pred, &self.kind, &self.id];
+        let own: u64 = particles.into_iter().chain(&self.sorted).chain(&self.work).map(wgpu::Buffer::size).sum();
+        let shift = self.shift.as_ref().map_or(0, |(stage, grad)| stage.bytes() + grad.size());
+        own + shift
+            + self.integrate.bytes()
+            + self.bin.bytes()
+            + self.scan.bytes()
+            + self.scatter.bytes()
+            + self.gathers.iter().map(GpuGather::bytes).sum::<u64>()
+            + self.rates.bytes()
+            + self.control.bytes()
     }
 
     pub fn is_empty(&self) -> bool {

@@ -64,6 +64,11 @@ impl GpuBin {
         Ok(GpuBin { dispatch, count: count.clone(), _grid: grid_buffer })
     }
 
+    /// Bytes of the buffers this stage allocated (`count` belongs to the caller).
+    pub fn bytes(&self) -> u64 {
+        self._grid.size()
+    }
+
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
         encoder.clear_buffer(&self.count, 0, None);
         self.dispatch.record_pass(encoder, "bin");
@@ -91,6 +96,11 @@ impl GpuScatter {
         let next = ctx.storage_buffer("scatter next slot", cells as u64 * 4);
         let dispatch = Dispatch::new(ctx, "scatter", &[&params, cell, start, &next, order], n);
         Ok(GpuScatter { dispatch, next, _params: params })
+    }
+
+    /// Bytes of the buffers this stage allocated.
+    pub fn bytes(&self) -> u64 {
+        self.next.size() + self._params.size()
     }
 
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
@@ -131,6 +141,11 @@ impl GpuGather {
         let dispatch =
             Dispatch::entry(ctx, "gather", "gather_u32", &[(0, &params), (1, order), (4, src), (5, dst)], n, &[]);
         Ok(GpuGather { dispatch, _params: params })
+    }
+
+    /// Bytes of the buffers this stage allocated.
+    pub fn bytes(&self) -> u64 {
+        self._params.size()
     }
 
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {

@@ -1,0 +1,74 @@
+//! `plumesph bench` as a user runs it: a small CPU table and its CSV copy, a GPU row with its ratio.
+
+use std::process::{Command, Output};
+
+fn bench(args: &[&str]) -> (Output, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_plumesph")).arg("bench").args(args).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    (out, stdout)
+}
+
+/// The data rows of the table (the lines after the separator), split into cells.
+fn rows(stdout: &str) -> Vec<Vec<String>> {
+    stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("|---"))
+        .skip(1)
+        .filter(|l| l.starts_with("| "))
+        .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
+        .collect()
+}
+
+/// A row's throughput, checked positive and finite.
+fn throughput(row: &[String]) -> f64 {
+    let rate: f64 = row[4].parse().unwrap();
+    assert!(rate.is_finite() && rate > 0.0, "{row:?}");
+    rate
+}
+
+#[test]
+fn cpu_bench_prints_both_precisions_and_writes_the_csv() {
+    let csv = std::env::temp_dir().join(format!("plumesph-bench-{}.csv", std::process::id()));
+    let args = ["--sizes", "2k", "--dims", "2", "--backend", "cpu", "--steps", "2", "--min-seconds", "0", "--csv"];
+    let (_, stdout) = bench(&[&args[..], &[csv.to_str().unwrap()]].concat());
+    assert!(stdout.contains("CPU threads") && stdout.contains("command: plumesph bench --sizes 2k"), "{stdout}");
+    let rows = rows(&stdout);
+    assert_eq!(rows.len(), 2, "{stdout}");
+    for (row, backend) in rows.iter().zip(["cpu f64", "cpu f32"]) {
+        // 2k in 2-D: 45^2 particles.
+        assert_eq!(row[..3], ["2-D", "2025", backend], "{stdout}");
+        throughput(row);
+        assert!(row[5].parse::<f64>().unwrap() > 100.0, "bytes per particle: {row:?}");
+        assert!(row[6].is_empty() && row[7].parse::<usize>().unwrap() >= 2, "{row:?}");
+    }
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let _ = std::fs::remove_file(&csv);
+    assert_eq!(text.lines().count(), 3, "{text}");
+    assert!(text.starts_with("dimension,particles,backend,") && text.contains("\n2-D,2025,cpu f64,"), "{text}");
+}
+
+#[test]
+fn gpu_bench_row_has_its_ratio_to_the_cpu() {
+    let args = ["--sizes", "2k", "--dims", "2", "--precision", "f32", "--steps", "2", "--min-seconds", "0"];
+    let (_, stdout) = bench(&args);
+    if stdout.contains("GPU adapter: not measured") {
+        eprintln!("GPU TEST DID NOT RUN: {stdout}");
+        return;
+    }
+    let rows = rows(&stdout);
+    assert_eq!(rows.len(), 2, "{stdout}");
+    assert!(rows[0][2] == "cpu f32" && rows[1][2].starts_with("gpu f32 "), "{stdout}");
+    let ratio: f64 = rows[1][6].parse().unwrap();
+    let expected = throughput(&rows[1]) / throughput(&rows[0]);
+    assert!((ratio / expected - 1.0).abs() < 0.05, "ratio {ratio}, throughputs give {expected}: {stdout}");
+    // The GPU holds at least its 140 bytes of particle arrays per particle (tests/gpu_run.rs).
+    assert!(rows[1][5].parse::<f64>().unwrap() > 140.0, "{stdout}");
+}
+
+#[test]
+fn bench_refuses_a_bad_size_without_panicking() {
+    let out = Command::new(env!("CARGO_BIN_EXE_plumesph")).args(["bench", "--sizes", "lots"]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("not a particle count") && !stderr.contains("panicked"));
+}
