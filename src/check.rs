@@ -10,12 +10,14 @@ pub fn report(case: &Case) -> String {
     let (dt, limit) = case.stable_dt(u, a, case.rho0);
     let dt = case.fixed_dt.unwrap_or(dt);
     let _ = writeln!(s, "scene {}: valid", case.path.display());
+    let inflow = case.inflow_count();
     let _ = writeln!(
         s,
-        "particles: {} ({} fluid, {} fixed base)",
+        "particles: {} ({} fluid, {} fixed base{})",
         case.particle_count(),
         case.fluid_count(),
-        case.base_count()
+        case.base_count() - inflow,
+        if inflow > 0 { format!(", {inflow} in the inflow buffer") } else { String::new() }
     );
     let _ = writeln!(
         s,
@@ -26,6 +28,30 @@ pub fn report(case: &Case) -> String {
         case.kernel.name()
     );
     let _ = writeln!(s, "sound speed c0 = {}, reference density {}", case.c0, case.rho0);
+    if let Some(src) = &case.source {
+        let a = src.area(d);
+        let (q, m, f) = (a * src.velocity, a * src.velocity * src.velocity, a * src.velocity * src.buoyancy);
+        let _ = writeln!(
+            s,
+            "source: {} of width {} at {:?}, w0 = {}, b0 = {}; Q0 = {q:.4e}, M0 = {m:.4e}, F0 = {f:.4e} (top-hat, no pi); {:.4e} particles per unit time",
+            if d == 2 { "slot" } else { "disc" },
+            src.width,
+            src.centre,
+            src.velocity,
+            src.buoyancy,
+            (inflow / case.base_layers.max(1)) as f64 * src.velocity / case.dx
+        );
+    }
+    if let Some(nu) = case.effects.viscosity {
+        match case.entrainment {
+            Some(alpha) => {
+                let _ = writeln!(s, "eddy viscosity nu_T = {nu:.4e} from entrainment alpha = {alpha}");
+            }
+            None => {
+                let _ = writeln!(s, "viscosity nu = {nu:.4e}");
+            }
+        }
+    }
     let _ = writeln!(
         s,
         "time step: {dt:.4e} at the start, set by {}{}",

@@ -114,3 +114,67 @@ fn buffer_bytes_counts_the_particle_and_grid_buffers() {
     eprintln!("{n} particles, {cells} cells: {bytes} bytes ({:.1} per particle)", bytes as f64 / n as f64);
     assert!(bytes >= floor && bytes < floor + n + cells + 8192, "{bytes} bytes, expected just above {floor}");
 }
+
+#[test]
+fn gpu_restart_reproduces_the_uninterrupted_gpu_run() {
+    let Some(g) = gpu() else { return };
+    use plumesph::output::snapshot::read_snapshot;
+    use plumesph::run::{RunOptions, run};
+    let g = std::sync::Arc::new(g);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (key, value) in [("time.end", 0.03), ("time.snapshot_interval", 0.01)] {
+        text = plumesph::scene::override_key(&text, key, toml::Value::Float(value)).unwrap();
+    }
+    let case = Case::from_text(&path, &text).unwrap();
+    let dir = |tag: &str| {
+        let d = std::env::temp_dir().join(format!("plumesph-gpu-restart-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    };
+    let (full_dir, cont_dir) = (dir("full"), dir("cont"));
+    let mut opts = RunOptions::new(&full_dir);
+    opts.gpu = Some(g.clone());
+    let full = run(&case, &opts).unwrap();
+    let mut snaps: Vec<_> = std::fs::read_dir(&full_dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "h5"))
+        .collect();
+    snaps.sort();
+    let mut opts = RunOptions::new(&cont_dir);
+    opts.gpu = Some(g);
+    opts.restart = Some(snaps[1].clone());
+    let cont = run(&case, &opts).unwrap();
+    let (a, b) = (
+        read_snapshot(full.last_snapshot.as_ref().unwrap()).unwrap(),
+        read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap(),
+    );
+    assert_eq!(a.step, b.step);
+    // The GPU path is deterministic (stable sort, per-particle sums in a fixed order, order-free max
+    // reductions) and a snapshot holds its f32 state exactly, so a restart continues bit for bit.
+    assert!(a == b, "the restarted GPU run differs from the uninterrupted one");
+    let _ = std::fs::remove_dir_all(full_dir);
+    let _ = std::fs::remove_dir_all(cont_dir);
+}
+
+#[test]
+fn a_scene_beyond_the_adapter_limits_is_refused_with_the_limit_named() {
+    if gpu().is_none() {
+        return;
+    }
+    use plumesph::gpu::solver::GpuSolver;
+    let case = Case::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml")).unwrap();
+    let cpu = plumesph::cpu::Solver::<f32, 2>::new(&case, plumesph::init::initial_particles(&case)).unwrap();
+    let refusal = |adjust: fn(wgpu::Limits) -> wgpu::Limits| -> String {
+        let g = GpuContext::with_limits(None, adjust).unwrap();
+        format!("{:#}", GpuSolver::<2>::from_cpu(&g, &cpu).err().expect("the scene must be refused"))
+    };
+    // The rates pass binds 7 storage buffers (positions, predictions, p/rho^2, kinds, cell starts,
+    // rates, shifting gradients).
+    let few_buffers = refusal(|l| wgpu::Limits { max_storage_buffers_per_shader_stage: 4, ..l });
+    assert!(few_buffers.contains("max_storage_buffers_per_shader_stage"), "{few_buffers}");
+    // 1,060 particles need 16,960-byte vec4 arrays.
+    let small_bindings = refusal(|l| wgpu::Limits { max_storage_buffer_binding_size: 8192, ..l });
+    assert!(small_bindings.contains("max_storage_buffer_binding_size"), "{small_bindings}");
+}

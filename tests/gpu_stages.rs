@@ -226,7 +226,12 @@ fn kick_predict_drift_match_cpu() {
     let pred = g.storage_buffer("pred", n as u64 * 16);
     let kinds: Vec<u32> = s.kind.iter().map(|&k| k as u32).collect();
     let kind = buffer("kind", bytemuck::cast_slice(&kinds));
-    let base = StepUniform { dt: [0.0; 4], lo: [0.0; 4], length: [1.0, 1.0, 1.0, 0.0], counts: [n as u32, 0b01, 0, 0] };
+    let base = StepUniform {
+        dt: glam::Vec4::ZERO,
+        lo: glam::Vec4::ZERO,
+        length: glam::Vec4::new(1.0, 1.0, 1.0, 0.0),
+        counts: glam::UVec4::new(n as u32, 0b01, 0, 0),
+    };
     let stage =
         GpuIntegrate::new(g, base, &ParticleBuffers { pos: &pos, vel: &vel, acc: &acc, pred: &pred, kind: &kind })
             .unwrap();

@@ -49,3 +49,9 @@ fn restart_reproduces_taylor_green_exactly() {
 fn restart_reproduces_f32_hydrostatic_exactly() {
     check_restart("hydrostatic_2d.toml", 0.02, 0.03, 0.01, Precision::F32);
 }
+
+#[test]
+fn restart_reproduces_a_jet_with_injection_and_removal_exactly() {
+    // Injection, removal and the tracer all carry over: counters, ids and scalars.
+    check_restart("jet_2d_quick.toml", 0.025, 0.06, 0.02, Precision::F64);
+}

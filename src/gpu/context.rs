@@ -28,6 +28,12 @@ pub fn adapters() -> Vec<wgpu::AdapterInfo> {
 impl GpuContext {
     /// The first adapter whose name contains `name` (case-insensitive), or the default one.
     pub fn new(name: Option<&str>) -> Result<GpuContext> {
+        Self::with_limits(name, |limits| limits)
+    }
+
+    /// The same with the adapter's limits adjusted before the device is requested (lower limits show
+    /// how a scene fares on a smaller GPU, and let the tests reach the refusals).
+    pub fn with_limits(name: Option<&str>, adjust: impl FnOnce(wgpu::Limits) -> wgpu::Limits) -> Result<GpuContext> {
         let instance = instance();
         let adapter = match name {
             Some(name) => {
@@ -43,7 +49,7 @@ impl GpuContext {
                 .context("no GPU adapter found (install mesa-vulkan-drivers for the software adapter lavapipe)")?,
         };
         let info = adapter.get_info();
-        let limits = adapter.limits();
+        let limits = adjust(adapter.limits());
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("plumesph"),
             required_limits: limits.clone(),
@@ -64,6 +70,16 @@ impl GpuContext {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         })
+    }
+
+    /// A uniform buffer holding `value`, laid out by encase (WGSL's uniform layout rules, checked).
+    pub fn uniform<U: encase::ShaderType + encase::internal::WriteInto>(&self, label: &str, value: &U) -> wgpu::Buffer {
+        self.uniform_buffer(label, &uniform_bytes(value))
+    }
+
+    /// Rewrites a uniform buffer made by [`GpuContext::uniform`].
+    pub fn write_uniform<U: encase::ShaderType + encase::internal::WriteInto>(&self, buffer: &wgpu::Buffer, value: &U) {
+        self.queue.write_buffer(buffer, 0, &uniform_bytes(value));
     }
 
     pub fn uniform_buffer(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
@@ -119,4 +135,11 @@ impl GpuContext {
         }
         Ok(())
     }
+}
+
+/// The bytes of a uniform value in WGSL's uniform layout.
+pub fn uniform_bytes<U: encase::ShaderType + encase::internal::WriteInto>(value: &U) -> Vec<u8> {
+    let mut buffer = encase::UniformBuffer::new(Vec::new());
+    buffer.write(value).expect("a uniform value always encodes into a growable buffer");
+    buffer.into_inner()
 }

@@ -4,6 +4,7 @@
 use super::dispatch::Dispatch;
 use super::{GpuContext, dispatch_size};
 use anyhow::Result;
+use glam::{UVec4, Vec4};
 
 /// What one step's reduction found.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -16,11 +17,10 @@ pub struct ControlResult {
     pub non_finite: Option<u32>,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, Debug, encase::ShaderType)]
 struct ControlUniform {
-    rho0: [f32; 4],
-    counts: [u32; 4],
+    rho0: Vec4,
+    counts: UVec4,
 }
 
 pub struct GpuControl {
@@ -46,8 +46,9 @@ impl GpuControl {
     pub fn new(ctx: &GpuContext, n: u32, rho0: f32, b: &ControlBuffers<'_>) -> Result<GpuControl> {
         let groups = dispatch_size(n, 256, ctx.limits.max_compute_workgroups_per_dimension);
         let blocks = n.div_ceil(256).max(1);
-        let uniform = ControlUniform { rho0: [1.0 / rho0, 0.0, 0.0, 0.0], counts: [n, blocks, 0, 0] };
-        let params = ctx.uniform_buffer("control params", bytemuck::bytes_of(&uniform));
+        let uniform =
+            ControlUniform { rho0: Vec4::new(1.0 / rho0, 0.0, 0.0, 0.0), counts: UVec4::new(n, blocks, 0, 0) };
+        let params = ctx.uniform("control params", &uniform);
         let partial = ctx.storage_buffer("control partials", blocks as u64 * 16);
         let bad = ctx.storage_buffer("control non-finite", 4);
         let result = ctx.storage_buffer("control result", 16);
@@ -58,9 +59,9 @@ impl GpuControl {
             &[(0, &params), (1, b.pos), (2, b.vel), (3, b.acc), (4, b.kind), (5, &partial), (6, &bad)],
             n,
             &[],
-        )
+        )?
         .with_groups(groups);
-        let finish = Dispatch::entry(ctx, "control", "finish", &[(0, &params), (5, &partial), (7, &result)], 1, &[])
+        let finish = Dispatch::entry(ctx, "control", "finish", &[(0, &params), (5, &partial), (7, &result)], 1, &[])?
             .with_groups((1, 1));
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("control read-back"),

@@ -3,17 +3,17 @@
 use super::GpuContext;
 use super::dispatch::Dispatch;
 use anyhow::Result;
+use glam::{UVec4, Vec4};
 
 /// The step parameters as shaders/integrate.wgsl reads them; rewritten each step (dt changes).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct StepUniform {
     /// Half dt, dt.
-    pub dt: [f32; 4],
-    pub lo: [f32; 4],
-    pub length: [f32; 4],
+    pub dt: Vec4,
+    pub lo: Vec4,
+    pub length: Vec4,
     /// Particle count; bit k set for a periodic axis k.
-    pub counts: [u32; 4],
+    pub counts: UVec4,
 }
 
 /// The particle buffers the integration stages touch (layout in shaders/common/particle.wgsl).
@@ -37,20 +37,20 @@ impl GpuIntegrate {
     pub fn new(ctx: &GpuContext, base: StepUniform, b: &ParticleBuffers<'_>) -> Result<GpuIntegrate> {
         let n = base.counts[0];
         ctx.check_binding("a particle array", n as u64 * 16)?;
-        let params = ctx.uniform_buffer("step params", bytemuck::bytes_of(&base));
-        let kick = Dispatch::entry(ctx, "integrate", "kick", &[(0, &params), (2, b.vel), (3, b.acc)], n, &[]);
+        let params = ctx.uniform("step params", &base);
+        let kick = Dispatch::entry(ctx, "integrate", "kick", &[(0, &params), (2, b.vel), (3, b.acc)], n, &[])?;
         let predict =
-            Dispatch::entry(ctx, "integrate", "predict", &[(0, &params), (2, b.vel), (3, b.acc), (4, b.pred)], n, &[]);
+            Dispatch::entry(ctx, "integrate", "predict", &[(0, &params), (2, b.vel), (3, b.acc), (4, b.pred)], n, &[])?;
         let drift =
-            Dispatch::entry(ctx, "integrate", "drift", &[(0, &params), (1, b.pos), (2, b.vel), (5, b.kind)], n, &[]);
+            Dispatch::entry(ctx, "integrate", "drift", &[(0, &params), (1, b.pos), (2, b.vel), (5, b.kind)], n, &[])?;
         Ok(GpuIntegrate { kick, predict, drift, params, base })
     }
 
     /// Sets this step's dt (a 64-byte write, before the step's commands run).
     pub fn set_dt(&self, ctx: &GpuContext, dt: f32) {
         let mut u = self.base;
-        u.dt = [0.5 * dt, dt, 0.0, 0.0];
-        ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&u));
+        u.dt = Vec4::new(0.5 * dt, dt, 0.0, 0.0);
+        ctx.write_uniform(&self.params, &u);
     }
 
     /// First half of a step: kick, predict, drift.

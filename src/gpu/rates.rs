@@ -8,26 +8,25 @@ use super::sort::GridUniform;
 use crate::kernel::{Kernel, KernelKind};
 use crate::scene::{Case, EosKind};
 use anyhow::Result;
+use glam::{UVec4, Vec4};
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct EosUniform {
     /// rho0, B (Tait) or c0^2 (linear), gamma, background pressure.
-    pub eos: [f32; 4],
+    pub eos: Vec4,
     /// Particle count; 0 Tait, 1 linear, 2 no pressure; integer gamma (0: not an integer).
-    pub counts: [u32; 4],
+    pub counts: UVec4,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct RatesUniform {
     /// h, 1/h, sigma/h^d, sigma/h^(d+2).
-    pub h: [f32; 4],
+    pub h: Vec4,
     /// (2h)^2, 1/W(dx).
-    pub support: [f32; 4],
+    pub support: Vec4,
     /// c0, alpha, beta, nu.
-    pub physics: [f32; 4],
-    pub body_force: [f32; 4],
+    pub physics: Vec4,
+    pub body_force: Vec4,
 }
 
 impl RatesUniform {
@@ -36,21 +35,21 @@ impl RatesUniform {
         let sigma = case.kernel.sigma(case.dimension);
         let h = case.h;
         let (alpha, beta) = case.effects.artificial_viscosity.unwrap_or((0.0, 0.0));
-        let mut body = [0.0f32; 4];
+        let mut body = Vec4::ZERO;
         if let Some(g) = &case.effects.body_force {
             for (k, v) in g.iter().enumerate() {
                 body[k] = *v as f32;
             }
         }
         RatesUniform {
-            h: [h as f32, (1.0 / h) as f32, (sigma / h.powi(d)) as f32, (sigma / h.powi(d + 2)) as f32],
-            support: [
+            h: Vec4::new(h as f32, (1.0 / h) as f32, (sigma / h.powi(d)) as f32, (sigma / h.powi(d + 2)) as f32),
+            support: Vec4::new(
                 (4.0 * h * h) as f32,
                 (1.0 / Kernel::<f64>::new(case.kernel, h, case.dimension).value(case.dx)) as f32,
                 0.0,
                 0.0,
-            ],
-            physics: [case.c0 as f32, alpha as f32, beta as f32, case.effects.viscosity.unwrap_or(0.0) as f32],
+            ),
+            physics: Vec4::new(case.c0 as f32, alpha as f32, beta as f32, case.effects.viscosity.unwrap_or(0.0) as f32),
             body_force: body,
         }
     }
@@ -59,7 +58,9 @@ impl RatesUniform {
 impl EosUniform {
     pub fn new(case: &Case, particles: u32) -> Self {
         match &case.effects.pressure {
-            None => EosUniform { eos: [case.rho0 as f32, 0.0, 1.0, 0.0], counts: [particles, 2, 0, 0] },
+            None => {
+                EosUniform { eos: Vec4::new(case.rho0 as f32, 0.0, 1.0, 0.0), counts: UVec4::new(particles, 2, 0, 0) }
+            }
             Some(e) => {
                 let (kind, stiffness) = match e.kind {
                     EosKind::Tait => (0, case.rho0 * case.c0 * case.c0 / e.gamma),
@@ -67,8 +68,8 @@ impl EosUniform {
                 };
                 let gamma_int = if e.gamma.fract() == 0.0 { e.gamma as u32 } else { 0 };
                 EosUniform {
-                    eos: [case.rho0 as f32, stiffness as f32, e.gamma as f32, e.background_pressure as f32],
-                    counts: [particles, kind, gamma_int, 0],
+                    eos: Vec4::new(case.rho0 as f32, stiffness as f32, e.gamma as f32, e.background_pressure as f32),
+                    counts: UVec4::new(particles, kind, gamma_int, 0),
                 }
             }
         }
@@ -96,10 +97,10 @@ pub struct GpuRates {
 impl GpuRates {
     pub fn new(ctx: &GpuContext, case: &Case, grid: GridUniform, b: &RatesBuffers<'_>) -> Result<GpuRates> {
         let n = grid.counts[0];
-        let eos_u = ctx.uniform_buffer("eos params", bytemuck::bytes_of(&EosUniform::new(case, n)));
-        let grid_u = ctx.uniform_buffer("grid", bytemuck::bytes_of(&grid));
-        let rates_u = ctx.uniform_buffer("rates params", bytemuck::bytes_of(&RatesUniform::new(case)));
-        let eos = Dispatch::entry(ctx, "eos", "main", &[(0, &eos_u), (1, b.pred), (2, b.p_term)], n, &[]);
+        let eos_u = ctx.uniform("eos params", &EosUniform::new(case, n));
+        let grid_u = ctx.uniform("grid", &grid);
+        let rates_u = ctx.uniform("rates params", &RatesUniform::new(case));
+        let eos = Dispatch::entry(ctx, "eos", "main", &[(0, &eos_u), (1, b.pred), (2, b.p_term)], n, &[])?;
         let flag = |on: bool| if on { 1.0 } else { 0.0 };
         let e = &case.effects;
         let constants = [
@@ -131,7 +132,7 @@ impl GpuRates {
             (7, b.acc),
             (8, grad),
         ];
-        let rates = Dispatch::entry(ctx, "rates", "main", &bindings, n, &constants);
+        let rates = Dispatch::entry(ctx, "rates", "main", &bindings, n, &constants)?;
         Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused] })
     }
 

@@ -28,7 +28,7 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     fn params(&mut self, n: u32) -> wgpu::Buffer {
-        self.ctx.uniform_buffer("scan params", bytemuck::cast_slice(&[n, 0, 0, 0]))
+        self.ctx.uniform("scan params", &glam::UVec4::new(n, 0, 0, 0))
     }
 
     fn pass(&mut self, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer], groups: (u32, u32)) {

@@ -3,16 +3,16 @@
 use super::GpuContext;
 use super::dispatch::Dispatch;
 use anyhow::Result;
+use glam::{UVec4, Vec4};
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct ShiftUniform {
     /// A h U dt, the cap 0.1 h.
-    pub coefficient: [f32; 4],
-    pub lo: [f32; 4],
-    pub length: [f32; 4],
+    pub coefficient: Vec4,
+    pub lo: Vec4,
+    pub length: Vec4,
     /// Particle count; bit k set for a periodic axis k.
-    pub counts: [u32; 4],
+    pub counts: UVec4,
 }
 
 pub struct GpuShift {
@@ -30,8 +30,8 @@ impl GpuShift {
         kind: &wgpu::Buffer,
         shift_grad: &wgpu::Buffer,
     ) -> Result<GpuShift> {
-        let params = ctx.uniform_buffer("shift params", bytemuck::bytes_of(&base));
-        let dispatch = Dispatch::new(ctx, "shift", &[&params, pos, vel, kind, shift_grad], base.counts[0]);
+        let params = ctx.uniform("shift params", &base);
+        let dispatch = Dispatch::new(ctx, "shift", &[&params, pos, vel, kind, shift_grad], base.counts[0])?;
         Ok(GpuShift { dispatch, params, base })
     }
 
@@ -39,7 +39,7 @@ impl GpuShift {
     pub fn set_coefficient(&self, ctx: &GpuContext, a_h_u_dt: f32) {
         let mut u = self.base;
         u.coefficient[0] = a_h_u_dt;
-        ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&u));
+        ctx.write_uniform(&self.params, &u);
     }
 
     /// Bytes of the buffers this stage allocated (the gradients belong to the caller).

@@ -16,6 +16,7 @@ use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use anyhow::{Result, ensure};
+use glam::{UVec4, Vec4};
 
 pub struct GpuSolver<'a, const D: usize> {
     ctx: &'a GpuContext,
@@ -106,8 +107,12 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let start = ctx.storage_buffer("start", (cells as u64 + 1) * 4);
         let order = ctx.storage_buffer("order", n as u64 * 4);
         let p_term = ctx.storage_buffer("p_term", n as u64 * 4);
-        let step_u =
-            StepUniform { dt: [0.0; 4], lo: grid_u.lo, length: grid_u.length, counts: [n, grid_u.counts[2], 0, 0] };
+        let step_u = StepUniform {
+            dt: Vec4::ZERO,
+            lo: grid_u.lo,
+            length: grid_u.length,
+            counts: UVec4::new(n, grid_u.counts[2], 0, 0),
+        };
         let integrate = GpuIntegrate::new(
             ctx,
             step_u,
@@ -141,10 +146,10 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let shift = match shift_grad {
             Some(grad) => {
                 let base = ShiftUniform {
-                    coefficient: [0.0, (0.1 * case.h) as f32, 0.0, 0.0],
+                    coefficient: Vec4::new(0.0, (0.1 * case.h) as f32, 0.0, 0.0),
                     lo: grid_u.lo,
                     length: grid_u.length,
-                    counts: [n, grid_u.counts[2], 0, 0],
+                    counts: UVec4::new(n, grid_u.counts[2], 0, 0),
                 };
                 Some((GpuShift::new(ctx, base, &pos, &vel, &kind, &grad)?, grad))
             }

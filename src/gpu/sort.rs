@@ -6,28 +6,28 @@ use super::GpuContext;
 use super::dispatch::Dispatch;
 use crate::cpu::grid::Grid;
 use anyhow::Result;
+use glam::{UVec4, Vec4};
 
 /// The grid as the shaders read it (shaders/common/grid.wgsl).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct GridUniform {
-    pub lo: [f32; 4],
-    pub length: [f32; 4],
-    pub inv_cell: [f32; 4],
-    pub cells: [u32; 4],
+    pub lo: Vec4,
+    pub length: Vec4,
+    pub inv_cell: Vec4,
+    pub cells: UVec4,
     /// Particle count, cell count, periodic axes as bits.
-    pub counts: [u32; 4],
+    pub counts: UVec4,
 }
 
 impl GridUniform {
     /// The same f32 values the CPU twin uses, so both bin every particle into the same cell.
     pub fn new<const D: usize>(grid: &Grid<f32, D>, particles: u32) -> Self {
         let mut u = GridUniform {
-            lo: [0.0; 4],
-            length: [1.0; 4],
-            inv_cell: [0.0; 4],
-            cells: [1; 4],
-            counts: [particles, grid.cell_count() as u32, 0, 0],
+            lo: Vec4::ZERO,
+            length: Vec4::ONE,
+            inv_cell: Vec4::ZERO,
+            cells: UVec4::ONE,
+            counts: UVec4::new(particles, grid.cell_count() as u32, 0, 0),
         };
         for k in 0..D {
             u.lo[k] = grid.lo[k];
@@ -59,8 +59,8 @@ impl GpuBin {
     ) -> Result<GpuBin> {
         ctx.check_binding("the particle positions", grid.counts[0] as u64 * 16)?;
         ctx.check_binding("the cell counts", grid.counts[1] as u64 * 4)?;
-        let grid_buffer = ctx.uniform_buffer("grid", bytemuck::bytes_of(&grid));
-        let dispatch = Dispatch::new(ctx, "bin", &[&grid_buffer, pos, cell, count], grid.counts[0]);
+        let grid_buffer = ctx.uniform("grid", &grid);
+        let dispatch = Dispatch::new(ctx, "bin", &[&grid_buffer, pos, cell, count], grid.counts[0])?;
         Ok(GpuBin { dispatch, count: count.clone(), _grid: grid_buffer })
     }
 
@@ -92,9 +92,9 @@ impl GpuScatter {
         order: &wgpu::Buffer,
     ) -> Result<GpuScatter> {
         ctx.check_binding("the sort order", n as u64 * 4)?;
-        let params = ctx.uniform_buffer("scatter params", bytemuck::cast_slice(&[n, 0, 0, 0]));
+        let params = ctx.uniform("scatter params", &UVec4::new(n, 0, 0, 0));
         let next = ctx.storage_buffer("scatter next slot", cells as u64 * 4);
-        let dispatch = Dispatch::new(ctx, "scatter", &[&params, cell, start, &next, order], n);
+        let dispatch = Dispatch::new(ctx, "scatter", &[&params, cell, start, &next, order], n)?;
         Ok(GpuScatter { dispatch, next, _params: params })
     }
 
@@ -124,8 +124,8 @@ impl GpuGather {
         dst: &wgpu::Buffer,
     ) -> Result<GpuGather> {
         ctx.check_binding("a particle array", n as u64 * 16)?;
-        let params = ctx.uniform_buffer("gather params", bytemuck::cast_slice(&[n, 0, 0, 0]));
-        let dispatch = Dispatch::new(ctx, "gather", &[&params, order, src, dst], n);
+        let params = ctx.uniform("gather params", &UVec4::new(n, 0, 0, 0));
+        let dispatch = Dispatch::new(ctx, "gather", &[&params, order, src, dst], n)?;
         Ok(GpuGather { dispatch, _params: params })
     }
 
@@ -137,9 +137,9 @@ impl GpuGather {
         src: &wgpu::Buffer,
         dst: &wgpu::Buffer,
     ) -> Result<GpuGather> {
-        let params = ctx.uniform_buffer("gather params", bytemuck::cast_slice(&[n, 0, 0, 0]));
+        let params = ctx.uniform("gather params", &UVec4::new(n, 0, 0, 0));
         let dispatch =
-            Dispatch::entry(ctx, "gather", "gather_u32", &[(0, &params), (1, order), (4, src), (5, dst)], n, &[]);
+            Dispatch::entry(ctx, "gather", "gather_u32", &[(0, &params), (1, order), (4, src), (5, dst)], n, &[])?;
         Ok(GpuGather { dispatch, _params: params })
     }
 

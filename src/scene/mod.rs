@@ -290,7 +290,30 @@ impl Case {
         let rates = (d + 1 + shift) * real_bytes;
         let predicted = 2 * (d + 1) * real_bytes;
         let records = (2 * d + 3) * real_bytes;
-        2 * state + rates + predicted + records + 2 * 4
+        // Each transported scalar: the value and its sorted copy, the prediction and its copy, the rate.
+        let scalars = 5 * self.scalar_count() * real_bytes;
+        2 * state + rates + predicted + records + scalars + 2 * 4
+    }
+
+    /// Transported scalars per particle (buoyancy, tracer).
+    pub fn scalar_count(&self) -> usize {
+        self.effects.buoyancy.is_some() as usize + self.effects.tracer.is_some() as usize
+    }
+
+    /// Base particles inside the source (the inflow buffer), of `base_count`.
+    pub fn inflow_count(&self) -> usize {
+        let Some(src) = &self.source else { return 0 };
+        let v = self.vertical();
+        let sites = |k: usize| ((self.hi[k] - self.lo[k]) / self.dx + 1e-9).floor() as usize;
+        let centre = |k: usize, i: usize| self.lo[k] + (i as f64 + 0.5) * self.dx;
+        let columns = match v {
+            1 => (0..sites(0)).filter(|&i| src.contains(&[centre(0, i)])).count(),
+            _ => (0..sites(0))
+                .flat_map(|i| (0..sites(1)).map(move |j| (i, j)))
+                .filter(|&(i, j)| src.contains(&[centre(0, i), centre(1, j)]))
+                .count(),
+        };
+        columns * self.base_layers
     }
 
     /// Cells of the neighbour grid (each holds three u32: count, start, next).
@@ -305,12 +328,27 @@ impl Case {
 
     /// The stages one step runs, in order, for this scene's effects.
     pub fn stages(&self) -> Vec<String> {
-        let mut s = vec!["kick (half step: velocity, density)".to_string()];
+        let scalars: Vec<&str> =
+            [(self.effects.buoyancy.is_some(), "buoyancy"), (self.effects.tracer.is_some(), "tracer")]
+                .iter()
+                .filter(|(on, _)| *on)
+                .map(|&(_, name)| name)
+                .collect();
+        let with_scalars = |what: &str| {
+            if scalars.is_empty() { what.to_string() } else { format!("{what}, {}", scalars.join(", ")) }
+        };
+        let mut s = vec![format!("kick (half step: {})", with_scalars("velocity, density"))];
         s.push(if self.periodic.iter().any(|&p| p) {
             "drift + periodic wrap".to_string()
         } else {
             "drift".to_string()
         });
+        if self.source.is_some() {
+            s.push("inject (inflow buffer: particles crossing the base top become fluid)".into());
+        }
+        if self.open_top {
+            s.push("remove (fluid above the open top)".into());
+        }
         s.push("bin (cell index and count)".into());
         s.push("scan (exclusive prefix sum over cells)".into());
         s.push("scatter (reorder particles by cell)".into());
@@ -332,7 +370,16 @@ impl Case {
         if self.effects.particle_shifting.is_some() {
             terms.push("shifting gradients");
         }
+        let diffusion: Vec<String> = scalars.iter().map(|n| format!("{n} diffusion")).collect();
+        terms.extend(diffusion.iter().map(|x| x.as_str()));
         s.push(format!("rates, one neighbour pass ({})", terms.join(", ")));
+        if let Some(b) = &self.effects.buoyancy {
+            s.push(if b.stratification > 0.0 {
+                "buoyancy (b along the vertical, -w N^2)".to_string()
+            } else {
+                "buoyancy (b along the vertical)".to_string()
+            });
+        }
         let mut kick = "kick (half step)".to_string();
         if self.effects.body_force.is_some() {
             kick.push_str(" + body force");
