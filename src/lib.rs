@@ -8,6 +8,7 @@ pub mod gpu;
 pub mod init;
 pub mod kernel;
 pub mod output;
+pub mod plan;
 pub mod real;
 pub mod run;
 pub mod scene;

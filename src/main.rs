@@ -112,6 +112,9 @@ enum Command {
     Check {
         /// The scene file.
         case: PathBuf,
+        /// Also print the run plan: stages, specialised variants, per-particle arrays and memory.
+        #[arg(long)]
+        plan: bool,
     },
 }
 
@@ -220,9 +223,12 @@ fn main_inner() -> Result<()> {
             }
             Ok(())
         }
-        Command::Check { case } => {
+        Command::Check { case, plan } => {
             let scene = Case::load(&case)?;
             print!("{}", plumesph::check::report(&scene));
+            if plan {
+                print!("{}", plumesph::plan::report(&scene));
+            }
             Ok(())
         }
     }

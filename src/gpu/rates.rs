@@ -5,7 +5,7 @@
 use super::GpuContext;
 use super::dispatch::Dispatch;
 use super::sort::GridUniform;
-use crate::kernel::{Kernel, KernelKind};
+use crate::kernel::Kernel;
 use crate::scene::{Case, EosKind};
 use anyhow::Result;
 use glam::{UVec4, Vec4};
@@ -101,15 +101,8 @@ impl GpuRates {
         let grid_u = ctx.uniform("grid", &grid);
         let rates_u = ctx.uniform("rates params", &RatesUniform::new(case));
         let eos = Dispatch::entry(ctx, "eos", "main", &[(0, &eos_u), (1, b.pred), (2, b.p_term)], n, &[])?;
-        let flag = |on: bool| if on { 1.0 } else { 0.0 };
         let e = &case.effects;
-        let constants = [
-            ("PRESSURE", flag(e.pressure.is_some())),
-            ("ARTIFICIAL_VISCOSITY", flag(e.artificial_viscosity.is_some())),
-            ("VISCOSITY", flag(e.viscosity.is_some())),
-            ("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }),
-            ("SHIFTING", flag(e.particle_shifting.is_some())),
-        ];
+        let constants = crate::plan::rates_constants(case);
         // Bound whether or not the effect is on: automatic layouts keep a binding that the source
         // names, even in a branch an override constant switches off. Unused, a 16-byte buffer does.
         let unused = ctx.storage_buffer("unused shifting gradients", 16);

@@ -65,12 +65,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// Uploads a CPU f32 solver's state (sorted, with its rates) and builds every stage once.
     pub fn from_cpu(ctx: &'a GpuContext, cpu: &Solver<f32, D>) -> Result<Self> {
         let case = cpu.case.clone();
-        let e = &case.effects;
-        ensure!(
-            case.source.is_none() && !case.open_top && e.buoyancy.is_none() && e.tracer.is_none(),
-            "{}: sources, the open top, buoyancy and tracers do not run on the GPU path yet; use --backend cpu",
-            case.path.display()
-        );
+        if let Some(why) = crate::plan::gpu_unsupported(&case) {
+            anyhow::bail!("{}: {why}; use --backend cpu", case.path.display());
+        }
         let st = &cpu.state;
         let n = st.len() as u32;
         ensure!(st.id.iter().all(|&i| i <= u32::MAX as u64), "particle ids beyond u32 are not on the GPU path");

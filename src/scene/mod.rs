@@ -279,20 +279,9 @@ impl Case {
         self.base_layers as f64 * self.dx
     }
 
-    /// Bytes held per particle by the CPU solver (src/cpu/solver.rs): the state and its sorted copy
-    /// (position, velocity, density, mass; kind u8, id u64), the rates (acceleration, density rate,
-    /// and the shifting gradients if shifting), the predicted velocity and density and their sorted
-    /// copies, the neighbour records, and the cell key and sort order (u32).
+    /// Bytes held per particle by the CPU solver (the arrays are listed in `crate::plan::cpu_arrays`).
     pub fn bytes_per_particle(&self, real_bytes: usize) -> usize {
-        let d = self.dimension;
-        let state = (2 * d + 2) * real_bytes + 1 + 8;
-        let shift = if self.effects.particle_shifting.is_some() { 2 * d + d * d } else { 0 };
-        let rates = (d + 1 + shift) * real_bytes;
-        let predicted = 2 * (d + 1) * real_bytes;
-        let records = (2 * d + 3) * real_bytes;
-        // Each transported scalar: the value and its sorted copy, the prediction and its copy, the rate.
-        let scalars = 5 * self.scalar_count() * real_bytes;
-        2 * state + rates + predicted + records + scalars + 2 * 4
+        crate::plan::bytes_per_particle(&crate::plan::cpu_arrays(self), real_bytes)
     }
 
     /// Transported scalars per particle (buoyancy, tracer).

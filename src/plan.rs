@@ -1,0 +1,147 @@
+//! The run plan: what a scene's effects make the solver do and hold — the stages of a step, the
+//! specialised variants of the rates pass (const generics on the CPU, override constants on the GPU),
+//! and every per-particle array with its size. `plumesph check --plan` prints it; the CPU memory
+//! estimate and the GPU's override constants are taken from here, so the plan is what runs.
+
+use crate::kernel::KernelKind;
+use crate::scene::Case;
+use std::fmt::Write;
+
+/// One per-particle array: `reals` values of the working precision plus `fixed_bytes` of integers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Array {
+    pub name: String,
+    pub reals: usize,
+    pub fixed_bytes: usize,
+}
+
+impl Array {
+    fn new(name: &str, reals: usize, fixed_bytes: usize) -> Self {
+        Array { name: name.to_string(), reals, fixed_bytes }
+    }
+
+    pub fn bytes(&self, real_bytes: usize) -> usize {
+        self.reals * real_bytes + self.fixed_bytes
+    }
+}
+
+/// The CPU solver's per-particle arrays (src/cpu/solver.rs) for this scene.
+pub fn cpu_arrays(case: &Case) -> Vec<Array> {
+    let d = case.dimension;
+    let ns = case.scalar_count();
+    let mut a = vec![
+        // The state and its sorted copy (the counting sort gathers into the copy and swaps).
+        Array::new("state: position, velocity, density, mass (+ sorted copy)", 2 * (2 * d + 2), 0),
+        Array::new("state: kind u8, id u64 (+ sorted copy)", 0, 2 * 9),
+        Array::new("rates: acceleration, density rate", d + 1, 0),
+        Array::new("predicted velocity, density (+ sorted copy)", 2 * (d + 1), 0),
+        Array::new("neighbour records: position, velocity, density, mass, p/rho^2", 2 * d + 3, 0),
+        Array::new("sort: cell key, order (u32)", 0, 8),
+    ];
+    if case.effects.particle_shifting.is_some() {
+        a.push(Array::new("shifting gradients: grad C, grad rho, grad u", 2 * d + d * d, 0));
+    }
+    let names = [(case.effects.buoyancy.is_some(), "buoyancy"), (case.effects.tracer.is_some(), "tracer")];
+    for (_, name) in names.iter().filter(|(on, _)| *on) {
+        a.push(Array::new(&format!("{name}: value, prediction (+ sorted copies), rate"), 5, 0));
+    }
+    debug_assert_eq!(ns, names.iter().filter(|(on, _)| *on).count());
+    a
+}
+
+/// The GPU solver's per-particle buffers (src/gpu/solver.rs): vec4 layouts (shaders/common/particle.wgsl).
+pub fn gpu_arrays(case: &Case) -> Vec<Array> {
+    let mut a = vec![
+        Array::new("pos+mass, vel+rho, acc+drho, pred (vec4 f32)", 0, 64),
+        Array::new("kind, id (u32)", 0, 8),
+        Array::new("sorted copies of pos, vel, pred, kind, id", 0, 56),
+        Array::new("cell key, order, p/rho^2", 0, 12),
+    ];
+    if case.effects.particle_shifting.is_some() {
+        a.push(Array::new("shifting gradients (5 vec4 f32)", 0, 80));
+    }
+    a
+}
+
+pub fn bytes_per_particle(arrays: &[Array], real_bytes: usize) -> usize {
+    arrays.iter().map(|a| a.bytes(real_bytes)).sum()
+}
+
+/// The override constants that specialise shaders/rates.wgsl to the scene's effects.
+pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
+    let flag = |on: bool| if on { 1.0 } else { 0.0 };
+    let e = &case.effects;
+    vec![
+        ("PRESSURE", flag(e.pressure.is_some())),
+        ("ARTIFICIAL_VISCOSITY", flag(e.artificial_viscosity.is_some())),
+        ("VISCOSITY", flag(e.viscosity.is_some())),
+        ("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }),
+        ("SHIFTING", flag(e.particle_shifting.is_some())),
+    ]
+}
+
+/// The CPU rates pass's monomorphised variant (src/cpu/rates.rs).
+pub fn cpu_rates_variant(case: &Case) -> String {
+    let e = &case.effects;
+    format!(
+        "rates::<{}, PRESSURE={}, AV={}, VISC={}, SHIFT={}, SCALARS={}>",
+        case.kernel.name(),
+        e.pressure.is_some(),
+        e.artificial_viscosity.is_some(),
+        e.viscosity.is_some(),
+        e.particle_shifting.is_some(),
+        case.scalar_count()
+    )
+}
+
+/// Why the GPU path cannot run this scene yet, if it cannot.
+pub fn gpu_unsupported(case: &Case) -> Option<&'static str> {
+    let e = &case.effects;
+    (case.source.is_some() || case.open_top || e.buoyancy.is_some() || e.tracer.is_some())
+        .then_some("sources, the open top, buoyancy and tracers do not run on the GPU path yet")
+}
+
+/// The plan as `check --plan` prints it.
+pub fn report(case: &Case) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "plan for {}:", case.path.display());
+    let _ = writeln!(s, "stages per step:");
+    for (i, st) in case.stages().iter().enumerate() {
+        let _ = writeln!(s, "  {}. {st}", i + 1);
+    }
+    let _ = writeln!(s, "CPU rates pass: {}", cpu_rates_variant(case));
+    match gpu_unsupported(case) {
+        Some(why) => {
+            let _ = writeln!(s, "GPU: not available for this scene ({why})");
+        }
+        None => {
+            let constants: Vec<String> = rates_constants(case).iter().map(|(k, v)| format!("{k}={v}")).collect();
+            let _ = writeln!(s, "GPU rates shader overrides: {}", constants.join(", "));
+        }
+    }
+    let n = case.particle_count();
+    let cells = case.cell_count() as usize;
+    let mib = |b: usize| b as f64 / 1048576.0;
+    let cpu = cpu_arrays(case);
+    let _ = writeln!(s, "CPU per-particle arrays (f64 / f32 bytes):");
+    for a in &cpu {
+        let _ = writeln!(s, "  {:<70} {:>4} / {:>4}", a.name, a.bytes(8), a.bytes(4));
+    }
+    let (b64, b32) = (bytes_per_particle(&cpu, 8), bytes_per_particle(&cpu, 4));
+    let _ = writeln!(
+        s,
+        "  total {b64} / {b32} B per particle; {n} particles and {cells} cells: {:.1} / {:.1} MiB",
+        mib(case.memory_estimate(8)),
+        mib(case.memory_estimate(4))
+    );
+    if gpu_unsupported(case).is_none() {
+        let gpu = gpu_arrays(case);
+        let _ = writeln!(s, "GPU per-particle buffers (bytes):");
+        for a in &gpu {
+            let _ = writeln!(s, "  {:<70} {:>4}", a.name, a.bytes(4));
+        }
+        let g = bytes_per_particle(&gpu, 4);
+        let _ = writeln!(s, "  total {g} B per particle: {:.1} MiB with the grid", mib(n * g + 12 * cells));
+    }
+    s
+}

@@ -1,0 +1,77 @@
+//! The run plan follows from the effects: every shipped scene's stages, rates variant and arrays hold
+//! exactly its effects, and an effect switched on but zero gives the result of the scene without it.
+
+mod common;
+use common::*;
+use plumesph::plan::{cpu_arrays, cpu_rates_variant};
+use plumesph::scene::Case;
+use toml::Value;
+
+fn shipped_scenes() -> Vec<Case> {
+    let mut paths: Vec<_> = std::fs::read_dir(case_path(""))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    paths.iter().map(|p| Case::load(p).unwrap_or_else(|e| panic!("{e}"))).collect()
+}
+
+#[test]
+fn every_shipped_scene_plans_exactly_its_effects() {
+    let scenes = shipped_scenes();
+    assert!(scenes.len() >= 14, "expected the verification and free-shear-flow scenes");
+    for case in &scenes {
+        let name = case.path.display().to_string();
+        let stages = case.stages().join("\n");
+        let arrays: Vec<String> = cpu_arrays(case).iter().map(|a| a.name.clone()).collect();
+        let arrays = arrays.join("\n");
+        let variant = cpu_rates_variant(case);
+        let e = &case.effects;
+        let has = |text: &str, what: &str| text.contains(what);
+        assert_eq!(has(&stages, "buoyancy (b"), e.buoyancy.is_some(), "{name}: buoyancy stage");
+        assert_eq!(has(&arrays, "buoyancy:"), e.buoyancy.is_some(), "{name}: buoyancy storage");
+        assert_eq!(has(&arrays, "tracer:"), e.tracer.is_some(), "{name}: tracer storage");
+        assert_eq!(has(&stages, "inject"), case.source.is_some(), "{name}: inject stage");
+        assert_eq!(has(&stages, "remove"), case.open_top, "{name}: remove stage");
+        assert_eq!(has(&stages, "periodic wrap"), case.periodic.iter().any(|&p| p), "{name}: wrap");
+        assert_eq!(has(&stages, "shift ("), e.particle_shifting.is_some(), "{name}: shift stage");
+        assert_eq!(has(&arrays, "shifting gradients"), e.particle_shifting.is_some(), "{name}: shifting storage");
+        assert_eq!(has(&variant, "VISC=true"), e.viscosity.is_some(), "{name}: viscous term");
+        assert_eq!(has(&variant, &format!("SCALARS={}", case.scalar_count())), true, "{name}: scalars");
+        // A jet pays nothing for buoyancy.
+        if case.source.as_ref().is_some_and(|s| s.buoyancy == 0.0) && e.buoyancy.is_none() {
+            assert!(!has(&stages, "buoyancy") && !has(&arrays, "buoyancy"), "{name}");
+        }
+    }
+}
+
+#[test]
+fn buoyancy_switched_on_but_zero_changes_nothing() {
+    // The jet with [effects.buoyancy] (N = 0, b0 = 0): the buoyancy stage adds exact zeros, its
+    // diffusion of a zero field is zero, and the time-step limits are the same, so the run is the same
+    // bit for bit (the tracer only moves to the second scalar slot).
+    let dt = 3e-4;
+    let plain = variant("jet_2d_quick.toml", &[("time.dt", Value::Float(dt))]);
+    let mut table = toml::Table::new();
+    table.insert("stratification".into(), Value::Float(0.0));
+    let with =
+        variant("jet_2d_quick.toml", &[("time.dt", Value::Float(dt)), ("effects.buoyancy", Value::Table(table))]);
+    assert!(with.effects.buoyancy.is_some() && plain.effects.buoyancy.is_none());
+    let mut a: plumesph::cpu::Solver<f64, 2> = solver(&plain);
+    let mut b: plumesph::cpu::Solver<f64, 2> = solver(&with);
+    for _ in 0..300 {
+        a.advance(dt).unwrap();
+        b.advance(dt).unwrap();
+    }
+    assert_eq!(a.state.pos, b.state.pos);
+    assert_eq!(a.state.vel, b.state.vel);
+    assert_eq!(a.state.rho, b.state.rho);
+    let (ta, tb) = (a.scalars.tracer.unwrap(), b.scalars.tracer.unwrap());
+    let tracer = |s: &plumesph::cpu::Solver<f64, 2>, k: usize| -> Vec<f64> {
+        let ns = s.scalars.count();
+        (0..s.len()).map(|i| s.state.scalars[i * ns + k]).collect()
+    };
+    assert_eq!(tracer(&a, ta), tracer(&b, tb));
+    assert!(b.state.scalars.iter().skip(b.scalars.buoyancy.unwrap()).step_by(2).all(|&x| x == 0.0));
+}
