@@ -1,7 +1,8 @@
 // Stage `control` (CPU twin: `Solver::control_dt` in src/cpu/solver.rs): the reductions the time step
 // and the step guard need, so that the host reads back 20 bytes per step, never the particles:
 // max |u|^2 and max |a|^2 over fluid particles, max density, max |rho/rho0 - 1| over fluid, and the
-// lowest index of a particle holding a non-finite value (0xffffffff if none).
+// lowest index of a particle holding a non-finite value, and of a fluid particle outside the guard box
+// (Case::guard_box: through the base or a closed side) (0xffffffff if none).
 //#include common/dispatch.wgsl
 //#include common/particle.wgsl
 
@@ -10,6 +11,9 @@ struct ControlParams {
     rho0: vec4<f32>,
     // x: particle count, y: number of partial results (workgroups of pass 1)
     counts: vec4<u32>,
+    // The guard box fluid must stay in.
+    box_lo: vec4<f32>,
+    box_hi: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> params: ControlParams;
@@ -18,7 +22,8 @@ struct ControlParams {
 @group(0) @binding(3) var<storage, read> acc: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> kind: array<u32>;
 @group(0) @binding(5) var<storage, read_write> partial: array<vec4<f32>>;
-// [0] lowest non-finite particle index, set with atomicMin; the host resets it to 0xffffffff.
+// [0] lowest non-finite particle index, [1] lowest index of fluid outside the guard box, set with
+// atomicMin; the host resets both to 0xffffffff.
 @group(0) @binding(6) var<storage, read_write> bad: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read_write> result: array<vec4<f32>>;
 
@@ -53,6 +58,10 @@ fn partials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
         }
         m.z = v.w;
         if (kind[i] == FLUID) {
+            let x = pos[i].xyz;
+            if (any(x < params.box_lo.xyz) || any(x > params.box_hi.xyz)) {
+                atomicMin(&bad[1], i);
+            }
             m.x = dot(v.xyz, v.xyz);
             m.y = dot(a.xyz, a.xyz);
             m.w = abs(v.w * params.rho0.x - 1.0);

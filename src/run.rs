@@ -274,7 +274,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         if let Err(blow_up) = solver.advance(dt)? {
             progress.finish();
             let kept = output.as_ref().and_then(|o| o.last.as_ref());
-            bail!(
+            let message = format!(
                 "{}: the run stopped at step {} (t = {:.6e}): {blow_up}. The time step was {:.3e} ({}).\n\
                  Last good snapshot: {}",
                 case.path.display(),
@@ -284,6 +284,10 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
                 limit.name(),
                 kept.map_or("none written".to_string(), |p| p.display().to_string())
             );
+            if opts.write_output {
+                write_blow_up_report(&opts.out_dir, &blow_up, solver.step(), solver.time(), kept)?;
+            }
+            bail!("{message}\nReport: {}", opts.out_dir.join(BLOW_UP_REPORT).display());
         }
         if solver.time() >= next_snapshot - tolerance {
             if let Some(out) = output.as_mut() {
@@ -304,6 +308,25 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         wall_seconds: wall.elapsed().as_secs_f64(),
         last_snapshot: output.and_then(|o| o.last),
     })
+}
+
+/// The file a stopped run leaves in its output directory.
+pub const BLOW_UP_REPORT: &str = "blow_up.toml";
+
+/// A machine-readable record of why the run stopped (quantity, particle, step, time, last good
+/// snapshot), written atomically like the snapshots.
+fn write_blow_up_report(dir: &Path, b: &BlowUp, step: u64, time: f64, kept: Option<&PathBuf>) -> Result<()> {
+    let mut table = toml::Table::new();
+    table.insert("quantity".into(), toml::Value::String(b.quantity.to_string()));
+    table.insert("particle".into(), toml::Value::Integer(b.particle_id as i64));
+    table.insert("detail".into(), toml::Value::String(b.detail.clone()));
+    table.insert("step".into(), toml::Value::Integer(step as i64));
+    table.insert("time".into(), toml::Value::Float(time));
+    if let Some(p) = kept {
+        table.insert("last_good_snapshot".into(), toml::Value::String(p.display().to_string()));
+    }
+    let text = toml::to_string(&table)?;
+    crate::output::snapshot::write_atomic(&dir.join(BLOW_UP_REPORT), |tmp| Ok(std::fs::write(tmp, &text)?))
 }
 
 /// Progress: a bar on a terminal, a plain line every 10 s otherwise.

@@ -31,5 +31,47 @@ fn too_low_sound_speed_stops_with_a_report_and_keeps_the_last_snapshot() {
         .map(|(r, _)| (r / case.rho0 - 1.0).abs())
         .fold(0.0, f64::max);
     assert!(worst <= plumesph::cpu::solver::MAX_DENSITY_DEVIATION, "the kept snapshot is itself bad: {worst}");
+    // The report file says the same, machine-readably.
+    let report: toml::Table =
+        toml::from_str(&std::fs::read_to_string(dir.join(plumesph::run::BLOW_UP_REPORT)).unwrap()).unwrap();
+    assert_eq!(report["quantity"].as_str(), Some("density"));
+    assert_eq!(report["last_good_snapshot"].as_str(), Some(kept));
+    assert!(report["step"].as_integer().unwrap() > 0);
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The hydrostatic column with a fixed step and one fluid particle next to the base thrown down at
+/// 1000 m/s: one step carries it 0.2 m, through the 3-layer base (0.06 m) and out of the guard box.
+/// Without pressure and artificial viscosity nothing stops it in one step (the base would).
+fn thrown_through_the_base() -> (plumesph::scene::Case, plumesph::cpu::Particles<f32, 2>, u64) {
+    let path = case_path("hydrostatic_2d.toml");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for key in ["effects.pressure", "effects.artificial_viscosity"] {
+        text = plumesph::scene::remove_key(&text, key).unwrap();
+    }
+    let text = plumesph::scene::override_key(&text, "time.dt", toml::Value::Float(2e-4)).unwrap();
+    let case = plumesph::scene::Case::from_text(&path, &text).unwrap();
+    let mut p = plumesph::init::initial_particles::<f32, 2>(&case);
+    let i = (0..p.len()).find(|&i| p.kind[i] == plumesph::cpu::FLUID && p.pos[i][1] < 0.02).unwrap();
+    p.vel[i][1] = -1000.0;
+    let id = p.id[i];
+    (case, p, id)
+}
+
+#[test]
+fn fluid_through_the_base_stops_the_run_on_both_backends() {
+    let (case, p, id) = thrown_through_the_base();
+    let mut cpu = plumesph::cpu::Solver::<f32, 2>::new(&case, p.clone()).unwrap();
+    let b = cpu.advance(2e-4).expect_err("the CPU guard must stop it");
+    assert_eq!((b.quantity, b.particle_id), ("position", id), "{b}");
+    assert!(b.detail.contains("outside the domain"), "{b}");
+    let Ok(g) = plumesph::gpu::GpuContext::new(None) else {
+        eprintln!("GPU TEST DID NOT RUN: no adapter");
+        return;
+    };
+    let cpu = plumesph::cpu::Solver::<f32, 2>::new(&case, p).unwrap();
+    let mut gpu = plumesph::gpu::solver::GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
+    let b = gpu.advance(2e-4).unwrap().expect_err("the GPU guard must stop it");
+    assert_eq!(b.quantity, "position", "{b}");
+    assert!(b.detail.contains("outside the domain"), "{b}");
 }

@@ -361,7 +361,10 @@ fn control_reduction_matches_cpu() {
     let rho0 = 1000.0f32;
     let vec =
         |rng: &mut Rng, s: f32, w: f32| [s * (rng.unit() - 0.5), s * (rng.unit() - 0.5), s * (rng.unit() - 0.5), w];
-    let pos: Vec<[f32; 4]> = (0..n).map(|_| vec(&mut rng, 1.0, 1e-3)).collect();
+    let mut pos: Vec<[f32; 4]> = (0..n).map(|_| vec(&mut rng, 1.0, 1e-3)).collect();
+    // Two fluid particles outside the guard box: the guard reports the lower index.
+    pos[8][2] = -0.75;
+    pos[99_999][0] = 0.6;
     let mut vel: Vec<[f32; 4]> = (0..n)
         .map(|_| {
             let rho = rho0 * (1.0 + 0.02 * (rng.unit() - 0.5));
@@ -382,14 +385,17 @@ fn control_reduction_matches_cpu() {
             buffer("acc", bytemuck::cast_slice(&acc)),
             buffer("kind", bytemuck::cast_slice(&kind)),
         );
-        let stage =
-            GpuControl::new(g, n as u32, rho0, &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k }).unwrap();
+        // Positions lie in [-0.5, 0.5)^3; the guard box holds them, bar particles 8 and 99,999.
+        let guard = (vec![-0.5, -0.5, -0.5], vec![0.5, 0.5, 0.5]);
+        let stage = GpuControl::new(g, n as u32, rho0, &guard, &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k })
+            .unwrap();
         let mut encoder = g.device.create_command_encoder(&Default::default());
         stage.record(g, &mut encoder);
         g.queue.submit([encoder.finish()]);
         stage.read(g).unwrap()
     };
     let got = run(&vel);
+    assert_eq!(got.outside, Some(8), "the lowest index of fluid outside the guard box");
     let dot3 = |v: &[f32; 4]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
     let fluid = |i: &usize| kind[*i] == 0;
     let max = |it: &mut dyn Iterator<Item = f32>| it.fold(0.0f32, f32::max);

@@ -14,7 +14,7 @@ use super::scatter::{gather, gather_one, gather_strided, scatter_order};
 use super::shift::shift;
 use crate::kernel::Kernel;
 use crate::output::{Field, Snapshot};
-use crate::real::{Real, dot};
+use crate::real::{Real, Vector, dot};
 use crate::scene::{Case, DtLimit};
 use rayon::prelude::*;
 
@@ -37,6 +37,8 @@ pub struct Solver<T: Real, const D: usize> {
     /// Height of the open top (fluid at or above it is removed).
     open_top: Option<T>,
     keep: Vec<bool>,
+    /// The box fluid must stay in ([`Case::guard_box`]).
+    guard_box: (Vector<T, D>, Vector<T, D>),
     /// Particles injected and removed since t = 0, and the id the next injected particle gets.
     pub injected: u64,
     pub removed: u64,
@@ -200,6 +202,10 @@ impl<T: Real, const D: usize> Solver<T, D> {
             inflow: Inflow::new(case, scalars),
             open_top: case.open_top.then(|| T::from_f64(case.hi[D - 1])),
             keep: Vec::new(),
+            guard_box: {
+                let (lo, hi) = case.guard_box();
+                (std::array::from_fn(|k| T::from_f64(lo[k])), std::array::from_fn(|k| T::from_f64(hi[k])))
+            },
             injected: 0,
             removed: 0,
             next_id: 0,
@@ -332,6 +338,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
     fn control_dt(&mut self) -> Result<(), BlowUp> {
         let s = &self.state;
         let inv_rho0 = 1.0 / self.case.rho0;
+        let (box_lo, box_hi) = &self.guard_box;
         let (v2, a2, rho_max, (dev, dev_i), bad) = (0..s.len())
             .into_par_iter()
             .with_min_len(4096)
@@ -339,9 +346,13 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 let v2 = dot(&s.vel[i], &s.vel[i]);
                 let a2 = dot(&self.rates.acc[i], &self.rates.acc[i]);
                 let rho = s.rho[i].to_f64();
-                let finite =
-                    v2.is_finite() && a2.is_finite() && rho.is_finite() && s.pos[i].iter().all(|x| x.is_finite());
                 let fluid = s.kind[i] == FLUID;
+                let inside = !fluid || (0..D).all(|k| s.pos[i][k] >= box_lo[k] && s.pos[i][k] <= box_hi[k]);
+                let finite = v2.is_finite()
+                    && a2.is_finite()
+                    && rho.is_finite()
+                    && s.pos[i].iter().all(|x| x.is_finite())
+                    && inside;
                 // Inflow particles move too: their speed enters the acoustic limit.
                 let (v2, a2) = if s.kind[i] != FIXED { (v2.to_f64(), a2.to_f64()) } else { (0.0, 0.0) };
                 let dev = if fluid { (rho * inv_rho0 - 1.0).abs() } else { 0.0 };
@@ -352,6 +363,19 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 |a, b| (a.0.max(b.0), a.1.max(b.1), a.2.max(b.2), if b.3.0 > a.3.0 { b.3 } else { a.3 }, a.4.or(b.4)),
             );
         if let Some(i) = bad {
+            let x = &s.pos[i];
+            if x.iter().all(|c| c.is_finite()) && (0..D).any(|k| x[k] < box_lo[k] || x[k] > box_hi[k]) {
+                return Err(BlowUp {
+                    quantity: "position",
+                    particle_id: s.id[i],
+                    detail: format!(
+                        "{:?} outside the domain and its base (the guard box is {:?} to {:?}): it went through the base or a closed side; lower the time step (cfl) or raise the sound speed",
+                        x.map(|c| c.to_f64()),
+                        box_lo.iter().map(|v| v.to_f64()).collect::<Vec<_>>(),
+                        box_hi.iter().map(|v| v.to_f64()).collect::<Vec<_>>()
+                    ),
+                });
+            }
             let quantity = if !s.pos[i].iter().all(|x| x.is_finite()) {
                 "position"
             } else if !s.rho[i].is_finite() {

@@ -15,12 +15,16 @@ pub struct ControlResult {
     pub max_density_deviation: f32,
     /// Lowest index (in the current order) of a particle with a non-finite value.
     pub non_finite: Option<u32>,
+    /// Lowest index of a fluid particle outside the guard box.
+    pub outside: Option<u32>,
 }
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
 struct ControlUniform {
     rho0: Vec4,
     counts: UVec4,
+    box_lo: Vec4,
+    box_hi: Vec4,
 }
 
 pub struct GpuControl {
@@ -28,7 +32,7 @@ pub struct GpuControl {
     finish: Dispatch,
     bad: wgpu::Buffer,
     result: wgpu::Buffer,
-    /// Mappable copy of result (16 bytes) and bad (4), filled by the step's own commands, so a step
+    /// Mappable copy of result (16 bytes) and bad (8), filled by the step's own commands, so a step
     /// reads back with one map and allocates nothing.
     staging: wgpu::Buffer,
     _buffers: [wgpu::Buffer; 2],
@@ -43,14 +47,28 @@ pub struct ControlBuffers<'a> {
 }
 
 impl GpuControl {
-    pub fn new(ctx: &GpuContext, n: u32, rho0: f32, b: &ControlBuffers<'_>) -> Result<GpuControl> {
+    /// `guard_box`: the box fluid must stay in (`Case::guard_box`).
+    pub fn new(
+        ctx: &GpuContext,
+        n: u32,
+        rho0: f32,
+        guard_box: &(Vec<f64>, Vec<f64>),
+        b: &ControlBuffers<'_>,
+    ) -> Result<GpuControl> {
+        let (lo, hi) = guard_box;
+        let corner =
+            |v: &[f64], fill: f32| Vec4::from_array(std::array::from_fn(|k| v.get(k).map_or(fill, |&x| x as f32)));
         let groups = dispatch_size(n, 256, ctx.limits.max_compute_workgroups_per_dimension);
         let blocks = n.div_ceil(256).max(1);
-        let uniform =
-            ControlUniform { rho0: Vec4::new(1.0 / rho0, 0.0, 0.0, 0.0), counts: UVec4::new(n, blocks, 0, 0) };
+        let uniform = ControlUniform {
+            rho0: Vec4::new(1.0 / rho0, 0.0, 0.0, 0.0),
+            counts: UVec4::new(n, blocks, 0, 0),
+            box_lo: corner(lo, -1e30),
+            box_hi: corner(hi, 1e30),
+        };
         let params = ctx.uniform("control params", &uniform);
         let partial = ctx.storage_buffer("control partials", blocks as u64 * 16);
-        let bad = ctx.storage_buffer("control non-finite", 4);
+        let bad = ctx.storage_buffer("control guard indices", 8);
         let result = ctx.storage_buffer("control result", 16);
         let partials = Dispatch::entry(
             ctx,
@@ -78,27 +96,31 @@ impl GpuControl {
     }
 
     pub fn record(&self, ctx: &GpuContext, encoder: &mut wgpu::CommandEncoder) {
-        ctx.queue.write_buffer(&self.bad, 0, bytemuck::bytes_of(&u32::MAX));
+        ctx.queue.write_buffer(&self.bad, 0, bytemuck::cast_slice(&[u32::MAX; 2]));
         let mut pass =
             encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("control"), timestamp_writes: None });
         self.partials.record(&mut pass);
         self.finish.record(&mut pass);
         drop(pass);
         encoder.copy_buffer_to_buffer(&self.result, 0, &self.staging, 0, 16);
-        encoder.copy_buffer_to_buffer(&self.bad, 0, &self.staging, 16, 4);
+        encoder.copy_buffer_to_buffer(&self.bad, 0, &self.staging, 16, 8);
     }
 
-    /// Reads the 20 bytes of the result (waits for the step's commands).
+    /// Reads the 24 bytes of the result (waits for the step's commands).
     pub fn read(&self, ctx: &GpuContext) -> Result<ControlResult> {
-        let bytes = ctx.map_read(&self.staging, 20)?;
+        let bytes = ctx.map_read(&self.staging, 24)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes[..16]);
-        let bad = u32::from_le_bytes([bytes[16], bytes[17], bytes[18], bytes[19]]);
+        let index = |at: usize| {
+            let i = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+            (i != u32::MAX).then_some(i)
+        };
         Ok(ControlResult {
             max_speed_sq: r[0],
             max_accel_sq: r[1],
             max_density: r[2],
             max_density_deviation: r[3],
-            non_finite: (bad != u32::MAX).then_some(bad),
+            non_finite: index(16),
+            outside: index(20),
         })
     }
 }

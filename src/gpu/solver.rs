@@ -156,6 +156,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             ctx,
             n,
             case.rho0 as f32,
+            &case.guard_box(),
             &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind },
         )?;
         Ok(GpuSolver {
@@ -216,6 +217,16 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     fn apply_control(&mut self, c: ControlResult) -> Result<(), BlowUp> {
+        if let Some(i) = c.outside {
+            let (lo, hi) = self.case.guard_box();
+            return Err(BlowUp {
+                quantity: "position",
+                particle_id: i as u64,
+                detail: format!(
+                    "outside the domain and its base (index in GPU order; the guard box is {lo:?} to {hi:?}): it went through the base or a closed side; lower the time step (cfl) or raise the sound speed"
+                ),
+            });
+        }
         if let Some(i) = c.non_finite {
             return Err(BlowUp {
                 quantity: "a value",

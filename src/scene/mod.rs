@@ -274,6 +274,16 @@ impl Case {
         (speed, accel)
     }
 
+    /// The box fluid must stay in (the step guard): the grid (domain and base) widened by one kernel
+    /// support on non-periodic axes; unbounded on periodic ones (positions wrap). Fluid beyond it went
+    /// through the base or out of a closed side.
+    pub fn guard_box(&self) -> (Vec<f64>, Vec<f64>) {
+        let lo = self.grid_lo();
+        (0..self.dimension)
+            .map(|k| if self.periodic[k] { (-1e30, 1e30) } else { (lo[k] - 2.0 * self.h, self.hi[k] + 2.0 * self.h) })
+            .unzip()
+    }
+
     /// Fixed-particle layers below the domain: the base, and the inflow buffer inside it.
     pub fn base_depth(&self) -> f64 {
         self.base_layers as f64 * self.dx
