@@ -1,6 +1,7 @@
 //! plumesph: weakly compressible SPH for free shear flows (jets, plumes, stratified plumes), with a CPU
 //! reference solver built from the same stages the GPU path runs.
 
+pub mod analyse;
 pub mod check;
 pub mod cpu;
 pub mod gpu;
@@ -10,4 +11,5 @@ pub mod output;
 pub mod real;
 pub mod run;
 pub mod scene;
+pub mod validate;
 pub mod verify;

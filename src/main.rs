@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use plumesph::analyse::AnalyseOptions;
 use plumesph::run::{Precision, RunOptions, run};
 use plumesph::scene::Case;
 use std::path::PathBuf;
@@ -81,6 +82,53 @@ enum Command {
         /// The scene file.
         case: PathBuf,
     },
+    /// Analyse a jet or plume run: time-averaged fluxes Q, M, F, centreline velocity and widths against
+    /// height, alpha and spreading rates fitted over the self-similar range, rise and spreading heights
+    /// of a stratified plume; CSV, HDF5 and PNG plots in RUN_DIR/analysis (docs/validation.md).
+    Analyse {
+        /// The run's output directory (`plumesph run CASE --out RUN_DIR`).
+        run_dir: PathBuf,
+        /// Start of the averaging window [default: half the last snapshot's time].
+        #[arg(long)]
+        from: Option<f64>,
+        /// End of the averaging window [default: the last snapshot].
+        #[arg(long)]
+        to: Option<f64>,
+        /// Output directory [default: RUN_DIR/analysis].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Times of the particle pictures, e.g. 4,8,16 (the nearest snapshots) [default: the middle and
+        /// the last snapshot].
+        #[arg(long, value_delimiter = ',')]
+        pictures: Option<Vec<f64>>,
+        /// Heights above the source of the fit range, z0,z1 [default: 5 source widths to 80 % of the
+        /// domain height, or of z_max in a stratified scene].
+        #[arg(long, value_delimiter = ',')]
+        fit_range: Option<Vec<f64>>,
+        /// Write the CSV and HDF5 files only, no PNGs.
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Run the quick 2-D jet, plume and stratified plume scenes on the CPU, analyse them and check them
+    /// against theory and the literature; prints the table, writes OUT/validation.md, exits non-zero if
+    /// a check fails.
+    Validate {
+        /// Directory holding the scenes.
+        #[arg(long, default_value = "cases")]
+        cases: PathBuf,
+        /// Output directory: OUT/<scene> per run.
+        #[arg(long, default_value = "runs/validate")]
+        out: PathBuf,
+        /// End time overriding the scenes' (quicker, less converged).
+        #[arg(long)]
+        until: Option<f64>,
+        /// Analyse finished runs already in OUT instead of running them again.
+        #[arg(long)]
+        reuse: bool,
+        /// Worker threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -118,10 +166,18 @@ fn main_inner() -> Result<()> {
             opts.precision_default = precision.is_none();
             opts.progress = true;
             opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
+            let out = opts.out_dir.clone();
             let summary = run(&scene, &opts)?;
             println!("{summary}");
             if let Some(last) = summary.last_snapshot {
                 println!("last snapshot: {}", last.display());
+            }
+            if scene.source.is_some() {
+                // The run succeeded whatever the analysis says: a failure is a warning.
+                match plumesph::analyse::analyse(&out, &AnalyseOptions::default()) {
+                    Ok(a) => print!("analysis in {}:\n{a}", out.join("analysis").display()),
+                    Err(e) => eprintln!("warning: the analysis failed: {e:#}"),
+                }
             }
             Ok(())
         }
@@ -177,6 +233,43 @@ fn main_inner() -> Result<()> {
             let scene = Case::load(&case)?;
             print!("{}", plumesph::check::report(&scene));
             Ok(())
+        }
+        Command::Analyse { run_dir, from, to, out, pictures, fit_range, no_plots } => {
+            let fit_range = match fit_range.as_deref() {
+                None => None,
+                Some([z0, z1]) => Some((*z0, *z1)),
+                Some(v) => anyhow::bail!("--fit-range takes two heights z0,z1, not {}", v.len()),
+            };
+            let opts =
+                AnalyseOptions { from, to, out_dir: out, pictures, fit_range, plots: !no_plots, ..Default::default() };
+            let summary = plumesph::analyse::analyse(&run_dir, &opts)?;
+            print!("{summary}");
+            println!(
+                "wrote {} files to {}",
+                summary.files.len(),
+                opts.out_dir.unwrap_or_else(|| run_dir.join("analysis")).display()
+            );
+            Ok(())
+        }
+        Command::Validate { cases, out, until, reuse, threads } => {
+            if let Some(u) = until {
+                anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
+            }
+            set_threads(threads)?;
+            let opts = plumesph::validate::ValidateOptions { cases, out: out.clone(), until, reuse, progress: true };
+            let report = plumesph::validate::validate(&opts)?;
+            print!("{}", report.markdown());
+            println!("table written to {}", out.join("validation.md").display());
+            let failed = report.failed();
+            if failed.is_empty() {
+                return Ok(());
+            }
+            let mut scenes: Vec<&str> = failed.iter().map(|c| c.scene).collect();
+            scenes.dedup();
+            for s in &scenes {
+                eprintln!("{s}: reproduce with: {}", report.command(s).unwrap_or("?"));
+            }
+            anyhow::bail!("{} check(s) failed ({})", failed.len(), scenes.join(", "))
         }
     }
 }

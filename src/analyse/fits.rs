@@ -1,0 +1,143 @@
+//! Least-squares fits over the self-similar range: the entrainment coefficient, spreading rates, power
+//! laws and the constancy of the fluxes that theory holds constant.
+
+use super::Profiles;
+
+/// What the fits give; NaN where the range holds fewer than [`MIN_POINTS`] usable bands.
+pub(crate) struct Fit {
+    pub points: usize,
+    pub alpha: f64,
+    pub spreading_top_hat: f64,
+    pub spreading_half: f64,
+    pub virtual_origin: f64,
+    pub exponent_q: f64,
+    pub exponent_m: f64,
+    pub exponent_f: f64,
+    pub exponent_wc: f64,
+    /// (mean, max |value/mean - 1|) over the range.
+    pub m: (f64, f64),
+    pub f: (f64, f64),
+    pub c: (f64, f64),
+    pub q_ratio: f64,
+    pub wc_ratio: f64,
+}
+
+/// A line needs two points; three make its slope mean something.
+const MIN_POINTS: usize = 3;
+
+pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
+    // Bands in the range with a jet in them (upward flow on the axis, positive fluxes).
+    let idx: Vec<usize> =
+        (0..p.z.len()).filter(|&j| p.z[j] >= z0 && p.z[j] <= z1 && p.q[j] > 0.0 && p.m[j] > 0.0).collect();
+    let pick = |v: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        idx.iter().filter(|&&j| v[j].is_finite()).map(|&j| (p.z[j], v[j])).unzip()
+    };
+    let (z, q) = pick(&p.q);
+    let (_, m) = pick(&p.m);
+    let (zb, b) = pick(&p.b_top_hat);
+    let (zh, bh) = pick(&p.b_half);
+    let (zw, wc) = pick(&p.w_c);
+    let (zf, f) = pick(&p.f);
+    let (_, c) = pick(&p.c);
+    let top_hat_line = linear(&zb, &b);
+    let ratio = |v: &[f64]| if v.len() >= 2 { v[v.len() - 1] / v[0] } else { f64::NAN };
+    Fit {
+        points: z.len(),
+        alpha: entrainment(&z, &q, &m, dimension),
+        spreading_top_hat: top_hat_line.map_or(f64::NAN, |(_, s)| s),
+        spreading_half: linear(&zh, &bh).map_or(f64::NAN, |(_, s)| s),
+        virtual_origin: top_hat_line.map_or(f64::NAN, |(a, s)| -a / s),
+        exponent_q: power_exponent(&z, &q),
+        exponent_m: power_exponent(&z, &m),
+        exponent_f: power_exponent(&zf, &f),
+        exponent_wc: power_exponent(&zw, &wc),
+        m: deviation(&m),
+        f: deviation(&f),
+        c: deviation(&c),
+        q_ratio: ratio(&q),
+        wc_ratio: ratio(&wc),
+    }
+}
+
+/// Least-squares line y = a + b x: Some((a, b)) from at least [`MIN_POINTS`] points.
+pub(crate) fn linear(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    let n = x.len();
+    if n < MIN_POINTS || y.len() != n {
+        return None;
+    }
+    let (mx, my) = (x.iter().sum::<f64>() / n as f64, y.iter().sum::<f64>() / n as f64);
+    let sxx: f64 = x.iter().map(|x| (x - mx) * (x - mx)).sum();
+    let sxy: f64 = x.iter().zip(y).map(|(x, y)| (x - mx) * (y - my)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let b = sxy / sxx;
+    Some((my - b * mx, b))
+}
+
+/// Exponent n of y ~ z^n (a line through ln z, ln y; origin at the source): NaN unless every y > 0.
+pub(crate) fn power_exponent(z: &[f64], y: &[f64]) -> f64 {
+    if !z.iter().chain(y).all(|&v| v > 0.0) {
+        return f64::NAN;
+    }
+    let lz: Vec<f64> = z.iter().map(|z| z.ln()).collect();
+    let ly: Vec<f64> = y.iter().map(|y| y.ln()).collect();
+    linear(&lz, &ly).map_or(f64::NAN, |(_, n)| n)
+}
+
+/// Mean and the largest |y/mean - 1|.
+pub(crate) fn deviation(y: &[f64]) -> (f64, f64) {
+    if y.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = y.iter().sum::<f64>() / y.len() as f64;
+    if mean == 0.0 || mean.is_nan() {
+        return (mean, f64::NAN); // a flux that is zero throughout (F of a jet) has no relative variation
+    }
+    (mean, y.iter().map(|v| (v / mean - 1.0).abs()).fold(0.0, f64::max))
+}
+
+/// The top-hat entrainment coefficient from the MTT volume equation dQ/dz = 2 alpha g(z), with
+/// g = M^(1/2) (round) or M/Q (planar). Fitted in integral form, Q(z) = Q(z0) + alpha G(z) with
+/// G(z) = integral from z0 of 2 g (trapezoidal rule over the bands), by least squares on the line
+/// Q = a + alpha G: integrating avoids differentiating noisy profiles, and holds for jets, plumes and
+/// anything between (the law does not assume a power law).
+pub(crate) fn entrainment(z: &[f64], q: &[f64], m: &[f64], dimension: usize) -> f64 {
+    if z.len() < MIN_POINTS {
+        return f64::NAN;
+    }
+    let g: Vec<f64> = (0..z.len()).map(|i| 2.0 * if dimension == 2 { m[i] / q[i] } else { m[i].sqrt() }).collect();
+    let mut integral = vec![0.0; z.len()];
+    for i in 1..z.len() {
+        integral[i] = integral[i - 1] + 0.5 * (g[i] + g[i - 1]) * (z[i] - z[i - 1]);
+    }
+    linear(&integral, q).map_or(f64::NAN, |(_, alpha)| alpha)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn entrainment_of_an_exact_planar_jet() {
+        // Q = 2 (alpha M z)^(1/2) with M constant solves dQ/dz = 2 alpha M/Q exactly; on 40 points the
+        // trapezoidal rule errs by O(dz^2 Q'''), far below 1e-3 here.
+        let (alpha, m0) = (0.1, 0.05);
+        let z: Vec<f64> = (0..40).map(|i| 0.3 + 0.02 * i as f64).collect();
+        let q: Vec<f64> = z.iter().map(|z| 2.0 * (alpha * m0 * z).sqrt()).collect();
+        let m = vec![m0; z.len()];
+        assert!((entrainment(&z, &q, &m, 2) / alpha - 1.0).abs() < 1e-3);
+        assert!((power_exponent(&z, &q) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn entrainment_of_an_exact_round_plume() {
+        // MTT round plume (REFERENCE.md): M = (9 alpha F/10)^(2/3) z^(4/3), Q = (6 alpha/5)(9 alpha/10)^(1/3)
+        // F^(1/3) z^(5/3).
+        let (alpha, f): (f64, f64) = (0.12, 0.01);
+        let z: Vec<f64> = (0..40).map(|i| 0.3 + 0.02 * i as f64).collect();
+        let m: Vec<f64> = z.iter().map(|z| (0.9 * alpha * f).powf(2.0 / 3.0) * z.powf(4.0 / 3.0)).collect();
+        let q: Vec<f64> = z.iter().map(|z| 1.2 * alpha * (0.9 * alpha).cbrt() * f.cbrt() * z.powf(5.0 / 3.0)).collect();
+        assert!((entrainment(&z, &q, &m, 3) / alpha - 1.0).abs() < 1e-3);
+    }
+}

@@ -1,0 +1,425 @@
+//! `plumesph analyse RUN_DIR`: time-averaged, horizontally integrated profiles of a jet or plume run
+//! (volume, momentum and buoyancy fluxes, centreline velocity, widths), the entrainment coefficient and
+//! spreading rate fitted over the self-similar range, the rise and spreading heights of a plume in a
+//! stratified ambient, and CSV, HDF5 and PNG output. Definitions: docs/validation.md.
+//!
+//! The run is read one snapshot at a time (a 3-D run does not fit in memory whole): each snapshot adds
+//! its fluid particles to the (height, radius) bins when it lies in the averaging window, and gives a
+//! few per-snapshot numbers (the top of the tracer, the intrusion's extent) for the time series.
+
+mod fits;
+mod output;
+mod pictures;
+mod plots;
+mod profiles;
+mod run_dir;
+mod stratified;
+pub mod theory;
+
+pub use profiles::Profiles;
+pub use stratified::FrameStats;
+
+use crate::scene::Case;
+use anyhow::{Context, Result, bail, ensure};
+use profiles::{Bins, Geometry};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// What to analyse and where to write it.
+#[derive(Clone, Debug)]
+pub struct AnalyseOptions {
+    /// Start of the averaging window [default: half the time of the last snapshot].
+    pub from: Option<f64>,
+    /// End of the averaging window [default: the last snapshot].
+    pub to: Option<f64>,
+    /// Output directory [default: RUN_DIR/analysis].
+    pub out_dir: Option<PathBuf>,
+    /// Times of the particle pictures (the nearest snapshot to each) [default: the middle and the last].
+    pub pictures: Option<Vec<f64>>,
+    /// Heights above the source (z0, z1) of the self-similar range the fits use [default: 5 source
+    /// widths to 80 % of the height, or of z_max in a stratified scene].
+    pub fit_range: Option<(f64, f64)>,
+    /// Draw the PNG plots and pictures (tests switch them off for speed).
+    pub plots: bool,
+    /// Thickness of the height bands, in particle spacings.
+    pub band: f64,
+    /// Width of the radial bins, in particle spacings.
+    pub radial_bin: f64,
+}
+
+impl Default for AnalyseOptions {
+    fn default() -> Self {
+        // Bands of 2 dx hold two lattice rows: thin enough to resolve the growth of b over the fit range
+        // (b changes by 4 alpha 2 dx = 0.8 dx per band in a planar jet), thick enough that each bin
+        // averages a few particles per snapshot. Radial bins of dx resolve a half-width of a few dx.
+        AnalyseOptions {
+            from: None,
+            to: None,
+            out_dir: None,
+            pictures: None,
+            fit_range: None,
+            plots: true,
+            band: 2.0,
+            radial_bin: 1.0,
+        }
+    }
+}
+
+/// The flow a scene makes, from its source and ambient.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FlowKind {
+    /// No source buoyancy: a pure (momentum-driven) jet.
+    Jet,
+    /// Source buoyancy in a uniform ambient: a (forced) plume.
+    Plume,
+    /// Source buoyancy in a linearly stratified ambient (N > 0).
+    StratifiedPlume,
+}
+
+impl FlowKind {
+    pub fn of(case: &Case) -> Option<FlowKind> {
+        let src = case.source.as_ref()?;
+        let n = case.effects.buoyancy.as_ref().map_or(0.0, |b| b.stratification);
+        Some(if src.buoyancy == 0.0 {
+            FlowKind::Jet
+        } else if n > 0.0 {
+            FlowKind::StratifiedPlume
+        } else {
+            FlowKind::Plume
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FlowKind::Jet => "jet",
+            FlowKind::Plume => "plume",
+            FlowKind::StratifiedPlume => "stratified plume",
+        }
+    }
+}
+
+/// The numbers `analyse` measures. A value that could not be measured (too few points in the fit
+/// range, no tracer field, ...) is NaN; [`Summary::rows`] says what each one is.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    pub kind: FlowKind,
+    pub dimension: usize,
+    /// The scene the run was made from (its text is in every snapshot).
+    pub case: Case,
+    pub snapshots: usize,
+    /// The averaging window actually used: first and last snapshot time in it, and their count.
+    pub window: (f64, f64),
+    pub window_snapshots: usize,
+    /// Source scales (top-hat, no pi): area A, Q0 = A w0, M0 = A w0^2, F0 = A w0 b0.
+    pub source_width: f64,
+    pub q0: f64,
+    pub m0: f64,
+    pub f0: f64,
+    /// Buoyancy frequency N of the ambient (0 uniform).
+    pub stratification: f64,
+    /// The alpha the scene's eddy viscosity was derived from.
+    pub alpha_scene: f64,
+    /// Heights above the source of the fit range, and the number of height bands in it.
+    pub fit_range: (f64, f64),
+    pub fit_points: usize,
+    /// Top-hat entrainment coefficient: round dQ/dz = 2 alpha M^(1/2), planar dQ/dz = 2 alpha M/Q.
+    pub alpha: f64,
+    /// d b/dz of the top-hat width (round b = Q/M^(1/2), planar b = Q^2/M).
+    pub spreading_top_hat: f64,
+    /// d b_1/2/dz of the velocity half-width.
+    pub spreading_half: f64,
+    /// Height above the source where the fitted top-hat width is zero (the virtual origin).
+    pub virtual_origin: f64,
+    /// Exponents of power laws z^n fitted to Q, M, F and w_c over the fit range (origin at the source).
+    pub exponent_q: f64,
+    pub exponent_m: f64,
+    pub exponent_f: f64,
+    pub exponent_wc: f64,
+    /// Mean of M over the fit range and the largest |M/mean - 1| there; the same for F and for the
+    /// tracer flux C = integral of w c dA (Q0 where the tracer is conserved).
+    pub m_mean: f64,
+    pub m_deviation: f64,
+    pub f_mean: f64,
+    pub f_deviation: f64,
+    pub c_mean: f64,
+    pub c_deviation: f64,
+    /// Q at the top of the fit range over Q at its bottom.
+    pub q_ratio: f64,
+    /// w_c at the top of the fit range over w_c at its bottom.
+    pub wc_ratio: f64,
+    /// Time the marked fluid's top first reached the top of the fit range: a window starting earlier
+    /// averages the starting jet or plume, not the established one.
+    pub front_arrival: f64,
+    /// Stratified scenes: the highest rise of the tracer over the run (the 5th-highest marked particle
+    /// of each snapshot), its mean over the window, the rise height of the time-averaged momentum flux
+    /// (where M first falls below 5 % of its largest value, above it), the spreading height, and MTT
+    /// theory with `alpha_theory` (the measured alpha where it is positive, else the scene's) and F0.
+    pub z_max: f64,
+    pub z_top_window: f64,
+    pub z_m: f64,
+    pub z_n: f64,
+    pub alpha_theory: f64,
+    pub z_max_theory: f64,
+    pub z_n_theory: f64,
+    /// Files written (CSV, HDF5, PNG).
+    pub files: Vec<PathBuf>,
+}
+
+/// One line of the summary: name, value, unit, meaning.
+pub struct Row {
+    pub name: &'static str,
+    pub value: f64,
+    pub unit: &'static str,
+    pub meaning: &'static str,
+}
+
+impl Summary {
+    /// The summary as named rows (summary.csv, analysis.h5 attributes and the printed report).
+    pub fn rows(&self) -> Vec<Row> {
+        let row = |name, value, unit, meaning| Row { name, value, unit, meaning };
+        let (flux, length) = if self.dimension == 2 { ("m^2/s", "m") } else { ("m^3/s", "m") };
+        let mut rows = vec![
+            row("window_start", self.window.0, "s", "time of the first snapshot averaged"),
+            row("window_end", self.window.1, "s", "time of the last snapshot averaged"),
+            row("window_snapshots", self.window_snapshots as f64, "", "snapshots averaged"),
+            row("source_width", self.source_width, length, "slot width or disc diameter W"),
+            row("Q0", self.q0, flux, "source volume flux A w0 (top-hat, no pi)"),
+            row("M0", self.m0, "", "source momentum flux A w0^2"),
+            row("F0", self.f0, "", "source buoyancy flux A w0 b0"),
+            row("N", self.stratification, "1/s", "buoyancy frequency of the ambient"),
+            row("alpha_scene", self.alpha_scene, "", "alpha the eddy viscosity was derived from"),
+            row("fit_z0", self.fit_range.0, length, "bottom of the fit range (height above the source)"),
+            row("fit_z1", self.fit_range.1, length, "top of the fit range"),
+            row("fit_points", self.fit_points as f64, "", "height bands in the fit range"),
+            row("alpha", self.alpha, "", "top-hat entrainment coefficient fitted over the range"),
+            row("db_dz", self.spreading_top_hat, "", "spreading rate of the top-hat width"),
+            row("db_half_dz", self.spreading_half, "", "spreading rate of the velocity half-width"),
+            row("virtual_origin", self.virtual_origin, length, "height where the fitted top-hat width is 0"),
+            row("exponent_Q", self.exponent_q, "", "fitted n in Q ~ z^n"),
+            row("exponent_M", self.exponent_m, "", "fitted n in M ~ z^n"),
+            row("exponent_F", self.exponent_f, "", "fitted n in F ~ z^n"),
+            row("exponent_wc", self.exponent_wc, "", "fitted n in w_c ~ z^n"),
+            row("M_mean", self.m_mean, "", "mean momentum flux over the fit range"),
+            row("M_deviation", self.m_deviation, "", "max |M/mean - 1| over the fit range"),
+            row("F_mean", self.f_mean, "", "mean buoyancy flux over the fit range"),
+            row("F_deviation", self.f_deviation, "", "max |F/mean - 1| over the fit range"),
+            row("C_mean", self.c_mean, flux, "mean tracer flux over the fit range (Q0 if conserved)"),
+            row("C_deviation", self.c_deviation, "", "max |C/mean - 1| over the fit range"),
+            row("Q_ratio", self.q_ratio, "", "Q(top of range)/Q(bottom)"),
+            row("wc_ratio", self.wc_ratio, "", "w_c(top of range)/w_c(bottom)"),
+            row("front_arrival", self.front_arrival, "s", "time the marked fluid first reached the fit range's top"),
+        ];
+        if self.kind == FlowKind::StratifiedPlume {
+            rows.extend([
+                row("z_max", self.z_max, length, "highest rise of the tracer over the run"),
+                row("z_top_window", self.z_top_window, length, "mean top of the tracer over the window"),
+                row("z_M", self.z_m, length, "rise height of the mean momentum flux (5 % of its peak)"),
+                row("z_n", self.z_n, length, "tracer centroid height of the intrusion over the window"),
+                row("z_n_over_z_max", self.z_n / self.z_max, "", "spreading over rise height"),
+                row(
+                    "alpha_theory",
+                    self.alpha_theory,
+                    "",
+                    "alpha of the MTT heights (measured if > 0, else the scene's)",
+                ),
+                row("z_max_theory", self.z_max_theory, length, "MTT z_max for alpha_theory and F0"),
+                row("z_n_theory", self.z_n_theory, length, "MTT z_n for alpha_theory and F0"),
+            ]);
+        }
+        rows
+    }
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "{}-D {} ({}), {} snapshots, averaged over t = {:.3}..{:.3} ({} snapshots)",
+            self.dimension,
+            self.kind.name(),
+            self.case.path.display(),
+            self.snapshots,
+            self.window.0,
+            self.window.1,
+            self.window_snapshots
+        )?;
+        for r in self.rows().iter().skip(3) {
+            writeln!(f, "  {:<16} {:>12.5} {:<6} {}", r.name, r.value, r.unit, r.meaning)?;
+        }
+        Ok(())
+    }
+}
+
+/// Analyses the run in `run_dir` and writes profiles.csv, summary.csv, timeseries.csv, analysis.h5 and
+/// (with `options.plots`) PNG plots and pictures to the output directory.
+pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
+    ensure!(options.band > 0.0 && options.radial_bin > 0.0, "the band and radial bin widths must be > 0");
+    let run = run_dir::RunDir::open(run_dir)?;
+    let case = &run.case;
+    let kind = FlowKind::of(case).expect("RunDir::open refuses a scene without a source");
+    let last = run.entries.last().expect("RunDir::open refuses an empty directory").time;
+    let from = options.from.unwrap_or(0.5 * last);
+    let to = options.to.unwrap_or(f64::INFINITY);
+    ensure!(from <= to, "--from {from} is after --to {to}");
+
+    let out_dir = options.out_dir.clone().unwrap_or_else(|| run_dir.join("analysis"));
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("cannot create the analysis directory {}", out_dir.display()))?;
+    let mut files = Vec::new();
+
+    let geometry = Geometry::new(case, options.band, options.radial_bin);
+    let mut bins = Bins::new(&geometry);
+    let picture_steps = pictures::choose(&run.entries, options.pictures.as_deref());
+    let mut frames = Vec::with_capacity(run.entries.len());
+    let mut window = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut window_snapshots = 0;
+    for entry in &run.entries {
+        let snap = run.read(entry)?;
+        let frame = geometry.frame(&snap).with_context(|| format!("{}", run.path(entry).display()))?;
+        frames.push(stratified::frame_stats(&frame));
+        let t = snap.time;
+        if t >= from - 1e-9 && t <= to + 1e-9 {
+            bins.add(&frame);
+            window = (window.0.min(t), window.1.max(t));
+            window_snapshots += 1;
+        }
+        if options.plots && picture_steps.contains(&entry.step) {
+            files.extend(pictures::draw(&out_dir, &geometry, case, &frame)?);
+        }
+    }
+    if window_snapshots == 0 {
+        bail!(
+            "{}: no snapshot lies in the averaging window t = {from}..{to} (the run's snapshots span t = {}..{last}); choose --from/--to within it",
+            run_dir.display(),
+            run.entries[0].time
+        );
+    }
+
+    let profiles = bins.profiles();
+    let summary = summarise(case, kind, &run, &profiles, &bins, &frames, window, window_snapshots, options);
+    let mut summary = summary?;
+    let has_tracer = frames.iter().any(|f| f.top.is_finite());
+    if has_tracer && summary.front_arrival.is_nan() {
+        eprintln!(
+            "warning: {}: the marked fluid never reached the top of the fit range (z = {:.3}): the flow there is not established; run longer or lower --fit-range",
+            run_dir.display(),
+            summary.fit_range.1
+        );
+    } else if summary.front_arrival > window.0 {
+        eprintln!(
+            "warning: {}: the marked fluid first reached the top of the fit range (z = {:.3}) at t = {:.3}, after the window starts (t = {:.3}): the average includes the starting flow; run longer or pass --from {:.3} or later",
+            run_dir.display(),
+            summary.fit_range.1,
+            summary.front_arrival,
+            window.0,
+            summary.front_arrival
+        );
+    }
+    files.extend(output::write_all(&out_dir, &profiles, &frames, &summary)?);
+    if options.plots {
+        files.extend(plots::profile_plots(&out_dir, &profiles, &summary)?);
+        files.extend(plots::timeseries_plot(&out_dir, &frames, &summary)?);
+    }
+    summary.files = files;
+    Ok(summary)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summarise(
+    case: &Case,
+    kind: FlowKind,
+    run: &run_dir::RunDir,
+    profiles: &Profiles,
+    bins: &Bins,
+    frames: &[FrameStats],
+    window: (f64, f64),
+    window_snapshots: usize,
+    options: &AnalyseOptions,
+) -> Result<Summary> {
+    let d = case.dimension;
+    let src = case.source.as_ref().expect("checked by RunDir::open");
+    let area = src.area(d);
+    let n = case.effects.buoyancy.as_ref().map_or(0.0, |b| b.stratification);
+    let height = case.hi[d - 1] - case.lo[d - 1];
+
+    let nan = f64::NAN;
+    let (z_max, z_top_window, z_m, z_n) = if kind == FlowKind::StratifiedPlume {
+        let z_max = stratified::z_max(frames);
+        let z_top = stratified::mean_top(frames, window);
+        (z_max, z_top, stratified::z_m(profiles), stratified::z_n(bins, z_max))
+    } else {
+        (nan, nan, nan, nan)
+    };
+    // The self-similar range: far enough from the source for its width to be forgotten (5 W), and
+    // below the top (the open top removes fluid; the flow feels it within a few widths) or below the
+    // rise height, where the plume stops being a plume (the lower of the two rise heights: the
+    // tracer's keeps growing where the box fills, docs/validation.md).
+    let fit_range = match options.fit_range {
+        Some(r) => r,
+        None => {
+            let rise = z_max.min(z_m);
+            let top = if rise.is_finite() { rise } else { height };
+            (5.0 * src.width, 0.8 * top)
+        }
+    };
+    ensure!(
+        fit_range.0 < fit_range.1,
+        "{}: the fit range z = {}..{} is empty; give --fit-range z0,z1 with z0 < z1",
+        run.dir.display(),
+        fit_range.0,
+        fit_range.1
+    );
+    let fit = fits::fit(profiles, d, fit_range);
+
+    let f0 = area * src.velocity * src.buoyancy;
+    let (alpha_theory, z_max_theory, z_n_theory) = if kind == FlowKind::StratifiedPlume {
+        // MTT with the measured alpha where the fit found one, else the scene's.
+        let alpha = if fit.alpha.is_finite() && fit.alpha > 0.0 { fit.alpha } else { case.entrainment.unwrap_or(nan) };
+        let zm = theory::stratified_z_max(d, alpha, f0, n);
+        (alpha, zm, theory::stratified_zn_ratio(d) * zm)
+    } else {
+        (nan, nan, nan)
+    };
+    let front_arrival = frames.iter().find(|f| f.top >= fit_range.1).map_or(nan, |f| f.time);
+    Ok(Summary {
+        kind,
+        dimension: d,
+        case: case.clone(),
+        snapshots: run.entries.len(),
+        window,
+        window_snapshots,
+        source_width: src.width,
+        q0: area * src.velocity,
+        m0: area * src.velocity * src.velocity,
+        f0,
+        stratification: n,
+        alpha_scene: case.entrainment.unwrap_or(f64::NAN),
+        fit_range,
+        fit_points: fit.points,
+        alpha: fit.alpha,
+        spreading_top_hat: fit.spreading_top_hat,
+        spreading_half: fit.spreading_half,
+        virtual_origin: fit.virtual_origin,
+        exponent_q: fit.exponent_q,
+        exponent_m: fit.exponent_m,
+        exponent_f: fit.exponent_f,
+        exponent_wc: fit.exponent_wc,
+        m_mean: fit.m.0,
+        m_deviation: fit.m.1,
+        f_mean: fit.f.0,
+        f_deviation: fit.f.1,
+        c_mean: fit.c.0,
+        c_deviation: fit.c.1,
+        q_ratio: fit.q_ratio,
+        wc_ratio: fit.wc_ratio,
+        front_arrival,
+        z_max,
+        z_top_window,
+        z_m,
+        z_n,
+        alpha_theory,
+        z_max_theory,
+        z_n_theory,
+        files: Vec::new(),
+    })
+}

@@ -1,0 +1,312 @@
+//! Time-averaged profiles: fluid particles binned by height above the source and horizontal distance
+//! from the source axis; per bin the volume-weighted sums of w, w^2, w b and the tracer, and from them
+//! the horizontally integrated fluxes and the widths of each height band.
+//!
+//! Conventions (REFERENCE.md, top-hat, no pi): planar fluxes per unit length, Q = integral of w dx over
+//! the full width; round fluxes Q = (1/pi) integral of w dA, so that a top-hat of radius b has Q = b^2 w.
+//! The integral runs from the axis out to where the mean w of a radial bin first drops to zero or
+//! below: the periodic box has a return flow outside the jet, and including it would cancel part of Q.
+//!
+//! The integral over the band is the particle sum: integral of w dA = sum of V w / (dz snapshots),
+//! with V = m/rho the particle volume. On a lattice this is the midpoint rule in both directions
+//! (accurate to far below 0.1 % for a profile resolved by a few dx); the alternative, a bin's mean
+//! times its area, errs by the lattice-count error of each annulus (about 2 % for a round jet of
+//! b = 5 dx), and needs full bins.
+//!
+//! Three full-width diagnostics (the return flow included) say whether a run is steady and where the
+//! jet's momentum goes: the net volume flux (Q0 in a steady state, as fluid leaves only at the top), the
+//! total momentum flux, and the vertical momentum budget B = integral of (w^2 + p/rho + g z) dA, which
+//! is constant with height in a steady jet in a periodic box (no walls to take momentum; g the
+//! reference gravity whose hydrostatic pressure p/rho + g z cancels).
+
+use crate::cpu::particles::FLUID;
+use crate::output::Snapshot;
+use crate::scene::Case;
+use anyhow::{Result, anyhow, ensure};
+
+/// How particles map to bins: the source axis, the periodic images, the bin sizes.
+pub(crate) struct Geometry {
+    pub dimension: usize,
+    /// Height of the source (the top of the base, domain.min of the vertical axis).
+    pub z_source: f64,
+    /// Domain height above the source.
+    pub height: f64,
+    /// The reference gravity (minus the body force's vertical component).
+    pub gravity: f64,
+    /// Horizontal coordinates of the source axis.
+    pub centre: Vec<f64>,
+    /// Period of each horizontal axis, where periodic.
+    pub period: Vec<Option<f64>>,
+    /// Horizontal extent of the domain per axis (for pictures).
+    pub span: Vec<(f64, f64)>,
+    pub dx: f64,
+    pub dz: f64,
+    pub dr: f64,
+    pub nz: usize,
+    pub nr: usize,
+}
+
+/// One fluid particle, in the coordinates the analysis uses.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Sample {
+    /// Height above the source.
+    pub z: f64,
+    /// Horizontal offsets from the axis (nearest periodic image); y = 0 in 2-D.
+    pub x: f64,
+    pub y: f64,
+    /// Horizontal distance from the axis.
+    pub r: f64,
+    pub w: f64,
+    pub speed: f64,
+    /// m/rho.
+    pub volume: f64,
+    /// Buoyancy relative to the ambient (0 without the field).
+    pub b: f64,
+    /// Tracer (0 without the field).
+    pub c: f64,
+    /// p/rho + g z: the pressure head above the reference gravity's hydrostatic one.
+    pub head: f64,
+}
+
+/// The fluid of one snapshot.
+pub(crate) struct Frame {
+    pub time: f64,
+    pub step: u64,
+    pub samples: Vec<Sample>,
+    pub has_buoyancy: bool,
+    pub has_tracer: bool,
+}
+
+impl Geometry {
+    pub fn new(case: &Case, band: f64, radial_bin: f64) -> Geometry {
+        let d = case.dimension;
+        let v = d - 1;
+        let src = case.source.as_ref().expect("a source");
+        let dz = band * case.dx;
+        let dr = radial_bin * case.dx;
+        let height = case.hi[v] - case.lo[v];
+        let period: Vec<Option<f64>> = (0..v).map(|k| case.periodic[k].then(|| case.hi[k] - case.lo[k])).collect();
+        // Farthest horizontal distance from the axis any particle can have (the box corner).
+        let reach: f64 = (0..v)
+            .map(|k| {
+                let far = match period[k] {
+                    Some(p) => 0.5 * p,
+                    None => (src.centre[k] - case.lo[k]).max(case.hi[k] - src.centre[k]),
+                };
+                far * far
+            })
+            .sum::<f64>()
+            .sqrt();
+        Geometry {
+            dimension: d,
+            z_source: case.lo[v],
+            height,
+            gravity: -case.effects.body_force.as_ref().map_or(0.0, |g| g[v]),
+            centre: src.centre.clone(),
+            period,
+            span: (0..v).map(|k| (case.lo[k], case.hi[k])).collect(),
+            dx: case.dx,
+            dz,
+            dr,
+            nz: (height / dz).ceil() as usize,
+            nr: (reach / dr).ceil() as usize + 1,
+        }
+    }
+
+    /// Offset from the axis along horizontal axis k, to the nearest periodic image.
+    fn offset(&self, k: usize, x: f64) -> f64 {
+        let d = x - self.centre[k];
+        match self.period[k] {
+            Some(p) => d - p * (d / p).round(),
+            None => d,
+        }
+    }
+
+    /// The fluid particles of a snapshot.
+    pub fn frame(&self, snap: &Snapshot) -> Result<Frame> {
+        let d = self.dimension;
+        ensure!(snap.dimension == d, "a {}-D snapshot in a {d}-D run", snap.dimension);
+        let field = |name: &str| snap.field(name).ok_or_else(|| anyhow!("the snapshot has no `{name}` field"));
+        let (pos, vel) = (&field("position")?.data, &field("velocity")?.data);
+        let (rho, mass) = (&field("density")?.data, &field("mass")?.data);
+        let pressure = &field("pressure")?.data;
+        let b = snap.field("buoyancy").map(|f| &f.data);
+        let c = snap.field("tracer").map(|f| &f.data);
+        let mut samples = Vec::with_capacity(snap.len());
+        for i in (0..snap.len()).filter(|&i| snap.kind[i] == FLUID) {
+            let p = &pos[i * d..(i + 1) * d];
+            let u = &vel[i * d..(i + 1) * d];
+            let x = self.offset(0, p[0]);
+            let y = if d == 3 { self.offset(1, p[1]) } else { 0.0 };
+            samples.push(Sample {
+                z: p[d - 1] - self.z_source,
+                x,
+                y,
+                r: (x * x + y * y).sqrt(),
+                w: u[d - 1],
+                speed: u.iter().map(|v| v * v).sum::<f64>().sqrt(),
+                volume: mass[i] / rho[i],
+                b: b.map_or(0.0, |b| b[i]),
+                c: c.map_or(0.0, |c| c[i]),
+                head: pressure[i] / rho[i] + self.gravity * (p[d - 1] - self.z_source),
+            });
+        }
+        Ok(Frame { time: snap.time, step: snap.step, samples, has_buoyancy: b.is_some(), has_tracer: c.is_some() })
+    }
+}
+
+/// Volume-weighted sums per bin: V, V w, V w^2, V w b, V b, V c, V w c, particle count, V head.
+const SUMS: usize = 9;
+
+pub(crate) struct Bins {
+    pub nz: usize,
+    pub nr: usize,
+    pub dz: f64,
+    pub dr: f64,
+    dimension: usize,
+    /// Snapshots added.
+    frames: usize,
+    sums: Vec<[f64; SUMS]>,
+}
+
+/// Horizontally integrated profiles against height above the source (band centres). NaN where a band
+/// has no jet (no fluid on the axis, or the mean w on the axis is not upward).
+#[derive(Clone, Debug, Default)]
+pub struct Profiles {
+    pub z: Vec<f64>,
+    /// Volume flux integral of w dA.
+    pub q: Vec<f64>,
+    /// Momentum flux integral of w^2 dA (mean of w^2: includes the fluctuations).
+    pub m: Vec<f64>,
+    /// Buoyancy flux integral of w b dA.
+    pub f: Vec<f64>,
+    /// Tracer flux integral of w c dA.
+    pub c: Vec<f64>,
+    /// Centreline velocity: the mean w of the innermost radial bin.
+    pub w_c: Vec<f64>,
+    /// Velocity half-width: distance from the axis where the mean w falls to w_c/2.
+    pub b_half: Vec<f64>,
+    /// Top-hat width: round Q/M^(1/2) (a radius), planar Q^2/M (the full width).
+    pub b_top_hat: Vec<f64>,
+    /// Top-hat velocity M/Q.
+    pub w_top_hat: Vec<f64>,
+    /// Outer edge of the integration (where the mean w first drops to zero).
+    pub edge: Vec<f64>,
+    /// Centreline buoyancy and tracer.
+    pub b_c: Vec<f64>,
+    pub c_c: Vec<f64>,
+    /// Full width, return flow included: the net volume flux, the momentum flux and the vertical
+    /// momentum budget integral of (w^2 + p/rho + g z) dA.
+    pub q_net: Vec<f64>,
+    pub m_total: Vec<f64>,
+    pub budget: Vec<f64>,
+    /// Particle samples in the band, over all snapshots averaged.
+    pub samples: Vec<f64>,
+}
+
+impl Bins {
+    pub fn new(g: &Geometry) -> Bins {
+        Bins {
+            nz: g.nz,
+            nr: g.nr,
+            dz: g.dz,
+            dr: g.dr,
+            dimension: g.dimension,
+            frames: 0,
+            sums: vec![[0.0; SUMS]; g.nz * g.nr],
+        }
+    }
+
+    pub fn add(&mut self, frame: &Frame) {
+        self.frames += 1;
+        for s in &frame.samples {
+            if s.z.is_nan() || s.z < 0.0 {
+                continue;
+            }
+            let (j, k) = ((s.z / self.dz) as usize, (s.r / self.dr) as usize);
+            if j >= self.nz || k >= self.nr {
+                continue;
+            }
+            let v = s.volume;
+            let acc = &mut self.sums[j * self.nr + k];
+            let terms = [v, v * s.w, v * s.w * s.w, v * s.w * s.b, v * s.b, v * s.c, v * s.w * s.c, 1.0, v * s.head];
+            for (a, x) in acc.iter_mut().zip(terms) {
+                *a += x;
+            }
+        }
+    }
+
+    /// Centre height of band j and centre radius of radial bin k.
+    pub fn z(&self, j: usize) -> f64 {
+        (j as f64 + 0.5) * self.dz
+    }
+
+    pub fn r(&self, k: usize) -> f64 {
+        (k as f64 + 0.5) * self.dr
+    }
+
+    /// The tracer volume (sum of V c) of bin (j, k), summed over the snapshots averaged.
+    pub fn tracer_volume(&self, j: usize, k: usize) -> f64 {
+        self.sums[j * self.nr + k][5]
+    }
+
+    pub fn profiles(&self) -> Profiles {
+        let mut p = Profiles::default();
+        // Sum of V q over a band -> integral of q dA: over the band thickness and the snapshots, and
+        // over pi in the round no-pi convention.
+        let pi = if self.dimension == 2 { 1.0 } else { std::f64::consts::PI };
+        let per_area = 1.0 / (self.dz * self.frames.max(1) as f64 * pi);
+        for j in 0..self.nz {
+            let row = &self.sums[j * self.nr..(j + 1) * self.nr];
+            let mean = |k: usize, q: usize| if row[k][0] > 0.0 { row[k][q] / row[k][0] } else { f64::NAN };
+            let w_c = mean(0, 1);
+            let (mut q, mut m, mut f, mut c) = (0.0, 0.0, 0.0, 0.0);
+            let mut edge = self.nr;
+            let mut b_half = f64::NAN;
+            if w_c > 0.0 {
+                let mut previous = (self.r(0), w_c);
+                for (k, bin) in row.iter().enumerate() {
+                    if bin[0] <= 0.0 {
+                        continue; // an empty bin (few particles near a round axis): no information
+                    }
+                    let w = bin[1] / bin[0];
+                    if b_half.is_nan() && k > 0 && w <= 0.5 * w_c {
+                        // Linear interpolation between bin centres.
+                        let (r0, w0) = previous;
+                        b_half = r0 + (w0 - 0.5 * w_c) / (w0 - w) * (self.r(k) - r0);
+                    }
+                    if w <= 0.0 {
+                        edge = k;
+                        break;
+                    }
+                    q += bin[1] * per_area;
+                    m += bin[2] * per_area;
+                    f += bin[3] * per_area;
+                    c += bin[6] * per_area;
+                    previous = (self.r(k), w);
+                }
+            } else {
+                (q, m, f, c) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+            }
+            let b_top_hat = if self.dimension == 2 { q * q / m } else { q / m.sqrt() };
+            p.z.push(self.z(j));
+            p.q.push(q);
+            p.m.push(m);
+            p.f.push(f);
+            p.c.push(c);
+            p.w_c.push(w_c);
+            p.b_half.push(b_half);
+            p.b_top_hat.push(b_top_hat);
+            p.w_top_hat.push(m / q);
+            p.edge.push(if w_c > 0.0 { edge as f64 * self.dr } else { f64::NAN });
+            p.b_c.push(mean(0, 4));
+            p.c_c.push(mean(0, 5));
+            let total = |q: usize| row.iter().map(|s| s[q]).sum::<f64>() * per_area;
+            p.q_net.push(total(1));
+            p.m_total.push(total(2));
+            p.budget.push(total(2) + total(8));
+            p.samples.push(total(7) / per_area);
+        }
+        p
+    }
+}

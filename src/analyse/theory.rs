@@ -1,0 +1,153 @@
+//! Top-hat similarity theory (Morton, Taylor & Turner 1956) and literature values, as collected in
+//! ../shared/REFERENCE.md. Fluxes without pi (round Q = b^2 w, M = b^2 w^2, F = b^2 w g'; planar per
+//! unit length Q = b w, ...), z the height above the virtual origin (the analysis puts it at the source).
+
+/// Planar jet velocity half-width spreading rate d b_1/2/dz, 0.10-0.11 (REFERENCE.md, "Planar"; Deo,
+/// Mi & Nathan 2007 show it depends on the nozzle).
+pub const PLANAR_JET_SPREADING: (f64, f64) = (0.10, 0.11);
+/// Round jet half-width spreading rate: 0.094 (Hussein, Capp & George 1994), 0.096 (Panchapakesan &
+/// Lumley 1993), 0.086 (Wygnanski & Fiedler 1969) (REFERENCE.md).
+pub const ROUND_JET_SPREADING: (f64, f64) = (0.086, 0.096);
+/// Top-hat alpha of a pure line plume, 0.11 +- 15 % (Richardson & Hunt 2022, REFERENCE.md).
+pub const LINE_PLUME_ALPHA: f64 = 0.11;
+pub const LINE_PLUME_ALPHA_TOLERANCE: f64 = 0.15;
+/// Top-hat alpha of a round plume, about 0.12 (Fischer et al. 1979's Gaussian 0.083 x sqrt 2,
+/// REFERENCE.md).
+pub const ROUND_PLUME_ALPHA: f64 = 0.12;
+
+/// Jet volume flux for momentum flux m: planar Q = 2 (alpha M z)^(1/2), round Q = 2 alpha M^(1/2) z.
+pub fn jet_q(dimension: usize, alpha: f64, m: f64, z: f64) -> f64 {
+    if dimension == 2 { 2.0 * (alpha * m * z).sqrt() } else { 2.0 * alpha * m.sqrt() * z }
+}
+
+/// Top-hat width of a jet: planar b = Q^2/M = 4 alpha z (full width), round b = Q/M^(1/2) = 2 alpha z.
+pub fn jet_b(dimension: usize, alpha: f64, z: f64) -> f64 {
+    if dimension == 2 { 4.0 * alpha * z } else { 2.0 * alpha * z }
+}
+
+/// Plume volume flux for buoyancy flux f: planar (2 alpha)^(2/3) F^(1/3) z, round (6 alpha/5)
+/// (9 alpha/10)^(1/3) F^(1/3) z^(5/3).
+pub fn plume_q(dimension: usize, alpha: f64, f: f64, z: f64) -> f64 {
+    if dimension == 2 {
+        (2.0 * alpha).powf(2.0 / 3.0) * f.cbrt() * z
+    } else {
+        1.2 * alpha * (0.9 * alpha).cbrt() * f.cbrt() * z.powf(5.0 / 3.0)
+    }
+}
+
+/// Plume momentum flux: planar (2 alpha)^(1/3) F^(2/3) z, round (9 alpha F/10)^(2/3) z^(4/3).
+pub fn plume_m(dimension: usize, alpha: f64, f: f64, z: f64) -> f64 {
+    if dimension == 2 {
+        (2.0 * alpha).cbrt() * f.powf(2.0 / 3.0) * z
+    } else {
+        (0.9 * alpha * f).powf(2.0 / 3.0) * z.powf(4.0 / 3.0)
+    }
+}
+
+/// Top-hat width of a plume: planar Q^2/M = 2 alpha z, round Q/M^(1/2) = (6/5) alpha z.
+pub fn plume_b(dimension: usize, alpha: f64, z: f64) -> f64 {
+    if dimension == 2 { 2.0 * alpha * z } else { 1.2 * alpha * z }
+}
+
+/// Maximum rise height of a plume from a point source of buoyancy flux f0 in an ambient of buoyancy
+/// frequency n (integrated top-hat MTT equations, REFERENCE.md; re-derived by integrating them):
+/// planar 1.661 alpha^(-1/3) F0^(1/3)/N, round 1.819 alpha^(-1/2) F0^(1/4) N^(-3/4).
+pub fn stratified_z_max(dimension: usize, alpha: f64, f0: f64, n: f64) -> f64 {
+    if dimension == 2 {
+        1.661 * alpha.powf(-1.0 / 3.0) * f0.cbrt() / n
+    } else {
+        1.819 * alpha.powf(-0.5) * f0.powf(0.25) * n.powf(-0.75)
+    }
+}
+
+/// z_n/z_max of the same solution: planar 0.689, round 0.760 (REFERENCE.md), independent of alpha.
+pub fn stratified_zn_ratio(dimension: usize) -> f64 {
+    if dimension == 2 { 0.689 } else { 0.760 }
+}
+
+/// Similarity exponents (Q, M, w) of z for a jet or a plume (REFERENCE.md): planar jet 1/2, 0, -1/2;
+/// round jet 1, 0, -1; planar plume 1, 1, 0; round plume 5/3, 4/3, -1/3.
+pub fn exponents(dimension: usize, buoyant: bool) -> (f64, f64, f64) {
+    match (dimension, buoyant) {
+        (2, false) => (0.5, 0.0, -0.5),
+        (_, false) => (1.0, 0.0, -1.0),
+        (2, true) => (1.0, 1.0, 0.0),
+        (_, true) => (5.0 / 3.0, 4.0 / 3.0, -1.0 / 3.0),
+    }
+}
+
+/// The alpha of a planar jet whose velocity profile is Gaussian, w = w_c exp(-x^2/b_g^2), and whose
+/// half-width spreads at `spreading`: b_1/2 = b_g (ln 2)^(1/2) and the top-hat width Q^2/M =
+/// (2 pi)^(1/2) b_g = 4 alpha z, so d b_1/2/dz = 4 alpha (ln 2/(2 pi))^(1/2) = 1.329 alpha.
+pub fn planar_jet_alpha_from_spreading(spreading: f64) -> f64 {
+    spreading / (4.0 * (std::f64::consts::LN_2 / std::f64::consts::TAU).sqrt())
+}
+
+/// The MTT equations for a plume in a linear stratification, integrated from a point source (the
+/// pure-plume solution at a small height, then classical RK4): dQ/dz = 2 alpha M^(1/2) (round) or
+/// 2 alpha M/Q (planar), dM/dz = F Q/M, dF/dz = -N^2 Q. Returns [z, Q, M, F] at the heights `z` up to
+/// the rise height (where M reaches zero; the equations end there).
+pub fn stratified_profile(dimension: usize, alpha: f64, f0: f64, n: f64, z: &[f64]) -> Vec<[f64; 4]> {
+    if !(alpha > 0.0 && f0 > 0.0 && n > 0.0) {
+        return Vec::new();
+    }
+    let rhs = |y: [f64; 3]| {
+        let [q, m, f] = y;
+        let dq = 2.0 * alpha * if dimension == 2 { m / q } else { m.sqrt() };
+        [dq, f * q / m, -n * n * q]
+    };
+    let scale = stratified_z_max(dimension, alpha, f0, n);
+    let mut zc = 1e-4 * scale;
+    let mut y = [plume_q(dimension, alpha, f0, zc), plume_m(dimension, alpha, f0, zc), f0];
+    let h = scale / 4000.0;
+    let mut out = Vec::new();
+    let z_start = zc;
+    let mut next = z.iter().copied().filter(|&z| z > z_start).peekable();
+    loop {
+        let add = |y: [f64; 3], k: [f64; 3], s: f64| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
+        let k1 = rhs(y);
+        let k2 = rhs(add(y, k1, 0.5 * h));
+        let k3 = rhs(add(y, k2, 0.5 * h));
+        let k4 = rhs(add(y, k3, h));
+        let y1: [f64; 3] = std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
+            // The last state before M reaches zero ends the curve at the rise height.
+            if out.last().is_none_or(|r: &[f64; 4]| r[0] < zc) && z.last().is_some_and(|&z| z > zc) {
+                out.push([zc, y[0], y[1], y[2]]);
+            }
+            break;
+        }
+        while let Some(&zo) = next.peek() {
+            if zo > zc + h {
+                break;
+            }
+            let s = (zo - zc) / h;
+            out.push([zo, y[0] + s * (y1[0] - y[0]), y[1] + s * (y1[1] - y[1]), y[2] + s * (y1[2] - y[2])]);
+            next.next();
+        }
+        y = y1;
+        zc += h;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integrated_mtt_reaches_the_tabulated_rise_and_spreading_heights() {
+        // The integration's rise height (last point with M > 0) and the height where F changes sign
+        // match REFERENCE.md's coefficients to 0.5 %.
+        for d in [2, 3] {
+            let (alpha, f0, n) = (0.1, 0.0125, 1.5);
+            let zm = stratified_z_max(d, alpha, f0, n);
+            let grid: Vec<f64> = (1..2000).map(|i| i as f64 * 1.5 * zm / 2000.0).collect();
+            let prof = stratified_profile(d, alpha, f0, n, &grid);
+            let top = prof.last().unwrap()[0];
+            assert!((top / zm - 1.0).abs() < 5e-3, "{d}-D: rise {top} against {zm}");
+            let zn = prof.iter().find(|r| r[3] < 0.0).unwrap()[0];
+            assert!((zn / zm - stratified_zn_ratio(d)).abs() < 5e-3, "{d}-D: z_n/z_max {}", zn / zm);
+        }
+    }
+}

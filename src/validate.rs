@@ -1,0 +1,336 @@
+//! `plumesph validate`: runs the three quick 2-D free-shear-flow scenes on the CPU, analyses them and
+//! checks the results against similarity theory and the literature (../shared/REFERENCE.md; the
+//! checks of issue 4). docs/validation.md explains each check and shows a measured table.
+
+use crate::analyse::theory::{self, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE, PLANAR_JET_SPREADING};
+use crate::analyse::{AnalyseOptions, Summary, analyse};
+use crate::output::snapshot::read_snapshot;
+use crate::output::xdmf::scan_series;
+use crate::run::{RunOptions, run};
+use crate::scene::Case;
+use anyhow::{Context, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The scenes validated, in order (cases/<name>.toml).
+pub const SCENES: [&str; 3] = ["jet_2d_quick", "plume_2d_quick", "stratified_plume_2d_quick"];
+
+/// Tolerances of issue 4: fluxes theory holds constant within 10 %; rise and spreading heights within
+/// 20 % of MTT; the jet's spreading rate within 10 % of the literature band; exponents within 0.2 (a
+/// virtual origin z_v shifts the apparent exponent of z - z_v by about z_v/z, 0.1-0.2 here).
+const FLUX_TOLERANCE: f64 = 0.10;
+const HEIGHT_TOLERANCE: f64 = 0.20;
+const SPREADING_TOLERANCE: f64 = 0.10;
+const EXPONENT_TOLERANCE: f64 = 0.2;
+/// The jet's alpha against the alpha its eddy viscosity was derived from (docs/physics.md): the model
+/// is consistent if the flow entrains at its design rate; 15 % as for the line plume's alpha.
+const DESIGN_ALPHA_TOLERANCE: f64 = 0.15;
+
+#[derive(Clone, Debug)]
+pub struct ValidateOptions {
+    /// Directory holding the scenes.
+    pub cases: PathBuf,
+    /// Runs go to OUT/<scene>, the table to OUT/validation.md.
+    pub out: PathBuf,
+    /// End time overriding the scenes' (shorter, less converged runs).
+    pub until: Option<f64>,
+    /// Analyse a finished run already in OUT/<scene> (same scene text, reaching the end time) instead
+    /// of running it again.
+    pub reuse: bool,
+    pub progress: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    Pass,
+    Fail,
+    /// Reported for information, not a check.
+    Info,
+}
+
+#[derive(Clone, Debug)]
+pub struct Check {
+    pub scene: &'static str,
+    pub quantity: String,
+    pub measured: f64,
+    pub reference: String,
+    pub tolerance: String,
+    pub outcome: Outcome,
+}
+
+pub struct Report {
+    pub checks: Vec<Check>,
+    /// Per scene: the commands that reproduce its run and analysis.
+    pub commands: Vec<(&'static str, String)>,
+    pub summaries: Vec<Summary>,
+}
+
+impl Report {
+    pub fn failed(&self) -> Vec<&Check> {
+        self.checks.iter().filter(|c| c.outcome == Outcome::Fail).collect()
+    }
+
+    pub fn command(&self, scene: &str) -> Option<&str> {
+        self.commands.iter().find(|(s, _)| *s == scene).map(|(_, c)| c.as_str())
+    }
+
+    /// The table as markdown (printed, and written to OUT/validation.md).
+    pub fn markdown(&self) -> String {
+        let mut t = String::from("| scene | quantity | measured | theory / reference | tolerance | result |\n");
+        t.push_str("|---|---|---|---|---|---|\n");
+        for c in &self.checks {
+            let result = match c.outcome {
+                Outcome::Pass => "pass",
+                Outcome::Fail => "**FAIL**",
+                Outcome::Info => "info",
+            };
+            let _ = writeln!(
+                t,
+                "| {} | {} | {} | {} | {} | {} |",
+                c.scene,
+                c.quantity,
+                significant(c.measured),
+                c.reference,
+                c.tolerance,
+                result
+            );
+        }
+        t
+    }
+}
+
+/// Four significant digits.
+fn significant(v: f64) -> String {
+    if !v.is_finite() {
+        return "n/a".into();
+    }
+    let digits = if v == 0.0 { 0 } else { (3 - v.abs().log10().floor() as i32).max(0) as usize };
+    format!("{v:.digits$}")
+}
+
+/// Runs (or reuses) and analyses every scene, and checks the results.
+pub fn validate(opts: &ValidateOptions) -> Result<Report> {
+    let mut report = Report { checks: Vec::new(), commands: Vec::new(), summaries: Vec::new() };
+    for scene in SCENES {
+        let path = opts.cases.join(format!("{scene}.toml"));
+        let case = Case::load(&path)?;
+        let out = opts.out.join(scene);
+        let until = opts.until.map(|t| format!(" --until {t}")).unwrap_or_default();
+        let command = format!(
+            "plumesph run {} --backend cpu --out {}{until} && plumesph analyse {}",
+            path.display(),
+            out.display(),
+            out.display()
+        );
+        report.commands.push((scene, command));
+        let t_end = opts.until.unwrap_or(case.t_end);
+        if opts.reuse && finished(&out, &case, t_end) {
+            eprintln!("{scene}: reusing the finished run in {}", out.display());
+        } else {
+            eprintln!("{scene}: running {} to t = {t_end} on the CPU into {}", path.display(), out.display());
+            clear_snapshots(&out)?;
+            let mut ro = RunOptions::new(&out);
+            ro.until = opts.until;
+            ro.progress = opts.progress;
+            let summary = run(&case, &ro)?;
+            eprintln!("{scene}: {summary}");
+        }
+        let summary = analyse(&out, &AnalyseOptions::default())
+            .with_context(|| format!("cannot analyse {scene} in {}", out.display()))?;
+        report.checks.extend(checks(scene, &summary));
+        report.summaries.push(summary);
+    }
+    std::fs::create_dir_all(&opts.out)?;
+    let md = opts.out.join("validation.md");
+    std::fs::write(&md, report.markdown()).with_context(|| format!("cannot write {}", md.display()))?;
+    Ok(report)
+}
+
+/// A finished run of this scene text in `dir`: its last snapshot reaches `t_end`.
+fn finished(dir: &Path, case: &Case, t_end: f64) -> bool {
+    let Ok(entries) = scan_series(dir, None) else { return false };
+    let Some(last) = entries.last() else { return false };
+    last.time >= t_end - 1e-9 * t_end.max(1.0)
+        && read_snapshot(&dir.join(&last.file)).is_ok_and(|s| s.scene == case.text)
+}
+
+/// Removes an earlier run's snapshots (snap_*.h5, series.xdmf) so that a shorter rerun does not mix
+/// with its later snapshots; nothing else in the directory is touched.
+fn clear_snapshots(dir: &Path) -> Result<()> {
+    let Ok(items) = std::fs::read_dir(dir) else { return Ok(()) };
+    for item in items {
+        let item = item?;
+        let name = item.file_name().to_string_lossy().into_owned();
+        if (name.starts_with("snap_") && name.ends_with(".h5")) || name == "series.xdmf" {
+            std::fs::remove_file(item.path()).with_context(|| format!("cannot remove {}", item.path().display()))?;
+        }
+    }
+    Ok(())
+}
+
+fn within(measured: f64, reference: f64, tolerance: f64) -> Outcome {
+    if (measured / reference - 1.0).abs() <= tolerance { Outcome::Pass } else { Outcome::Fail }
+}
+
+fn pass_if(ok: bool) -> Outcome {
+    if ok { Outcome::Pass } else { Outcome::Fail }
+}
+
+/// The checks of one scene (issue 4).
+pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
+    let check = |quantity: &str, measured: f64, reference: String, tolerance: String, outcome: Outcome| Check {
+        scene,
+        quantity: quantity.to_string(),
+        measured,
+        reference,
+        tolerance,
+        outcome,
+    };
+    let pct = |t: f64| format!("±{:.0} %", 100.0 * t);
+    let (eq, em, ew) = theory::exponents(s.dimension, s.kind != crate::analyse::FlowKind::Jet);
+    let mut c = Vec::new();
+    match s.kind {
+        crate::analyse::FlowKind::Jet => {
+            c.push(check(
+                "M(z) constant: max abs(M/mean - 1)",
+                s.m_deviation,
+                "0".into(),
+                format!("≤ {FLUX_TOLERANCE}"),
+                pass_if(s.m_deviation <= FLUX_TOLERANCE),
+            ));
+            c.push(check("mean M / M0", s.m_mean / s.m0, "1".into(), "-".into(), Outcome::Info));
+            c.push(check(
+                "Q(z) grows: exponent of Q",
+                s.exponent_q,
+                format!("{eq}"),
+                "> 0".into(),
+                pass_if(s.exponent_q > 0.0),
+            ));
+            c.push(check(
+                "w_c decays: exponent of w_c",
+                s.exponent_wc,
+                format!("{ew}"),
+                "< 0".into(),
+                pass_if(s.exponent_wc < 0.0),
+            ));
+            let (a, b) = PLANAR_JET_SPREADING;
+            let (lo, hi) = (a * (1.0 - SPREADING_TOLERANCE), b * (1.0 + SPREADING_TOLERANCE));
+            c.push(check(
+                "spreading rate d b_1/2/dz",
+                s.spreading_half,
+                format!("{a}-{b} (planar jet)"),
+                format!("{lo:.3}-{hi:.3} (±10 %)"),
+                pass_if(s.spreading_half >= lo && s.spreading_half <= hi),
+            ));
+            c.push(check(
+                "alpha (top-hat)",
+                s.alpha,
+                format!("{} (the scene's design alpha)", s.alpha_scene),
+                pct(DESIGN_ALPHA_TOLERANCE),
+                within(s.alpha, s.alpha_scene, DESIGN_ALPHA_TOLERANCE),
+            ));
+            c.push(check(
+                "alpha (top-hat), literature",
+                s.alpha,
+                format!(
+                    "{:.3}-{:.3} (from d b_1/2/dz = {a}-{b}, Gaussian profile)",
+                    theory::planar_jet_alpha_from_spreading(a),
+                    theory::planar_jet_alpha_from_spreading(b)
+                ),
+                "-".into(),
+                Outcome::Info,
+            ));
+        }
+        crate::analyse::FlowKind::Plume => {
+            c.push(check(
+                "F(z) constant: max abs(F/mean - 1)",
+                s.f_deviation,
+                "0".into(),
+                format!("≤ {FLUX_TOLERANCE}"),
+                pass_if(s.f_deviation <= FLUX_TOLERANCE),
+            ));
+            c.push(check("mean F / F0", s.f_mean / s.f0, "1".into(), "-".into(), Outcome::Info));
+            c.push(check(
+                "M(z) grows as z^n: exponent n",
+                s.exponent_m,
+                format!("{em}"),
+                format!("±{EXPONENT_TOLERANCE}"),
+                pass_if((s.exponent_m - em).abs() <= EXPONENT_TOLERANCE),
+            ));
+            c.push(check("exponent of Q", s.exponent_q, format!("{eq}"), "-".into(), Outcome::Info));
+            c.push(check("exponent of w_c", s.exponent_wc, format!("{ew}"), "-".into(), Outcome::Info));
+            c.push(check(
+                "alpha (top-hat)",
+                s.alpha,
+                format!("{LINE_PLUME_ALPHA} (line plume, Richardson & Hunt 2022)"),
+                pct(LINE_PLUME_ALPHA_TOLERANCE),
+                within(s.alpha, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE),
+            ));
+            c.push(check("spreading rate d b_1/2/dz", s.spreading_half, "-".into(), "-".into(), Outcome::Info));
+        }
+        crate::analyse::FlowKind::StratifiedPlume => {
+            c.push(check(
+                "overshoot: z_max - z_n",
+                s.z_max - s.z_n,
+                "> 0".into(),
+                "> 0".into(),
+                pass_if(s.z_max > s.z_n),
+            ));
+            let theory_alpha = format!("MTT, alpha = {:.3}, F0 = {}, N = {}", s.alpha_theory, s.f0, s.stratification);
+            c.push(check(
+                "z_max (highest rise)",
+                s.z_max,
+                format!("{:.3} ({theory_alpha})", s.z_max_theory),
+                pct(HEIGHT_TOLERANCE),
+                within(s.z_max, s.z_max_theory, HEIGHT_TOLERANCE),
+            ));
+            c.push(check(
+                "z_top (mean over the window)",
+                s.z_top_window,
+                format!("{:.3}", s.z_max_theory),
+                "-".into(),
+                Outcome::Info,
+            ));
+            c.push(check(
+                "z_M (mean momentum flux at 5 % of its peak)",
+                s.z_m,
+                format!("{:.3}", s.z_max_theory),
+                "-".into(),
+                Outcome::Info,
+            ));
+            c.push(check(
+                "z_n (intrusion centroid)",
+                s.z_n,
+                format!("{:.3} ({theory_alpha})", s.z_n_theory),
+                pct(HEIGHT_TOLERANCE),
+                within(s.z_n, s.z_n_theory, HEIGHT_TOLERANCE),
+            ));
+            let ratio = theory::stratified_zn_ratio(s.dimension);
+            c.push(check(
+                "z_n / z_max",
+                s.z_n / s.z_max,
+                format!("{ratio} (MTT)"),
+                pct(HEIGHT_TOLERANCE),
+                within(s.z_n / s.z_max, ratio, HEIGHT_TOLERANCE),
+            ));
+            c.push(check(
+                "alpha (top-hat, below z_max)",
+                s.alpha,
+                format!("{LINE_PLUME_ALPHA}"),
+                "-".into(),
+                Outcome::Info,
+            ));
+        }
+    }
+    c.push(check("tracer flux C / Q0", s.c_mean / s.q0, "1 (tracer conserved)".into(), "-".into(), Outcome::Info));
+    if s.kind != crate::analyse::FlowKind::StratifiedPlume {
+        c.push(check(
+            "front reaches the fit range's top at t",
+            s.front_arrival,
+            format!("before the window, t = {}", significant(s.window.0)),
+            "-".into(),
+            Outcome::Info,
+        ));
+    }
+    c
+}

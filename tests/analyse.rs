@@ -1,0 +1,324 @@
+//! `plumesph analyse` on synthetic runs: snapshots built here, with particles on a lattice carrying an
+//! analytic similarity profile whose fluxes, widths and alpha are known, must give those back within
+//! the lattice's sampling error; and a bad run directory must give an error that names the fix.
+//!
+//! Why the tolerances hold: the lattice puts particles at half-integer multiples of dx from the axis,
+//! so each radial bin of width dx holds one lattice column (per side) at its centre. The fluxes are
+//! then the midpoint rule for a Gaussian resolved by 8 dx or more, exact to far below 0.1 %; the bands
+//! (2 dx) average two rows symmetric about their centre. The centreline bin samples w at dx/2 (2-D) or
+//! dx/sqrt(2) (3-D) from the axis, exp(-(dx/2 b_g)^2) below w_c: 0.4 % (2-D), up to 2 % (3-D) at the
+//! narrowest band used. The half-width is interpolated linearly between bin centres (error about
+//! 1e-3 b). The alpha fit integrates exact profiles with the trapezoidal rule.
+
+use plumesph::analyse::{AnalyseOptions, FlowKind, Summary, analyse};
+use plumesph::output::snapshot::write_snapshot;
+use plumesph::output::{Field, Snapshot};
+use plumesph::scene::{Case, override_key};
+use std::path::{Path, PathBuf};
+
+fn case_text(name: &str, overrides: &[(&str, toml::Value)]) -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(name);
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (key, value) in overrides {
+        text = override_key(&text, key, value.clone()).unwrap();
+    }
+    Case::from_text(&path, &text).unwrap_or_else(|e| panic!("{e}"));
+    text
+}
+
+fn test_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("plumesph-analyse-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// One particle of a synthetic snapshot: position, velocity, buoyancy, tracer, kind.
+struct P {
+    x: Vec<f64>,
+    u: Vec<f64>,
+    b: f64,
+    c: f64,
+    kind: u8,
+}
+
+fn write(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P]) {
+    let d = particles[0].x.len();
+    let n = particles.len();
+    let flat = |f: &dyn Fn(&P) -> Vec<f64>| particles.iter().flat_map(f).collect::<Vec<f64>>();
+    let field = |name: &str, components: usize, data: Vec<f64>| Field { name: name.into(), components, data };
+    let snap = Snapshot {
+        dimension: d,
+        time,
+        step,
+        scene: scene.to_string(),
+        fields: vec![
+            field("position", d, flat(&|p| p.x.clone())),
+            field("velocity", d, flat(&|p| p.u.clone())),
+            field("density", 1, vec![1.0; n]),
+            field("pressure", 1, vec![0.0; n]),
+            field("mass", 1, vec![dx.powi(d as i32); n]),
+            field("buoyancy", 1, flat(&|p| vec![p.b])),
+            field("tracer", 1, flat(&|p| vec![p.c])),
+        ],
+        kind: particles.iter().map(|p| p.kind).collect(),
+        id: (0..n as u64).collect(),
+        counters: Vec::new(),
+    };
+    write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
+}
+
+/// A 2-D lattice over [0, width] x [0, height] at spacing dx, sites at half-integer multiples, with a
+/// base row below (kind 1) and an inflow row (kind 2) moving fast, which the analysis must ignore.
+fn lattice_2d(width: f64, height: f64, dx: f64, profile: impl Fn(f64, f64) -> (f64, f64, f64)) -> Vec<P> {
+    let (nx, nz) = ((width / dx).round() as usize, (height / dx).round() as usize);
+    let mut out = Vec::with_capacity(nx * (nz + 1));
+    for i in 0..nx {
+        let x = (i as f64 + 0.5) * dx;
+        out.push(P { x: vec![x, -0.5 * dx], u: vec![0.0, 100.0], b: 9.0, c: 1.0, kind: 2 });
+        out.push(P { x: vec![x, -1.5 * dx], u: vec![0.0, 0.0], b: 0.0, c: 0.0, kind: 1 });
+        for j in 0..nz {
+            let z = (j as f64 + 0.5) * dx;
+            let (w, b, c) = profile(x, z);
+            out.push(P { x: vec![x, z], u: vec![0.0, w], b, c, kind: 0 });
+        }
+    }
+    out
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a / b - 1.0).abs()
+}
+
+/// Reads profiles.csv back: (column names, rows).
+fn read_profiles(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(dir.join("profiles.csv")).unwrap();
+    let mut lines = text.lines();
+    let head = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+    (head, rows)
+}
+
+fn column(head: &[String], name: &str) -> usize {
+    head.iter().position(|h| h == name).unwrap()
+}
+
+#[test]
+fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
+    // MTT planar jet (REFERENCE.md): M = M0, Q = 2 (alpha M z)^(1/2), top-hat width Q^2/M = 4 alpha z.
+    // A Gaussian w = w_c exp(-x^2/b_g^2) has Q = pi^(1/2) w_c b_g, M = (pi/2)^(1/2) w_c^2 b_g, so
+    // Q^2/M = (2 pi)^(1/2) b_g, and b_1/2 = (ln 2)^(1/2) b_g. Outside 3 b_g a weak return flow.
+    let dx = 0.005;
+    let scene = case_text("jet_2d_quick.toml", &[("particles.spacing", toml::Value::Float(dx))]);
+    let (alpha, m0, xc) = (0.1, 0.05, 0.5);
+    let pi = std::f64::consts::PI;
+    let b_g = |z: f64| 4.0 * alpha * z / (2.0 * pi).sqrt();
+    let q = |z: f64| 2.0 * (alpha * m0 * z).sqrt();
+    let w_c = |z: f64| q(z) / (pi.sqrt() * b_g(z));
+    let jet = |x: f64, z: f64| {
+        let r = (x - xc).abs();
+        let w = if r < 3.0 * b_g(z) { w_c(z) * (-(r / b_g(z)).powi(2)).exp() } else { -0.01 };
+        (w, 0.0, if w > 0.0 { 1.0 } else { 0.0 })
+    };
+    let dir = test_dir("jet2d");
+    // t = 0 at rest lies outside the default window (t >= 2/2): it would dilute every flux by a third.
+    write(&dir, 0, 0.0, &scene, dx, &lattice_2d(1.0, 1.5, dx, |_, _| (0.0, 0.0, 0.0)));
+    let steady = lattice_2d(1.0, 1.5, dx, jet);
+    write(&dir, 100, 1.0, &scene, dx, &steady);
+    write(&dir, 200, 2.0, &scene, dx, &steady);
+
+    let s: Summary = analyse(&dir, &AnalyseOptions::default()).unwrap();
+    assert_eq!(s.kind, FlowKind::Jet);
+    assert_eq!(s.window_snapshots, 2);
+    // Default fit range: 5 W = 0.25 to 0.8 x 1.5.
+    assert!(rel(s.fit_range.0, 0.25) < 1e-12 && rel(s.fit_range.1, 1.2) < 1e-12);
+    assert!(s.fit_points >= 30, "{} bands in the fit range", s.fit_points);
+    assert!(rel(s.alpha, alpha) < 0.01, "alpha {}", s.alpha);
+    assert!(rel(s.m_mean, m0) < 0.005, "M {}", s.m_mean);
+    assert!(s.m_deviation < 0.005, "M varies by {}", s.m_deviation);
+    assert!((s.exponent_q - 0.5).abs() < 0.01, "Q ~ z^{}", s.exponent_q);
+    assert!((s.exponent_wc + 0.5).abs() < 0.02, "w_c ~ z^{}", s.exponent_wc);
+    let half = 4.0 * alpha * (std::f64::consts::LN_2 / (2.0 * pi)).sqrt();
+    assert!(rel(s.spreading_half, half) < 0.015, "db_1/2/dz {} against {half}", s.spreading_half);
+    assert!(rel(s.spreading_top_hat, 4.0 * alpha) < 0.01, "db/dz {}", s.spreading_top_hat);
+    assert!(s.virtual_origin.abs() < 0.02, "virtual origin {}", s.virtual_origin);
+
+    // Band by band over the fit range.
+    let out = dir.join("analysis");
+    let (head, rows) = read_profiles(&out);
+    let (iz, iq, im, iw, ib) =
+        (column(&head, "z"), column(&head, "Q"), column(&head, "M"), column(&head, "w_c"), column(&head, "b_half"));
+    let ic = column(&head, "C");
+    for r in rows.iter().filter(|r| r[iz] >= 0.25 && r[iz] <= 1.2) {
+        let z = r[iz];
+        assert!(rel(r[iq], q(z)) < 0.005, "Q({z}) = {} against {}", r[iq], q(z));
+        assert!(rel(r[im], m0) < 0.005, "M({z}) = {}", r[im]);
+        // The tracer is 1 where w > 0: its flux is Q.
+        assert!(rel(r[ic], r[iq]) < 1e-9, "C({z}) = {} against Q = {}", r[ic], r[iq]);
+        assert!(rel(r[iw], w_c(z)) < 0.005, "w_c({z}) = {} against {}", r[iw], w_c(z));
+        let bh = b_g(z) * std::f64::consts::LN_2.sqrt();
+        assert!(rel(r[ib], bh) < 0.01, "b_1/2({z}) = {} against {bh}", r[ib]);
+    }
+    for f in ["summary.csv", "timeseries.csv", "analysis.h5", "profile_Q.png", "profile_M.png", "profile_b.png"] {
+        assert!(out.join(f).is_file(), "no {f}");
+    }
+    assert!(!out.join("profile_F.png").exists(), "a jet has no buoyancy flux plot");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
+    // MTT line plume (REFERENCE.md): Q = (2 alpha)^(2/3) F^(1/3) z, M = (2 alpha)^(1/3) F^(2/3) z, F
+    // constant; Gaussian w and b of the same width b_g: F = (pi/2)^(1/2) w_c g_c b_g.
+    let dx = 0.005;
+    let scene = case_text("plume_2d_quick.toml", &[("particles.spacing", toml::Value::Float(dx))]);
+    let (alpha, f0, xc): (f64, f64, f64) = (0.11, 0.0125, 0.5);
+    let pi = std::f64::consts::PI;
+    let q = |z: f64| (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt() * z;
+    let m = |z: f64| (2.0 * alpha).cbrt() * f0.powf(2.0 / 3.0) * z;
+    let b_g = |z: f64| q(z) * q(z) / m(z) / (2.0 * pi).sqrt();
+    let w_c = |z: f64| q(z) / (pi.sqrt() * b_g(z));
+    let g_c = |z: f64| f0 / ((0.5 * pi).sqrt() * w_c(z) * b_g(z));
+    let plume = |x: f64, z: f64| {
+        let r = (x - xc).abs();
+        if r < 3.0 * b_g(z) {
+            let e = (-(r / b_g(z)).powi(2)).exp();
+            (w_c(z) * e, g_c(z) * e, e)
+        } else {
+            (-0.005, 0.0, 0.0)
+        }
+    };
+    let dir = test_dir("plume2d");
+    let lattice = lattice_2d(1.0, 1.5, dx, plume);
+    write(&dir, 10, 1.0, &scene, dx, &lattice);
+    let opts = AnalyseOptions { plots: false, ..Default::default() };
+    let s = analyse(&dir, &opts).unwrap();
+    assert_eq!(s.kind, FlowKind::Plume);
+    assert!(rel(s.f0, f0) < 1e-12, "the scene's F0 = A w0 b0 = 0.05 x 0.25 x 1");
+    assert!(rel(s.f_mean, f0) < 0.005, "F {}", s.f_mean);
+    assert!(s.f_deviation < 0.005, "F varies by {}", s.f_deviation);
+    assert!((s.exponent_m - 1.0).abs() < 0.01, "M ~ z^{}", s.exponent_m);
+    assert!((s.exponent_q - 1.0).abs() < 0.01, "Q ~ z^{}", s.exponent_q);
+    assert!(s.exponent_wc.abs() < 0.02, "w_c ~ z^{}", s.exponent_wc);
+    assert!(rel(s.alpha, alpha) < 0.01, "alpha {}", s.alpha);
+    assert!(rel(s.spreading_top_hat, 2.0 * alpha) < 0.01, "db/dz {}", s.spreading_top_hat);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn round_gaussian_jet_uses_the_no_pi_convention() {
+    // Round top-hat MTT jet (REFERENCE.md): Q = 2 alpha M^(1/2) (z - z_v), b = Q/M^(1/2) = 2 alpha
+    // (z - z_v). A Gaussian w = w_c exp(-r^2/b_g^2) has, without pi, Q = w_c b_g^2, M = w_c^2 b_g^2/2,
+    // so b = 2^(1/2) b_g. The virtual origin z_v = -0.3 keeps b_g >= 5 dx on a small box; the alpha
+    // fit (an integral of dQ/dz) does not depend on the origin. Cut off at r = 0.19 (a weak return flow
+    // beyond): that truncates Q by exp(-0.19^2/b_g^2), below 0.7 %, which the check includes.
+    let dx = 0.01;
+    let scene = case_text(
+        "jet_3d_quick.toml",
+        &[
+            ("particles.spacing", toml::Value::Float(dx)),
+            ("domain.max", toml::Value::Array(vec![0.4.into(), 0.4.into(), 0.4.into()])),
+            ("source.centre", toml::Value::Array(vec![0.2.into(), 0.2.into()])),
+        ],
+    );
+    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, 0.19);
+    let b_g = |z: f64| 2f64.sqrt() * alpha * (z - z_v);
+    let w_c = |z: f64| (2.0 * m0).sqrt() / b_g(z);
+    let n = (0.4 / dx).round() as usize;
+    let mut particles = Vec::with_capacity(n * n * n);
+    for i in 0..n {
+        for j in 0..n {
+            let (x, y) = ((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx);
+            let r = ((x - 0.2).powi(2) + (y - 0.2).powi(2)).sqrt();
+            for k in 0..n {
+                let z = (k as f64 + 0.5) * dx;
+                let w = if r < r_cut { w_c(z) * (-(r / b_g(z)).powi(2)).exp() } else { -0.002 };
+                particles.push(P { x: vec![x, y, z], u: vec![0.0, 0.0, w], b: 0.0, c: 0.0, kind: 0 });
+            }
+        }
+    }
+    let dir = test_dir("jet3d");
+    write(&dir, 5, 0.5, &scene, dx, &particles);
+    let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), ..Default::default() };
+    let s = analyse(&dir, &opts).unwrap();
+    assert_eq!(s.dimension, 3);
+    assert!(rel(s.alpha, alpha) < 0.02, "alpha {}", s.alpha);
+    assert!(rel(s.spreading_top_hat, 2.0 * alpha) < 0.02, "db/dz {}", s.spreading_top_hat);
+    assert!(rel(s.virtual_origin, z_v) < 0.05, "virtual origin {}", s.virtual_origin);
+    assert!(rel(s.m_mean, m0) < 0.01, "M {}", s.m_mean);
+    let out = dir.join("analysis");
+    let (head, rows) = read_profiles(&out);
+    let (iz, iq, iw) = (column(&head, "z"), column(&head, "Q"), column(&head, "w_c"));
+    for r in rows.iter().filter(|r| r[iz] >= 0.05 && r[iz] <= 0.3) {
+        let z = r[iz];
+        let q = w_c(z) * b_g(z).powi(2) * (1.0 - (-(r_cut / b_g(z)).powi(2)).exp());
+        assert!(rel(r[iq], q) < 0.01, "Q({z}) = {} against {q}", r[iq]);
+        assert!(rel(r[iw], w_c(z)) < 0.025, "w_c({z}) = {} against {}", r[iw], w_c(z));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn stratified_rise_and_spreading_heights_of_a_synthetic_intrusion() {
+    // A column of marked fluid up to z = 0.5 (plus four strays at 0.8, which the 5th-highest rule
+    // ignores) and an intrusion with its centre at z = 0.35 reaching 0.4 from the axis: z_max = 0.5 to
+    // within a lattice row, z_n = 0.35 to within half a band (dx), the lateral extent 0.4.
+    let dx = 0.005;
+    let scene = case_text("stratified_plume_2d_quick.toml", &[("particles.spacing", toml::Value::Float(dx))]);
+    let xc = 0.5;
+    let field = |x: f64, z: f64| {
+        let r = (x - xc).abs();
+        let column = r < 0.02 && z < 0.5;
+        let intrusion = r < 0.4 && (z - 0.35).abs() < 0.03;
+        let stray = (0.8..0.8 + dx).contains(&z) && r < 0.01;
+        (0.0, 0.0, if column || intrusion || stray { 0.5 } else { 0.0 })
+    };
+    let dir = test_dir("stratified");
+    write(&dir, 1, 1.0, &scene, dx, &lattice_2d(1.0, 1.0, dx, field));
+    let s = analyse(&dir, &AnalyseOptions { plots: false, ..Default::default() }).unwrap();
+    assert_eq!(s.kind, FlowKind::StratifiedPlume);
+    assert!((s.z_max - 0.5).abs() <= dx, "z_max {}", s.z_max);
+    assert!((s.z_n - 0.35).abs() <= dx, "z_n {}", s.z_n);
+    let series = std::fs::read_to_string(dir.join("analysis/timeseries.csv")).unwrap();
+    let row: Vec<f64> = series.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert!((row[5] - 0.4).abs() <= dx, "lateral extent {}", row[5]);
+    // No upward flow: no jet to fit, and the theory falls back to the scene's alpha.
+    assert!(s.alpha.is_nan());
+    assert!(s.z_max_theory.is_finite());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_run_directories_say_what_to_do() {
+    let err = |dir: &Path| format!("{:#}", analyse(dir, &AnalyseOptions::default()).unwrap_err());
+
+    let missing = std::env::temp_dir().join(format!("plumesph-analyse-{}-missing", std::process::id()));
+    let e = err(&missing);
+    assert!(e.contains("no such run directory") && e.contains("plumesph run"), "{e}");
+
+    let empty = test_dir("empty");
+    let e = err(&empty);
+    assert!(e.contains("no snapshots") && e.contains("plumesph run CASE --out"), "{e}");
+
+    // A scene without a source (the Taylor-Green vortex).
+    let tg = test_dir("no-source");
+    let scene = case_text("taylor_green_2d.toml", &[]);
+    let lattice = vec![P { x: vec![0.5, 0.5], u: vec![0.0, 0.0], b: 0.0, c: 0.0, kind: 0 }];
+    write(&tg, 0, 0.0, &scene, 0.02, &lattice);
+    let e = err(&tg);
+    assert!(e.contains("snap_00000000.h5") && e.contains("analyse needs a jet or plume run"), "{e}");
+
+    // Snapshots of two different scenes in one directory.
+    let mixed = test_dir("mixed");
+    let jet = case_text("jet_2d_quick.toml", &[]);
+    let plume = case_text("plume_2d_quick.toml", &[]);
+    let one = vec![P { x: vec![0.5, 0.5], u: vec![0.0, 0.1], b: 0.0, c: 0.0, kind: 0 }];
+    write(&mixed, 0, 0.0, &jet, 0.0125, &one);
+    write(&mixed, 7, 1.0, &plume, 0.0125, &one);
+    let e = err(&mixed);
+    assert!(e.contains("snap_00000007.h5") && e.contains("different scene"), "{e}");
+
+    for d in [empty, tg, mixed] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
