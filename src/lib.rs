@@ -1,6 +1,7 @@
 //! plumesph: weakly compressible SPH for free shear flows (jets, plumes, stratified plumes), with a CPU
 //! reference solver built from the same stages the GPU path runs.
 
+pub mod analyse;
 pub mod bench;
 pub mod check;
 pub mod cpu;
@@ -12,4 +13,5 @@ pub mod plan;
 pub mod real;
 pub mod run;
 pub mod scene;
+pub mod validate;
 pub mod verify;
