@@ -2,6 +2,8 @@
 //! 200 steps of the Taylor-Green vortex (without shifting, which the GPU path lacks yet) and of the
 //! hydrostatic column.
 
+mod common;
+use common::snapshots;
 use plumesph::gpu::GpuContext;
 use plumesph::gpu::compare::compare;
 use plumesph::scene::{Case, remove_key};
@@ -139,12 +141,7 @@ fn gpu_restart_reproduces_the_uninterrupted_gpu_run() {
     let mut opts = RunOptions::new(&full_dir);
     opts.gpu = Some(g.clone());
     let full = run(&case, &opts).unwrap();
-    let mut snaps: Vec<_> = std::fs::read_dir(&full_dir)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "h5"))
-        .collect();
-    snaps.sort();
+    let snaps = snapshots(&full_dir);
     let mut opts = RunOptions::new(&cont_dir);
     opts.gpu = Some(g);
     opts.restart = Some(snaps[1].clone());

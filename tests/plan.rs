@@ -38,7 +38,8 @@ fn every_shipped_scene_plans_exactly_its_effects() {
         assert_eq!(has(&stages, "shift ("), e.particle_shifting.is_some(), "{name}: shift stage");
         assert_eq!(has(&arrays, "shifting gradients"), e.particle_shifting.is_some(), "{name}: shifting storage");
         assert_eq!(has(&variant, "VISC=true"), e.viscosity.is_some(), "{name}: viscous term");
-        assert_eq!(has(&variant, &format!("SCALARS={}", case.scalar_count())), true, "{name}: scalars");
+        let scalars = e.buoyancy.is_some() as usize + e.tracer.is_some() as usize;
+        assert!(has(&variant, &format!("SCALARS={scalars}")), "{name}: diffused scalars in {variant}");
         // A jet pays nothing for buoyancy.
         if case.source.as_ref().is_some_and(|s| s.buoyancy == 0.0) && e.buoyancy.is_none() {
             assert!(!has(&stages, "buoyancy") && !has(&arrays, "buoyancy"), "{name}");

@@ -21,12 +21,7 @@ fn check_restart(name: &str, spacing: f64, end: f64, interval: f64, precision: P
     let full_last = read_snapshot(full.last_snapshot.as_ref().unwrap()).unwrap();
 
     // Restart from the second snapshot (not the initial one), into another directory.
-    let mut snaps: Vec<_> = std::fs::read_dir(&full_dir)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "h5"))
-        .collect();
-    snaps.sort();
+    let snaps = snapshots(&full_dir);
     assert!(snaps.len() >= 3, "expected several snapshots, got {snaps:?}");
     let restart_dir = temp_dir(&format!("restart-cont-{name}-{precision:?}"));
     let mut opts = RunOptions::new(&restart_dir);

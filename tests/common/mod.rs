@@ -43,3 +43,14 @@ pub fn temp_dir(tag: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+/// The snapshot files of a run directory, in step order.
+pub fn snapshots(dir: &Path) -> Vec<PathBuf> {
+    let mut snaps: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "h5"))
+        .collect();
+    snaps.sort();
+    snaps
+}
