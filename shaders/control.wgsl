@@ -1,6 +1,6 @@
 // Stage `control` (CPU twin: `Solver::control_dt` in src/cpu/solver.rs): the reductions the time step
 // and the step guard need, so that the host reads back 20 bytes per step, never the particles:
-// max |u|^2 and max |a|^2 over fluid particles, max density, max |rho/rho0 - 1| over fluid, and the
+// max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density, max |rho/rho0 - 1| over fluid, and the
 // lowest index of a particle holding a non-finite value, and of a fluid particle outside the guard box
 // (Case::guard_box: through the base or a closed side) (0xffffffff if none).
 //#include common/dispatch.wgsl
@@ -50,20 +50,23 @@ fn partials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     let block = linear_workgroup(wid, nwg);
     let i = block * 256u + lid;
     var m = vec4<f32>(0.0);
-    if (i < params.counts.x) {
+    if (i < params.counts.x && kind[i] != FREE) {
         let v = vel[i];
         let a = acc[i];
         if (!(finite(v) && finite(a) && finite(pos[i]))) {
             atomicMin(&bad[0], i);
         }
         m.z = v.w;
+        // Inflow particles move too: their speed enters the acoustic limit.
+        if (kind[i] != FIXED) {
+            m.x = dot(v.xyz, v.xyz);
+            m.y = dot(a.xyz, a.xyz);
+        }
         if (kind[i] == FLUID) {
             let x = pos[i].xyz;
             if (any(x < params.box_lo.xyz) || any(x > params.box_hi.xyz)) {
                 atomicMin(&bad[1], i);
             }
-            m.x = dot(v.xyz, v.xyz);
-            m.y = dot(a.xyz, a.xyz);
             m.w = abs(v.w * params.rho0.x - 1.0);
         }
     }

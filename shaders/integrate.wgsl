@@ -18,6 +18,8 @@ struct StepParams {
 @group(0) @binding(3) var<storage, read> acc: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> pred: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> kind: array<u32>;
+@group(0) @binding(6) var<storage, read_write> scal: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> dscal: array<vec2<f32>>;
 
 // u += dt/2 a, rho += dt/2 Drho (fixed particles have a = 0).
 @compute @workgroup_size(64)
@@ -41,12 +43,37 @@ fn predict(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     pred[i] = vel[i] + step.dt.x * acc[i];
 }
 
-// x += dt u for fluid particles, wrapped into the box on periodic axes.
+// The same for the transported scalars (scenes with buoyancy or a tracer): phi += dt/2 Dphi.
+@compute @workgroup_size(64)
+fn kick_scalars(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                @builtin(local_invocation_index) lid: u32) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= step.counts.x) {
+        return;
+    }
+    let s = scal[i];
+    scal[i] = vec4<f32>(s.xy + step.dt.x * dscal[i], s.zw);
+}
+
+// phi* = phi_half + dt/2 Dphi, into scal.zw.
+@compute @workgroup_size(64)
+fn predict_scalars(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                   @builtin(local_invocation_index) lid: u32) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= step.counts.x) {
+        return;
+    }
+    let s = scal[i];
+    scal[i] = vec4<f32>(s.xy, s.xy + step.dt.x * dscal[i]);
+}
+
+// x += dt u for fluid and inflow particles (fixed ones and free slots stay), wrapped into the box
+// on periodic axes.
 @compute @workgroup_size(64)
 fn drift(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
     let i = item_index(wid, nwg, lid);
-    if (i >= step.counts.x || kind[i] != FLUID) {
+    if (i >= step.counts.x || kind[i] == FIXED || kind[i] == FREE) {
         return;
     }
     var x = pos[i].xyz + step.dt.y * vel[i].xyz;

@@ -2,6 +2,7 @@
 // per particle sums over the neighbours in the 5^D cells around it the density rate (continuity) and
 // the acceleration (pressure, artificial viscosity, viscosity, body force). The terms are override
 // constants fixed when the pipeline is built from the scene's effects, so the loop holds only those.
+// Free slots (kind FREE) get zero rates.
 //#include common/dispatch.wgsl
 //#include common/grid.wgsl
 //#include common/kernel.wgsl
@@ -13,12 +14,17 @@ override VISCOSITY: bool = false;
 // Gradients for particle shifting (Lind et al. 2012; CPU twin in src/cpu/rates.rs): grad C with the
 // tensile correction, grad rho, and the rows of grad u, five vec4 per particle.
 override SHIFTING: bool = false;
+// Transported scalars diffused in the pass (Cleary & Monaghan 1999; CPU twin in src/cpu/rates.rs):
+// 0, 1 or 2, their predictions in scal.zw and their rates written to dscal.xy.
+override SCALARS: u32 = 0u;
 
 struct RatesParams {
     kernel: KernelParams,
     // x: c0, y: alpha, z: beta, w: nu
     physics: vec4<f32>,
     body_force: vec4<f32>,
+    // xy: the scalars' diffusivities kappa, in record order
+    kappa: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> grid: Grid;
@@ -30,6 +36,8 @@ struct RatesParams {
 @group(0) @binding(6) var<storage, read> kind: array<u32>;
 @group(0) @binding(7) var<storage, read_write> acc: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read_write> shift_grad: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> scal: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> dscal: array<vec2<f32>>;
 
 // The neighbour cell at offset o along an axis: its index and the periodic image shift, or -1.
 fn neighbour_axis(c: u32, o: i32, axis: u32) -> vec2<f32> {
@@ -58,6 +66,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if (i >= grid.counts.x) {
         return;
     }
+    if (kind[i] == FREE) {
+        acc[i] = vec4<f32>(0.0);
+        if (SCALARS > 0u) {
+            dscal[i] = vec2<f32>(0.0);
+        }
+        return;
+    }
     let xi = pos[i].xyz;
     let vi = pred[i].xyz;
     let rho_i = pred[i].w;
@@ -71,6 +86,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let c = cell_coords(grid, pos[i]);
     var drho = 0.0;
     var a = vec3<f32>(0.0);
+    var ds = vec2<f32>(0.0);
+    var phi_i = vec2<f32>(0.0);
+    if (SCALARS > 0u) {
+        phi_i = scal[i].zw;
+    }
     var grad_c = vec3<f32>(0.0);
     var grad_rho = vec3<f32>(0.0);
     var grad_u = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
@@ -118,9 +138,20 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                         c_r = c_r - m_j * pi * f;
                     }
                     a = a + c_r * r;
+                    // Morris's diffusion coefficient without the diffusivity, shared by viscosity and scalars.
+                    var diffusion = 0.0;
+                    if (VISCOSITY || SCALARS > 0u) {
+                        diffusion = m_j * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2));
+                    }
                     if (VISCOSITY) {
-                        let c_v = m_j * params.physics.w * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2));
-                        a = a + c_v * v;
+                        a = a + params.physics.w * diffusion * v;
+                    }
+                    if (SCALARS > 0u) {
+                        let dphi = phi_i - scal[j].zw;
+                        ds.x = ds.x + params.kappa.x * diffusion * dphi.x;
+                        if (SCALARS > 1u) {
+                            ds.y = ds.y + params.kappa.y * diffusion * dphi.y;
+                        }
                     }
                 }
             }
@@ -132,6 +163,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         a = vec3<f32>(0.0);
     }
     acc[i] = vec4<f32>(a, drho);
+    if (SCALARS > 0u) {
+        dscal[i] = ds;
+    }
     if (SHIFTING) {
         shift_grad[5u * i] = vec4<f32>(grad_c, 0.0);
         shift_grad[5u * i + 1u] = vec4<f32>(grad_rho, 0.0);

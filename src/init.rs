@@ -80,22 +80,34 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
         let mut counts: Vec<usize> =
             (0..D).map(|k| ((case.hi[k] - case.lo[k]) / case.dx + 1e-9).floor() as usize).collect();
         counts[v] = case.base_layers;
-        for x in lattice::<D>(&lo, &counts, case.dx) {
-            let rho = if case.profile == ProfileKind::Hydrostatic { hydrostatic(x[v]) } else { density_at(background) };
-            // The base inside the source is its inflow buffer, moving up with the source's fluid.
-            let inflow = case.source.as_ref().filter(|s| s.contains(&x[..v]));
-            let (vel, kind) = match inflow {
-                Some(s) => (std::array::from_fn(|k| if k == v { s.velocity } else { 0.0 }), INFLOW),
-                None => ([0.0; D], FIXED),
-            };
-            particles.push(x.map(T::from_f64), vel.map(T::from_f64), T::from_f64(rho), T::from_f64(rho * volume), kind);
-            if let Some(s) = inflow {
-                let first = particles.scalars.len() - scalars.count();
-                if let Some(b) = scalars.buoyancy {
-                    particles.scalars[first + b] = T::from_f64(s.buoyancy);
-                }
-                if let Some(c) = scalars.tracer {
-                    particles.scalars[first + c] = T::ONE;
+        let sites = lattice::<D>(&lo, &counts, case.dx);
+        let inside = |x: &[f64; D]| case.source.as_ref().filter(|s| s.contains(&x[..v]));
+        // Fixed base first, then the inflow buffer (the base inside the source, moving up with the
+        // source's fluid): the inflow particles keep their ids for the whole run, and a contiguous
+        // range of them lets the GPU rank injections by id (src/cpu/inject.rs).
+        for pass_inflow in [false, true] {
+            for x in sites.iter().filter(|x| inside(x).is_some() == pass_inflow) {
+                let rho =
+                    if case.profile == ProfileKind::Hydrostatic { hydrostatic(x[v]) } else { density_at(background) };
+                let (vel, kind) = match inside(x) {
+                    Some(s) => (std::array::from_fn(|k| if k == v { s.velocity } else { 0.0 }), INFLOW),
+                    None => ([0.0; D], FIXED),
+                };
+                particles.push(
+                    x.map(T::from_f64),
+                    vel.map(T::from_f64),
+                    T::from_f64(rho),
+                    T::from_f64(rho * volume),
+                    kind,
+                );
+                if let Some(s) = inside(x) {
+                    let first = particles.scalars.len() - scalars.count();
+                    if let Some(b) = scalars.buoyancy {
+                        particles.scalars[first + b] = T::from_f64(s.buoyancy);
+                    }
+                    if let Some(c) = scalars.tracer {
+                        particles.scalars[first + c] = T::ONE;
+                    }
                 }
             }
         }

@@ -252,6 +252,13 @@ fn main_inner() -> Result<()> {
             println!("  position  {:.3e} dx", d.position);
             println!("  velocity  {:.3e} of the largest speed ({:.3e})", d.velocity, d.velocity_scale);
             println!("  density   {:.3e} rho0", d.density);
+            for (name, diff) in &d.scalars {
+                println!("  {name:<9} {diff:.3e} of its largest value");
+            }
+            println!(
+                "  particles {} on the GPU, {} on the CPU, {} ids on one side only; injected {} / {}, removed {} / {}",
+                d.particles.0, d.particles.1, d.unmatched, d.injected.0, d.injected.1, d.removed.0, d.removed.1
+            );
             Ok(())
         }
         Command::Bench { sizes, dims, backend, adapter, precision, steps, min_seconds, csv, threads } => {

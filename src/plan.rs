@@ -60,6 +60,9 @@ pub fn gpu_arrays(case: &Case) -> Vec<Array> {
     if case.effects.particle_shifting.is_some() {
         a.push(Array::new("shifting gradients (5 vec4 f32)", 0, 80));
     }
+    if case.scalar_count() > 0 {
+        a.push(Array::new("scalars + predictions (vec4 f32, + sorted copy), scalar rates (vec2)", 0, 40));
+    }
     a
 }
 
@@ -77,6 +80,7 @@ pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
         ("VISCOSITY", flag(e.viscosity.is_some())),
         ("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }),
         ("SHIFTING", flag(e.particle_shifting.is_some())),
+        ("SCALARS", case.scalar_count() as f64),
     ]
 }
 
@@ -94,11 +98,9 @@ pub fn cpu_rates_variant(case: &Case) -> String {
     )
 }
 
-/// Why the GPU path cannot run this scene yet, if it cannot.
-pub fn gpu_unsupported(case: &Case) -> Option<&'static str> {
-    let e = &case.effects;
-    (case.source.is_some() || case.open_top || e.buoyancy.is_some() || e.tracer.is_some())
-        .then_some("sources, the open top, buoyancy and tracers do not run on the GPU path yet")
+/// Why the GPU path cannot run this scene, if it cannot (every effect has its GPU twin now).
+pub fn gpu_unsupported(_case: &Case) -> Option<&'static str> {
+    None
 }
 
 /// The plan as `check --plan` prints it.
@@ -141,7 +143,16 @@ pub fn report(case: &Case) -> String {
             let _ = writeln!(s, "  {:<70} {:>4}", a.name, a.bytes(4));
         }
         let g = bytes_per_particle(&gpu, 4);
-        let _ = writeln!(s, "  total {g} B per particle: {:.1} MiB with the grid", mib(n * g + 12 * cells));
+        let slots = case.capacity(n, case.t_end);
+        if slots > n {
+            let _ = writeln!(
+                s,
+                "  {slots} slots: {n} particles + {} for injection to t = {} with nothing leaving",
+                slots - n,
+                case.t_end
+            );
+        }
+        let _ = writeln!(s, "  total {g} B per slot: {:.1} MiB with the grid", mib(slots * g + 12 * cells));
     }
     s
 }

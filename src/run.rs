@@ -239,7 +239,7 @@ fn run_typed<T: Real, const D: usize>(case: &Case, opts: &RunOptions) -> Result<
 /// the device.
 fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> Result<RunSummary> {
     let cpu = make_solver::<f32, D>(case, opts.restart.as_deref())?;
-    let gpu = GpuSolver::<D>::from_cpu(ctx, &cpu)?;
+    let gpu = GpuSolver::<D>::from_cpu_until(ctx, &cpu, opts.until.unwrap_or(case.t_end))?;
     drop(cpu);
     run_loop(case, opts, gpu)
 }

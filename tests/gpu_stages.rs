@@ -96,7 +96,7 @@ fn check_bin<const D: usize>(g: &GpuContext, n: usize, periodic: [bool; D]) {
     g.queue.write_buffer(&pos_buf, 0, bytemuck::cast_slice(&pos4));
     let cell_buf = g.storage_buffer("cell", n as u64 * 4);
     let count_buf = g.storage_buffer("count", grid.cell_count() as u64 * 4);
-    let stage = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &cell_buf, &count_buf).unwrap();
+    let stage = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
     stage.record(&mut encoder);
     g.queue.submit([encoder.finish()]);
@@ -144,7 +144,7 @@ fn bin_scan_scatter_sort_like_the_cpu() {
     let count_buf = g.storage_buffer("count", cells as u64 * 4);
     let start_buf = g.storage_buffer("start", (cells as u64 + 1) * 4);
     let order_buf = g.storage_buffer("order", n as u64 * 4);
-    let b = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &cell_buf, &count_buf).unwrap();
+    let b = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
     let s = GpuScan::new(g, &count_buf, &start_buf, cells as u32).unwrap();
     let sc = GpuScatter::new(g, n as u32, cells as u32, &cell_buf, &start_buf, &order_buf).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());

@@ -1,8 +1,15 @@
 // The GPU particle layout, one vec4 per quantity (the CPU twin keeps the same numbers in
 // src/cpu/particles.rs):
-//   pos:  xyz position, w mass
-//   vel:  xyz velocity, w density
-//   acc:  xyz acceleration (body force included), w density rate
-//   pred: xyz predicted velocity, w predicted density (what the rates pass evaluates with)
-//   kind: 0 fluid, 1 fixed (base)
+//   pos:   xyz position, w mass
+//   vel:   xyz velocity, w density
+//   acc:   xyz acceleration (body force included), w density rate
+//   pred:  xyz predicted velocity, w predicted density (what the rates pass evaluates with)
+//   kind:  0 fluid, 1 fixed (base), 2 inflow (the source's buffer), 3 a free slot
+//   scal:  (scenes with buoyancy or a tracer) xy the scalars in record order (buoyancy first),
+//          zw their predictions; dscal: xy their rates
+// The buffers hold a fixed number of slots (the capacity): removed particles become free slots,
+// which the sort moves to the end (a sentinel cell after the grid's) and injection fills.
 const FLUID: u32 = 0u;
+const FIXED: u32 = 1u;
+const INFLOW: u32 = 2u;
+const FREE: u32 = 3u;

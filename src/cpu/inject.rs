@@ -54,35 +54,36 @@ impl<T: Real, const D: usize> Inflow<T, D> {
 }
 
 /// Converts the inflow particles above the base into fluid and refills the buffer below; returns how
-/// many became fluid. New particles get ids from `next_id` on, in index order (deterministic).
+/// many became fluid. An inflow particle keeps its id for the whole run (the replacement takes it), and
+/// the particle that becomes fluid gets a new id, from `next_id` on in the order of the inflow ids: the
+/// ids do not depend on the order the particles are stored in, so the GPU twin (shaders/inject.wgsl)
+/// gives every particle the same id. `crossing` is scratch space.
 pub fn inject<T: Real, const D: usize>(
     s: &mut Particles<T, D>,
     pred: &mut Predicted<T, D>,
     inflow: &Inflow<T, D>,
     next_id: &mut u64,
+    crossing: &mut Vec<(u64, usize)>,
 ) -> usize {
     let v = D - 1;
-    let ns = s.scalar_count;
-    let n = s.len();
-    let mut injected = 0;
-    for i in 0..n {
-        if s.kind[i] != INFLOW || s.pos[i][v] < inflow.top {
-            continue;
-        }
+    crossing.clear();
+    crossing.extend((0..s.len()).filter(|&i| s.kind[i] == INFLOW && s.pos[i][v] >= inflow.top).map(|i| (s.id[i], i)));
+    crossing.sort_unstable();
+    for (rank, &(inflow_id, i)) in crossing.iter().enumerate() {
         s.kind[i] = FLUID;
-        injected += 1;
+        s.id[i] = *next_id + rank as u64;
         let mut x = s.pos[i];
         x[v] -= inflow.depth;
         let mass = s.mass[i];
-        s.push_with_id(x, inflow.velocity, inflow.rho0, mass, INFLOW, *next_id);
-        *next_id += 1;
-        let first = s.scalars.len() - ns;
+        s.push_with_id(x, inflow.velocity, inflow.rho0, mass, INFLOW, inflow_id);
+        let first = s.scalars.len() - s.scalar_count;
         s.scalars[first..].copy_from_slice(&inflow.scalars);
         pred.vel.push(inflow.velocity);
         pred.rho.push(inflow.rho0);
         pred.scalars.extend_from_slice(&inflow.scalars);
     }
-    injected
+    *next_id += crossing.len() as u64;
+    crossing.len()
 }
 
 /// Removes the fluid particles at or above `top`; returns how many.

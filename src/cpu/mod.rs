@@ -14,5 +14,5 @@ pub mod scatter;
 pub mod shift;
 pub mod solver;
 
-pub use particles::{FIXED, FLUID, INFLOW, Particles, Rates, Scalars};
+pub use particles::{FIXED, FLUID, FREE_SLOT, INFLOW, Particles, Rates, Scalars};
 pub use solver::Solver;

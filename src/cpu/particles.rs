@@ -9,6 +9,8 @@ use crate::real::{Real, Vector};
 pub const FLUID: u8 = 0;
 pub const FIXED: u8 = 1;
 pub const INFLOW: u8 = 2;
+/// A particle slot that holds no particle (the GPU path's buffers have a fixed number of slots).
+pub const FREE_SLOT: u8 = 3;
 
 #[derive(Clone, Debug, Default)]
 pub struct Particles<T, const D: usize> {

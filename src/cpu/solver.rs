@@ -37,6 +37,7 @@ pub struct Solver<T: Real, const D: usize> {
     /// Height of the open top (fluid at or above it is removed).
     open_top: Option<T>,
     keep: Vec<bool>,
+    crossing: Vec<(u64, usize)>,
     /// The box fluid must stay in ([`Case::guard_box`]).
     guard_box: (Vector<T, D>, Vector<T, D>),
     /// Particles injected and removed since t = 0, and the id the next injected particle gets.
@@ -202,6 +203,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             inflow: Inflow::new(case, scalars),
             open_top: case.open_top.then(|| T::from_f64(case.hi[D - 1])),
             keep: Vec::new(),
+            crossing: Vec::new(),
             guard_box: {
                 let (lo, hi) = case.guard_box();
                 (std::array::from_fn(|k| T::from_f64(lo[k])), std::array::from_fn(|k| T::from_f64(hi[k])))
@@ -306,7 +308,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
         predict(&self.state, &self.rates, half, &mut self.pred);
         drift(&mut self.state, T::from_f64(dt), &self.wrap);
         if let Some(inflow) = &self.inflow {
-            self.injected += inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id) as u64;
+            self.injected +=
+                inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing) as u64;
         }
         if let Some(top) = self.open_top {
             self.removed += remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;

@@ -5,8 +5,10 @@ use super::GpuContext;
 use super::solver::GpuSolver;
 use crate::cpu::Solver;
 use crate::init::initial_particles;
+use crate::output::Snapshot;
 use crate::scene::Case;
 use anyhow::Result;
+use std::collections::HashMap;
 
 /// Largest differences after the steps, each on the scale given.
 #[derive(Clone, Debug)]
@@ -20,39 +22,83 @@ pub struct Differences {
     pub density: f64,
     /// The speed the velocity difference is measured on.
     pub velocity_scale: f64,
+    /// Per transported scalar (buoyancy, tracer): |phi_gpu - phi_cpu| / max |phi_cpu| (1 if that is 0).
+    pub scalars: Vec<(String, f64)>,
+    /// Particles on the GPU and on the CPU, and ids found on one side only.
+    pub particles: (usize, usize),
+    pub unmatched: usize,
+    /// Injected and removed counts, GPU and CPU.
+    pub injected: (u64, u64),
+    pub removed: (u64, u64),
 }
 
+/// Runs `steps` steps of the scene on both backends (the CPU's time step for both).
 pub fn compare<const D: usize>(ctx: &GpuContext, case: &Case, steps: usize) -> Result<Differences> {
     let mut cpu = Solver::<f32, D>::new(case, initial_particles::<f32, D>(case))
         .map_err(|b| anyhow::anyhow!("{}: the initial state fails the guard: {b}", case.path.display()))?;
     let mut gpu = GpuSolver::<D>::from_cpu(ctx, &cpu)?;
     for _ in 0..steps {
-        // The CPU's step for both, so that both integrate the same times.
         let dt = cpu.dt;
         cpu.advance(dt).map_err(|b| anyhow::anyhow!("the CPU run stopped: {b}"))?;
         gpu.advance(dt)?.map_err(|b| anyhow::anyhow!("the GPU run stopped: {b}"))?;
     }
-    let (pos, vel, id) = gpu.read_state()?;
-    let mut slot_of = vec![usize::MAX; cpu.len()];
-    for (slot, &i) in id.iter().enumerate() {
-        slot_of[i as usize] = slot;
-    }
-    let st = &cpu.state;
-    let speed = st.vel.iter().map(|v| v.iter().map(|c| (c * c) as f64).sum::<f64>().sqrt()).fold(0.0, f64::max);
+    Ok(differences::<D>(case, &gpu.snapshot()?, &cpu.snapshot(), steps))
+}
+
+/// The largest differences between two snapshots of one scene, particles matched by id.
+pub fn differences<const D: usize>(case: &Case, gpu: &Snapshot, cpu: &Snapshot, steps: usize) -> Differences {
+    let slot_of: HashMap<u64, usize> = gpu.id.iter().enumerate().map(|(slot, &i)| (i, slot)).collect();
+    let field = |s: &'_ Snapshot, name: &str| s.field(name).map(|f| f.data.clone()).unwrap_or_default();
+    let (gx, cx) = (field(gpu, "position"), field(cpu, "position"));
+    let (gu, cu) = (field(gpu, "velocity"), field(cpu, "velocity"));
+    let (gr, cr) = (field(gpu, "density"), field(cpu, "density"));
+    let speed =
+        (0..cpu.len()).map(|i| (0..D).map(|k| cu[i * D + k] * cu[i * D + k]).sum::<f64>().sqrt()).fold(0.0, f64::max);
     let scale = if speed > 0.0 { speed } else { case.c0 };
-    let mut d = Differences { steps, position: 0.0, velocity: 0.0, density: 0.0, velocity_scale: scale };
+    let counter = |s: &Snapshot, name: &str| s.counter(name).unwrap_or(0);
+    let mut d = Differences {
+        steps,
+        position: 0.0,
+        velocity: 0.0,
+        density: 0.0,
+        velocity_scale: scale,
+        scalars: Vec::new(),
+        particles: (gpu.len(), cpu.len()),
+        unmatched: 0,
+        injected: (counter(gpu, "injected"), counter(cpu, "injected")),
+        removed: (counter(gpu, "removed"), counter(cpu, "removed")),
+    };
+    let scalar_names: Vec<&str> = ["buoyancy", "tracer"].into_iter().filter(|n| cpu.field(n).is_some()).collect();
+    let scalars: Vec<(Vec<f64>, Vec<f64>, f64)> = scalar_names
+        .iter()
+        .map(|n| {
+            let c = field(cpu, n);
+            let top = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            (field(gpu, n), c, if top > 0.0 { top } else { 1.0 })
+        })
+        .collect();
+    let mut scalar_diff = vec![0.0f64; scalars.len()];
+    let mut matched = 0;
     for i in 0..cpu.len() {
-        let s = slot_of[st.id[i] as usize];
+        let Some(&s) = slot_of.get(&cpu.id[i]) else { continue };
+        matched += 1;
         for k in 0..D {
-            let mut dx = (pos[s][k] - st.pos[i][k]) as f64;
+            let mut dx = gx[s * D + k] - cx[i * D + k];
             if case.periodic[k] {
                 let l = case.hi[k] - case.lo[k];
                 dx -= l * (dx / l).round();
             }
             d.position = d.position.max(dx.abs() / case.dx);
-            d.velocity = d.velocity.max((vel[s][k] - st.vel[i][k]).abs() as f64 / scale);
+            d.velocity = d.velocity.max((gu[s * D + k] - cu[i * D + k]).abs() / scale);
         }
-        d.density = d.density.max((vel[s][3] - st.rho[i]).abs() as f64 / case.rho0);
+        d.density = d.density.max((gr[s] - cr[i]).abs() / case.rho0);
+        for (m, (g, c, top)) in scalar_diff.iter_mut().zip(&scalars) {
+            if let (Some(a), Some(b)) = (g.get(s), c.get(i)) {
+                *m = m.max((a - b).abs() / top);
+            }
+        }
     }
-    Ok(d)
+    d.unmatched = (cpu.len() - matched) + (gpu.len() - matched);
+    d.scalars = scalar_names.iter().map(|n| n.to_string()).zip(scalar_diff).collect();
+    d
 }

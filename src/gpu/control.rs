@@ -1,5 +1,5 @@
 //! Host of stage `control` (shaders/control.wgsl; CPU twin `Solver::control_dt`): the per-step
-//! reductions for the time step and the guard, read back as 20 bytes.
+//! reductions for the time step and the guard, read back with the run's counters as 44 bytes.
 
 use super::dispatch::Dispatch;
 use super::{GpuContext, dispatch_size};
@@ -17,6 +17,8 @@ pub struct ControlResult {
     pub non_finite: Option<u32>,
     /// Lowest index of a fluid particle outside the guard box.
     pub outside: Option<u32>,
+    /// The run's counters (src/gpu/inject.rs: next id, injected, removed, live, slots needed).
+    pub counters: [u32; super::inject::COUNTERS],
 }
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
@@ -32,9 +34,10 @@ pub struct GpuControl {
     finish: Dispatch,
     bad: wgpu::Buffer,
     result: wgpu::Buffer,
-    /// Mappable copy of result (16 bytes) and bad (8), filled by the step's own commands, so a step
-    /// reads back with one map and allocates nothing.
+    /// Mappable copy of result (16 bytes), bad (8) and the counters (20), filled by the step's own
+    /// commands, so a step reads back with one map and allocates nothing.
     staging: wgpu::Buffer,
+    counters: wgpu::Buffer,
     _buffers: [wgpu::Buffer; 2],
 }
 
@@ -44,6 +47,7 @@ pub struct ControlBuffers<'a> {
     pub vel: &'a wgpu::Buffer,
     pub acc: &'a wgpu::Buffer,
     pub kind: &'a wgpu::Buffer,
+    pub counters: &'a wgpu::Buffer,
 }
 
 impl GpuControl {
@@ -83,11 +87,19 @@ impl GpuControl {
             .with_groups((1, 1));
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("control read-back"),
-            size: 32,
+            size: 48,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        Ok(GpuControl { partials, finish, bad, result, staging, _buffers: [params, partial] })
+        Ok(GpuControl {
+            partials,
+            finish,
+            bad,
+            result,
+            staging,
+            counters: b.counters.clone(),
+            _buffers: [params, partial],
+        })
     }
 
     /// Bytes of the buffers this stage allocated, the mappable staging buffer included.
@@ -104,11 +116,12 @@ impl GpuControl {
         drop(pass);
         encoder.copy_buffer_to_buffer(&self.result, 0, &self.staging, 0, 16);
         encoder.copy_buffer_to_buffer(&self.bad, 0, &self.staging, 16, 8);
+        encoder.copy_buffer_to_buffer(&self.counters, 0, &self.staging, 24, 4 * super::inject::COUNTERS as u64);
     }
 
-    /// Reads the 24 bytes of the result (waits for the step's commands).
+    /// Reads the 44 bytes of the result (waits for the step's commands).
     pub fn read(&self, ctx: &GpuContext) -> Result<ControlResult> {
-        let bytes = ctx.map_read(&self.staging, 24)?;
+        let bytes = ctx.map_read(&self.staging, 24 + 4 * super::inject::COUNTERS as u64)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes[..16]);
         let index = |at: usize| {
             let i = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
@@ -121,6 +134,10 @@ impl GpuControl {
             max_density_deviation: r[3],
             non_finite: index(16),
             outside: index(20),
+            counters: std::array::from_fn(|k| {
+                let at = 24 + 4 * k;
+                u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
+            }),
         })
     }
 }

@@ -23,12 +23,16 @@ pub struct ParticleBuffers<'a> {
     pub acc: &'a wgpu::Buffer,
     pub pred: &'a wgpu::Buffer,
     pub kind: &'a wgpu::Buffer,
+    /// The scalars (state and predictions) and their rates, when the particles carry any.
+    pub scalars: Option<(&'a wgpu::Buffer, &'a wgpu::Buffer)>,
 }
 
 pub struct GpuIntegrate {
     kick: Dispatch,
     predict: Dispatch,
     drift: Dispatch,
+    /// kick_scalars and predict_scalars.
+    scalars: Option<(Dispatch, Dispatch)>,
     params: wgpu::Buffer,
     base: StepUniform,
 }
@@ -43,7 +47,17 @@ impl GpuIntegrate {
             Dispatch::entry(ctx, "integrate", "predict", &[(0, &params), (2, b.vel), (3, b.acc), (4, b.pred)], n, &[])?;
         let drift =
             Dispatch::entry(ctx, "integrate", "drift", &[(0, &params), (1, b.pos), (2, b.vel), (5, b.kind)], n, &[])?;
-        Ok(GpuIntegrate { kick, predict, drift, params, base })
+        let scalars = match b.scalars {
+            Some((scal, dscal)) => {
+                let bind = [(0, &params), (6, scal), (7, dscal)];
+                Some((
+                    Dispatch::entry(ctx, "integrate", "kick_scalars", &bind, n, &[])?,
+                    Dispatch::entry(ctx, "integrate", "predict_scalars", &bind, n, &[])?,
+                ))
+            }
+            None => None,
+        };
+        Ok(GpuIntegrate { kick, predict, drift, scalars, params, base })
     }
 
     /// Sets this step's dt (a 64-byte write, before the step's commands run).
@@ -61,6 +75,10 @@ impl GpuIntegrate {
         });
         self.kick.record(&mut pass);
         self.predict.record(&mut pass);
+        if let Some((kick, predict)) = &self.scalars {
+            kick.record(&mut pass);
+            predict.record(&mut pass);
+        }
         self.drift.record(&mut pass);
     }
 
@@ -71,6 +89,11 @@ impl GpuIntegrate {
 
     /// The closing kick, after the rates.
     pub fn record_kick(&self, encoder: &mut wgpu::CommandEncoder) {
-        self.kick.record_pass(encoder, "kick");
+        let mut pass =
+            encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("kick"), timestamp_writes: None });
+        self.kick.record(&mut pass);
+        if let Some((kick, _)) = &self.scalars {
+            kick.record(&mut pass);
+        }
     }
 }

@@ -1,12 +1,12 @@
 //! The GPU path: WGSL compute stages in shaders/ (one file per stage, named as its CPU twin in
-//! src/cpu/) and the small host code that records their dispatches. Work in progress (issue 3): the
-//! context, the shader composer and the `bin` and `scan` stages exist and are tested against their CPU
-//! twins; the rest of the step follows the same pattern.
+//! src/cpu/) and the small host code that records their dispatches; `solver` runs whole steps.
 
+pub mod buoyancy;
 pub mod compare;
 pub mod context;
 pub mod control;
 pub mod dispatch;
+pub mod inject;
 pub mod integrate;
 pub mod rates;
 pub mod scan;

@@ -27,6 +27,8 @@ pub struct RatesUniform {
     /// c0, alpha, beta, nu.
     pub physics: Vec4,
     pub body_force: Vec4,
+    /// The scalars' diffusivities, in record order.
+    pub kappa: Vec4,
 }
 
 impl RatesUniform {
@@ -51,6 +53,17 @@ impl RatesUniform {
             ),
             physics: Vec4::new(case.c0 as f32, alpha as f32, beta as f32, case.effects.viscosity.unwrap_or(0.0) as f32),
             body_force: body,
+            kappa: {
+                let s = crate::cpu::Scalars::of(case);
+                let mut k = Vec4::ZERO;
+                if let (Some(i), Some(b)) = (s.buoyancy, &case.effects.buoyancy) {
+                    k[i] = b.diffusivity as f32;
+                }
+                if let (Some(i), Some(t)) = (s.tracer, &case.effects.tracer) {
+                    k[i] = t.diffusivity as f32;
+                }
+                k
+            },
         }
     }
 }
@@ -86,12 +99,14 @@ pub struct RatesBuffers<'a> {
     pub acc: &'a wgpu::Buffer,
     /// Five vec4 per particle of shifting gradients, when the scene shifts particles.
     pub shift_grad: Option<&'a wgpu::Buffer>,
+    /// The scalars (vec4: state, predictions) and their rates (vec2), when the particles carry any.
+    pub scalars: Option<(&'a wgpu::Buffer, &'a wgpu::Buffer)>,
 }
 
 pub struct GpuRates {
     eos: Dispatch,
     rates: Dispatch,
-    _uniforms: [wgpu::Buffer; 4],
+    _uniforms: [wgpu::Buffer; 5],
 }
 
 impl GpuRates {
@@ -114,6 +129,8 @@ impl GpuRates {
             }
             (true, None) => anyhow::bail!("the scene shifts particles but no gradient buffer was given"),
         };
+        let no_scalars = ctx.storage_buffer("unused scalars", 16);
+        let (scal, dscal) = b.scalars.unwrap_or((&no_scalars, &no_scalars));
         let bindings = [
             (0, &grid_u),
             (1, &rates_u),
@@ -124,9 +141,11 @@ impl GpuRates {
             (6, b.kind),
             (7, b.acc),
             (8, grad),
+            (9, scal),
+            (10, dscal),
         ];
         let rates = Dispatch::entry(ctx, "rates", "main", &bindings, n, &constants)?;
-        Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused] })
+        Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused, no_scalars] })
     }
 
     /// Bytes of the buffers this stage allocated.

@@ -16,6 +16,8 @@ const SOURCES: &[(&str, &str)] = &[
     ("integrate.wgsl", include_str!("../../shaders/integrate.wgsl")),
     ("control.wgsl", include_str!("../../shaders/control.wgsl")),
     ("shift.wgsl", include_str!("../../shaders/shift.wgsl")),
+    ("inject.wgsl", include_str!("../../shaders/inject.wgsl")),
+    ("buoyancy.wgsl", include_str!("../../shaders/buoyancy.wgsl")),
 ];
 
 /// The composed source of a stage; each module is included once.

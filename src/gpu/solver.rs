@@ -1,18 +1,22 @@
 //! The GPU solver: the particles stay in GPU buffers for the whole run; one step records the stages
 //! in the order of the CPU solver's `advance` (src/cpu/solver.rs) and reads back only the control
-//! reduction (20 bytes). Snapshots read the particle buffers back.
+//! reduction and the run's counters (44 bytes). Snapshots read the particle buffers back.
+//! The buffers hold a fixed number of slots (`Case::capacity`): injection fills free slots, removal
+//! frees them, and the sort keeps the particles in the first slots (shaders/common/particle.wgsl).
 
 use super::GpuContext;
+use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
 use super::control::{ControlBuffers, ControlResult, GpuControl};
+use super::inject::{self as counter, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
 use super::rates::{GpuRates, RatesBuffers};
 use super::scan::GpuScan;
 use super::shift::{GpuShift, ShiftUniform};
 use super::sort::{GpuBin, GpuGather, GpuScatter, GridUniform};
-use crate::cpu::Solver;
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
 use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION};
+use crate::cpu::{FREE_SLOT, INFLOW, Scalars, Solver};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use anyhow::{Result, ensure};
@@ -21,7 +25,18 @@ use glam::{UVec4, Vec4};
 pub struct GpuSolver<'a, const D: usize> {
     ctx: &'a GpuContext,
     pub case: Case,
-    n: u32,
+    /// Particle slots in every particle buffer.
+    slots: u32,
+    /// The run's counters as last read back (next id, injected, removed, live particles, slots needed).
+    counters: [u32; counter::COUNTERS],
+    counters_buffer: wgpu::Buffer,
+    /// Scalars (vec4: state, predictions), their sorted copy and their rates (vec2), when carried.
+    scalars: Option<[wgpu::Buffer; 3]>,
+    inject: Option<GpuInject>,
+    remove: Option<GpuRemove>,
+    buoyancy: Option<GpuBuoyancy>,
+    /// Offset of start[cells] (the first free slot after the sort) in the cell-start buffer.
+    live_offset: u64,
     // Primary particle buffers, and the sorted copies the gathers write.
     pos: wgpu::Buffer,
     vel: wgpu::Buffer,
@@ -29,7 +44,7 @@ pub struct GpuSolver<'a, const D: usize> {
     pred: wgpu::Buffer,
     kind: wgpu::Buffer,
     id: wgpu::Buffer,
-    sorted: [wgpu::Buffer; 5],
+    sorted: Vec<wgpu::Buffer>,
     /// Cell key, cell count, cell start, sort order and p/rho^2: only the stages' bind groups use
     /// them, but the solver keeps them so that `buffer_bytes` can count them.
     work: [wgpu::Buffer; 5],
@@ -49,6 +64,17 @@ pub struct GpuSolver<'a, const D: usize> {
     pub dt_limit: DtLimit,
 }
 
+/// Snapshot fields of the particles in slot order, free slots left out.
+struct Live {
+    pos: Vec<[f32; 4]>,
+    vel: Vec<[f32; 4]>,
+    acc: Vec<[f32; 4]>,
+    kind: Vec<u32>,
+    id: Vec<u32>,
+    scal: Vec<[f32; 4]>,
+    dscal: Vec<[f32; 2]>,
+}
+
 fn vec4<const D: usize>(v: &[f32; D], w: f32) -> [f32; 4] {
     std::array::from_fn(|k| {
         if k < D {
@@ -62,26 +88,42 @@ fn vec4<const D: usize>(v: &[f32; D], w: f32) -> [f32; 4] {
 }
 
 impl<'a, const D: usize> GpuSolver<'a, D> {
-    /// Uploads a CPU f32 solver's state (sorted, with its rates) and builds every stage once.
+    /// Uploads a CPU f32 solver's state (sorted, with its rates) and builds every stage once, with
+    /// slots enough to run to the scene's end time.
     pub fn from_cpu(ctx: &'a GpuContext, cpu: &Solver<f32, D>) -> Result<Self> {
+        Self::from_cpu_until(ctx, cpu, cpu.case.t_end)
+    }
+
+    /// The same with slots enough to run to `t_end`.
+    pub fn from_cpu_until(ctx: &'a GpuContext, cpu: &Solver<f32, D>, t_end: f64) -> Result<Self> {
         let case = cpu.case.clone();
-        if let Some(why) = crate::plan::gpu_unsupported(&case) {
-            anyhow::bail!("{}: {why}; use --backend cpu", case.path.display());
-        }
         let st = &cpu.state;
-        let n = st.len() as u32;
-        ensure!(st.id.iter().all(|&i| i <= u32::MAX as u64), "particle ids beyond u32 are not on the GPU path");
+        let n = st.len();
+        let slots_wanted = case.capacity(n, t_end - cpu.time);
+        ensure!(
+            slots_wanted < u32::MAX as usize && cpu.next_id + (slots_wanted - n) as u64 <= u32::MAX as u64,
+            "{}: the run needs {slots_wanted} particle slots and ids up to {}, beyond the GPU path's u32; use --backend cpu",
+            case.path.display(),
+            cpu.next_id + (slots_wanted - n) as u64
+        );
+        let slots = slots_wanted as u32;
         let upload = |label: &str, data: &[u8]| {
             let b = ctx.storage_buffer(label, data.len() as u64);
             ctx.queue.write_buffer(&b, 0, data);
             b
         };
-        let pos4: Vec<[f32; 4]> = (0..st.len()).map(|i| vec4(&st.pos[i], st.mass[i])).collect();
-        let vel4: Vec<[f32; 4]> = (0..st.len()).map(|i| vec4(&st.vel[i], st.rho[i])).collect();
-        let acc4: Vec<[f32; 4]> = (0..st.len()).map(|i| vec4(&cpu.rates.acc[i], cpu.rates.drho[i])).collect();
-        let kinds: Vec<u32> = st.kind.iter().map(|&k| k as u32).collect();
-        let ids: Vec<u32> = st.id.iter().map(|&i| i as u32).collect();
-        let bytes4 = n as u64 * 16;
+        let pad = |mut v: Vec<[f32; 4]>| {
+            v.resize(slots as usize, [0.0; 4]);
+            v
+        };
+        let pos4 = pad((0..n).map(|i| vec4(&st.pos[i], st.mass[i])).collect());
+        let vel4 = pad((0..n).map(|i| vec4(&st.vel[i], st.rho[i])).collect());
+        let acc4 = pad((0..n).map(|i| vec4(&cpu.rates.acc[i], cpu.rates.drho[i])).collect());
+        let mut kinds: Vec<u32> = st.kind.iter().map(|&k| k as u32).collect();
+        kinds.resize(slots as usize, FREE_SLOT as u32);
+        let mut ids: Vec<u32> = st.id.iter().map(|&i| i as u32).collect();
+        ids.resize(slots as usize, u32::MAX);
+        let bytes4 = slots as u64 * 16;
         let (pos, vel, acc) = (
             upload("pos", bytemuck::cast_slice(&pos4)),
             upload("vel", bytemuck::cast_slice(&vel4)),
@@ -89,43 +131,121 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         );
         let pred = ctx.storage_buffer("pred", bytes4);
         let (kind, id) = (upload("kind", bytemuck::cast_slice(&kinds)), upload("id", bytemuck::cast_slice(&ids)));
-        let sorted = [
+        let ns = st.scalar_count;
+        let scalars = (ns > 0).then(|| {
+            let scal: Vec<[f32; 4]> = (0..slots as usize)
+                .map(|i| {
+                    let mut v = [0.0; 4];
+                    if i < n {
+                        v[..ns].copy_from_slice(&st.scalars[i * ns..(i + 1) * ns]);
+                    }
+                    v
+                })
+                .collect();
+            let dscal: Vec<[f32; 2]> = (0..slots as usize)
+                .map(|i| std::array::from_fn(|k| if i < n && k < ns { cpu.rates.dscalar[i * ns + k] } else { 0.0 }))
+                .collect();
+            [
+                upload("scalars", bytemuck::cast_slice(&scal)),
+                ctx.storage_buffer("scalars sorted", bytes4),
+                upload("scalar rates", bytemuck::cast_slice(&dscal)),
+            ]
+        });
+        let mut sorted = vec![
             ctx.storage_buffer("pos sorted", bytes4),
             ctx.storage_buffer("vel sorted", bytes4),
             ctx.storage_buffer("pred sorted", bytes4),
-            ctx.storage_buffer("kind sorted", n as u64 * 4),
-            ctx.storage_buffer("id sorted", n as u64 * 4),
+            ctx.storage_buffer("kind sorted", slots as u64 * 4),
+            ctx.storage_buffer("id sorted", slots as u64 * 4),
         ];
         let grid = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
         let cells = grid.cell_count() as u32;
-        let grid_u = GridUniform::new(&grid, n);
-        let cell = ctx.storage_buffer("cell", n as u64 * 4);
-        let count = ctx.storage_buffer("count", cells as u64 * 4);
-        let start = ctx.storage_buffer("start", (cells as u64 + 1) * 4);
-        let order = ctx.storage_buffer("order", n as u64 * 4);
-        let p_term = ctx.storage_buffer("p_term", n as u64 * 4);
+        let grid_u = GridUniform::new(&grid, slots);
+        let cell = ctx.storage_buffer("cell", slots as u64 * 4);
+        // One more cell than the grid has: the free slots' sentinel.
+        let count = ctx.storage_buffer("count", (cells as u64 + 1) * 4);
+        let start = ctx.storage_buffer("start", (cells as u64 + 2) * 4);
+        let order = ctx.storage_buffer("order", slots as u64 * 4);
+        let p_term = ctx.storage_buffer("p_term", slots as u64 * 4);
+        let mut counters = [0u32; counter::COUNTERS];
+        counters[counter::NEXT_ID] = cpu.next_id as u32;
+        counters[counter::INJECTED] = cpu.injected as u32;
+        counters[counter::REMOVED] = cpu.removed as u32;
+        counters[counter::LIVE] = n as u32;
+        let counters_buffer = upload("counters", bytemuck::cast_slice(&counters));
         let step_u = StepUniform {
             dt: Vec4::ZERO,
             lo: grid_u.lo,
             length: grid_u.length,
-            counts: UVec4::new(n, grid_u.counts[2], 0, 0),
+            counts: UVec4::new(slots, grid_u.counts[2], 0, 0),
         };
+        let scal_pair = scalars.as_ref().map(|[s, _, d]| (s, d));
         let integrate = GpuIntegrate::new(
             ctx,
             step_u,
-            &ParticleBuffers { pos: &pos, vel: &vel, acc: &acc, pred: &pred, kind: &kind },
+            &ParticleBuffers { pos: &pos, vel: &vel, acc: &acc, pred: &pred, kind: &kind, scalars: scal_pair },
         )?;
-        let bin = GpuBin::new(ctx, grid_u, &pos, &cell, &count)?;
-        let scan = GpuScan::new(ctx, &count, &start, cells)?;
-        let scatter = GpuScatter::new(ctx, n, cells, &cell, &start, &order)?;
-        let gathers = vec![
-            GpuGather::new(ctx, n, &order, &pos, &sorted[0])?,
-            GpuGather::new(ctx, n, &order, &vel, &sorted[1])?,
-            GpuGather::new(ctx, n, &order, &pred, &sorted[2])?,
-            GpuGather::new_u32(ctx, n, &order, &kind, &sorted[3])?,
-            GpuGather::new_u32(ctx, n, &order, &id, &sorted[4])?,
+        let vertical = (D - 1) as u32;
+        let inject_buffers = InjectBuffers {
+            pos: &pos,
+            vel: &vel,
+            pred: &pred,
+            kind: &kind,
+            id: &id,
+            scal: scalars.as_ref().map(|[s, _, _]| s),
+            counters: &counters_buffer,
+        };
+        let inject = match &case.source {
+            Some(src) => {
+                let inflow_ids: Vec<u32> = (0..n).filter(|&i| st.kind[i] == INFLOW).map(|i| st.id[i] as u32).collect();
+                let first = inflow_ids.iter().copied().min().unwrap_or(0);
+                let last = inflow_ids.iter().copied().max().unwrap_or(0);
+                ensure!(
+                    !inflow_ids.is_empty() && (last - first) as usize + 1 == inflow_ids.len(),
+                    "{}: the inflow particles' ids are not one contiguous range (a snapshot from an older plumesph?), which the GPU's injection needs; use --backend cpu",
+                    case.path.display()
+                );
+                let record = Scalars::of(&case);
+                let mut values = [0.0f32; 2];
+                if let Some(b) = record.buoyancy {
+                    values[b] = src.buoyancy as f32;
+                }
+                if let Some(c) = record.tracer {
+                    values[c] = 1.0;
+                }
+                let spec = InflowSpec {
+                    base_top: case.lo[D - 1] as f32,
+                    depth: case.base_depth() as f32,
+                    speed: src.velocity as f32,
+                    rho0: case.rho0 as f32,
+                    scalars: values,
+                    first_id: first,
+                    particles: inflow_ids.len() as u32,
+                };
+                Some(GpuInject::new(ctx, slots, vertical, &spec, &inject_buffers)?)
+            }
+            None => None,
+        };
+        let remove = match case.open_top {
+            true => Some(GpuRemove::new(ctx, slots, vertical, case.hi[D - 1] as f32, &inject_buffers)?),
+            false => None,
+        };
+        let bin = GpuBin::new(ctx, grid_u, &pos, &kind, &cell, &count)?;
+        let scan = GpuScan::new(ctx, &count, &start, cells + 1)?;
+        let scatter = GpuScatter::new(ctx, slots, cells + 1, &cell, &start, &order)?;
+        let mut gathers = vec![
+            GpuGather::new(ctx, slots, &order, &pos, &sorted[0])?,
+            GpuGather::new(ctx, slots, &order, &vel, &sorted[1])?,
+            GpuGather::new(ctx, slots, &order, &pred, &sorted[2])?,
+            GpuGather::new_u32(ctx, slots, &order, &kind, &sorted[3])?,
+            GpuGather::new_u32(ctx, slots, &order, &id, &sorted[4])?,
         ];
-        let shift_grad = case.effects.particle_shifting.map(|_| ctx.storage_buffer("shift gradients", n as u64 * 80));
+        if let Some([scal, scal_sorted, _]) = &scalars {
+            gathers.push(GpuGather::new(ctx, slots, &order, scal, scal_sorted)?);
+            sorted.push(scal_sorted.clone());
+        }
+        let shift_grad =
+            case.effects.particle_shifting.map(|_| ctx.storage_buffer("shift gradients", slots as u64 * 80));
         let rates = GpuRates::new(
             ctx,
             &case,
@@ -138,15 +258,27 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 kind: &kind,
                 acc: &acc,
                 shift_grad: shift_grad.as_ref(),
+                scalars: scal_pair,
             },
         )?;
+        let buoyancy = match (&case.effects.buoyancy, &scalars, Scalars::of(&case).buoyancy) {
+            (Some(b), Some([scal, _, dscal]), Some(slot)) => Some(GpuBuoyancy::new(
+                ctx,
+                slots,
+                vertical,
+                slot as u32,
+                (b.stratification * b.stratification) as f32,
+                &BuoyancyBuffers { kind: &kind, pred: &pred, scal, acc: &acc, dscal },
+            )?),
+            _ => None,
+        };
         let shift = match shift_grad {
             Some(grad) => {
                 let base = ShiftUniform {
                     coefficient: Vec4::new(0.0, (0.1 * case.h) as f32, 0.0, 0.0),
                     lo: grid_u.lo,
                     length: grid_u.length,
-                    counts: UVec4::new(n, grid_u.counts[2], 0, 0),
+                    counts: UVec4::new(slots, grid_u.counts[2], 0, 0),
                 };
                 Some((GpuShift::new(ctx, base, &pos, &vel, &kind, &grad)?, grad))
             }
@@ -154,14 +286,21 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         };
         let control = GpuControl::new(
             ctx,
-            n,
+            slots,
             case.rho0 as f32,
             &case.guard_box(),
-            &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind },
+            &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind, counters: &counters_buffer },
         )?;
         Ok(GpuSolver {
             ctx,
-            n,
+            slots,
+            counters,
+            counters_buffer,
+            scalars,
+            inject,
+            remove,
+            buoyancy,
+            live_offset: cells as u64 * 4,
             pos,
             vel,
             acc,
@@ -193,16 +332,29 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         self.integrate.set_dt(ctx, dt as f32);
         let mut e = ctx.device.create_command_encoder(&Default::default());
         self.integrate.record_first_half(&mut e);
+        if let Some(inject) = &self.inject {
+            inject.record(&mut e);
+        }
+        if let Some(remove) = &self.remove {
+            remove.record(&mut e);
+        }
         self.bin.record(&mut e);
         self.scan.record(&mut e);
+        // The first free slot after this sort: where the next step's injections go.
+        e.copy_buffer_to_buffer(&self.work[2], self.live_offset, &self.counters_buffer, 4 * counter::LIVE as u64, 4);
         self.scatter.record(&mut e);
         for g in &self.gathers {
             g.record(&mut e);
         }
-        for (src, dst) in self.sorted.iter().zip([&self.pos, &self.vel, &self.pred, &self.kind, &self.id]) {
+        let primary = [&self.pos, &self.vel, &self.pred, &self.kind, &self.id];
+        let scal = self.scalars.as_ref().map(|[s, _, _]| s);
+        for (src, dst) in self.sorted.iter().zip(primary.into_iter().chain(scal)) {
             e.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
         }
         self.rates.record(&mut e);
+        if let Some(b) = &self.buoyancy {
+            b.record(&mut e);
+        }
         self.integrate.record_kick(&mut e);
         if let (Some((shift, _)), Some(a)) = (&self.shift, self.case.effects.particle_shifting) {
             shift.set_coefficient(ctx, (a * dt * self.max_speed * self.case.h) as f32);
@@ -217,6 +369,18 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     fn apply_control(&mut self, c: ControlResult) -> Result<(), BlowUp> {
+        let needed = c.counters[counter::NEEDED];
+        if needed > 0 {
+            return Err(BlowUp {
+                quantity: "count",
+                particle_id: 0,
+                detail: format!(
+                    "beyond the capacity: the step needed {needed} particle slots but the GPU buffers hold {} (sized for the run to its end time with nothing leaving through the top); run to an earlier --until, or use --backend cpu",
+                    self.slots
+                ),
+            });
+        }
+        self.counters = c.counters;
         if let Some(i) = c.outside {
             let (lo, hi) = self.case.guard_box();
             return Err(BlowUp {
@@ -259,18 +423,42 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         Ok(())
     }
 
+    /// Particles (the slots in use).
     pub fn len(&self) -> usize {
-        self.n as usize
+        self.counters[counter::LIVE] as usize
+    }
+
+    /// Particle slots in every particle buffer.
+    pub fn slots(&self) -> usize {
+        self.slots as usize
+    }
+
+    /// Particles injected and removed since t = 0, and the id the next injected particle gets.
+    pub fn injected(&self) -> u64 {
+        self.counters[counter::INJECTED] as u64
+    }
+
+    pub fn removed(&self) -> u64 {
+        self.counters[counter::REMOVED] as u64
+    }
+
+    pub fn next_id(&self) -> u64 {
+        self.counters[counter::NEXT_ID] as u64
     }
 
     /// Bytes of every buffer this solver allocated on the device (particle arrays, sorted copies, grid
     /// arrays, scan levels, shifting gradients, uniforms, the control reduction and its staging copy):
     /// what a run of this scene holds on the GPU, bar the transient read-backs of snapshots.
     pub fn buffer_bytes(&self) -> u64 {
-        let particles = [&self.pos, &self.vel, &self.acc, &self.pred, &self.kind, &self.id];
-        let own: u64 = particles.into_iter().chain(&self.sorted).chain(&self.work).map(wgpu::Buffer::size).sum();
+        let particles = [&self.pos, &self.vel, &self.acc, &self.pred, &self.kind, &self.id, &self.counters_buffer];
+        let scalars = self.scalars.iter().flat_map(|[s, _, d]| [s, d]);
+        let own: u64 =
+            particles.into_iter().chain(scalars).chain(&self.sorted).chain(&self.work).map(wgpu::Buffer::size).sum();
         let shift = self.shift.as_ref().map_or(0, |(stage, grad)| stage.bytes() + grad.size());
         own + shift
+            + self.inject.as_ref().map_or(0, GpuInject::bytes)
+            + self.remove.as_ref().map_or(0, GpuRemove::bytes)
+            + self.buoyancy.as_ref().map_or(0, GpuBuoyancy::bytes)
             + self.integrate.bytes()
             + self.bin.bytes()
             + self.scan.bytes()
@@ -281,52 +469,86 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     pub fn is_empty(&self) -> bool {
-        self.n == 0
+        self.len() == 0
     }
 
     /// A snapshot of the GPU state (the particle buffers read back; pressure from the density).
     pub fn snapshot(&self) -> Result<Snapshot> {
-        let (pos, vel, id) = self.read_state()?;
-        let n = self.n as u64;
-        let acc: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.acc, n * 16)?).to_vec();
-        let kind: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(&self.kind, n * 4)?).to_vec();
+        let p = self.read_live()?;
         let eos =
-            self.case.effects.pressure.as_ref().map(|p| EquationOfState::<f64>::new(p, self.case.rho0, self.case.c0));
+            self.case.effects.pressure.as_ref().map(|e| EquationOfState::<f64>::new(e, self.case.rho0, self.case.c0));
         let xyz = |v: &[[f32; 4]]| v.iter().flat_map(|x| x[..D].iter().map(|&c| c as f64)).collect::<Vec<f64>>();
         let w = |v: &[[f32; 4]]| v.iter().map(|x| x[3] as f64).collect::<Vec<f64>>();
-        let density = w(&vel);
+        let density = w(&p.vel);
         let pressure = density.iter().map(|&r| eos.as_ref().map_or(0.0, |e| e.pressure(r))).collect();
         let field = |name: &str, components, data| Field { name: name.to_string(), components, data };
+        let mut fields = vec![
+            field("position", D, xyz(&p.pos)),
+            field("velocity", D, xyz(&p.vel)),
+            field("density", 1, density),
+            field("pressure", 1, pressure),
+            field("mass", 1, w(&p.pos)),
+            field("acceleration", D, xyz(&p.acc)),
+            field("density_rate", 1, w(&p.acc)),
+        ];
+        let record = Scalars::of(&self.case);
+        for (name, slot) in [("buoyancy", record.buoyancy), ("tracer", record.tracer)] {
+            if let Some(k) = slot {
+                fields.push(field(name, 1, p.scal.iter().map(|s| s[k] as f64).collect()));
+                fields.push(field(&format!("{name}_rate"), 1, p.dscal.iter().map(|s| s[k] as f64).collect()));
+            }
+        }
         Ok(Snapshot {
             dimension: D,
             time: self.time,
             step: self.step,
             scene: self.case.text.clone(),
-            fields: vec![
-                field("position", D, xyz(&pos)),
-                field("velocity", D, xyz(&vel)),
-                field("density", 1, density),
-                field("pressure", 1, pressure),
-                field("mass", 1, w(&pos)),
-                field("acceleration", D, xyz(&acc)),
-                field("density_rate", 1, w(&acc)),
-            ],
-            kind: kind.iter().map(|&k| k as u8).collect(),
+            fields,
+            kind: p.kind.iter().map(|&k| k as u8).collect(),
             counters: vec![
-                ("injected".into(), 0),
-                ("removed".into(), 0),
-                ("next_id".into(), id.iter().max().map_or(0, |&m| m as u64 + 1)),
+                ("injected".into(), self.injected()),
+                ("removed".into(), self.removed()),
+                ("next_id".into(), self.next_id()),
             ],
-            id: id.iter().map(|&i| i as u64).collect(),
+            id: p.id.iter().map(|&i| i as u64).collect(),
         })
     }
 
-    /// Positions, velocities, densities and ids read back (for snapshots and comparisons).
+    /// Every particle buffer read back, free slots left out.
+    fn read_live(&self) -> Result<Live> {
+        let slots = self.slots as u64;
+        let ctx = self.ctx;
+        let vec4s = |b: &wgpu::Buffer| -> Result<Vec<[f32; 4]>> {
+            Ok(bytemuck::cast_slice(&ctx.read_back(b, slots * 16)?).to_vec())
+        };
+        let u32s =
+            |b: &wgpu::Buffer| -> Result<Vec<u32>> { Ok(bytemuck::cast_slice(&ctx.read_back(b, slots * 4)?).to_vec()) };
+        let kind = u32s(&self.kind)?;
+        fn in_use<V>(v: Vec<V>, kind: &[u32]) -> Vec<V> {
+            v.into_iter().zip(kind).filter(|(_, k)| **k != FREE_SLOT as u32).map(|(x, _)| x).collect()
+        }
+        let (scal, dscal) = match &self.scalars {
+            Some([s, _, d]) => (
+                in_use(vec4s(s)?, &kind),
+                in_use(bytemuck::cast_slice::<u8, [f32; 2]>(&ctx.read_back(d, slots * 8)?).to_vec(), &kind),
+            ),
+            None => (Vec::new(), Vec::new()),
+        };
+        Ok(Live {
+            pos: in_use(vec4s(&self.pos)?, &kind),
+            vel: in_use(vec4s(&self.vel)?, &kind),
+            acc: in_use(vec4s(&self.acc)?, &kind),
+            id: in_use(u32s(&self.id)?, &kind),
+            scal,
+            dscal,
+            kind: in_use(kind.clone(), &kind),
+        })
+    }
+
+    /// Positions, velocities, densities and ids of the particles (free slots left out), for
+    /// comparisons.
     pub fn read_state(&self) -> Result<(Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<u32>)> {
-        let bytes4 = self.n as u64 * 16;
-        let pos = bytemuck::cast_slice(&self.ctx.read_back(&self.pos, bytes4)?).to_vec();
-        let vel = bytemuck::cast_slice(&self.ctx.read_back(&self.vel, bytes4)?).to_vec();
-        let id = bytemuck::cast_slice(&self.ctx.read_back(&self.id, self.n as u64 * 4)?).to_vec();
-        Ok((pos, vel, id))
+        let p = self.read_live()?;
+        Ok((p.pos, p.vel, p.id))
     }
 }

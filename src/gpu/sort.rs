@@ -49,18 +49,20 @@ pub struct GpuBin {
 }
 
 impl GpuBin {
-    /// `pos`: vec4<f32> per particle; writes `cell` (u32 per particle) and `count` (u32 per cell).
+    /// `pos`: vec4<f32> per particle, `kind` u32; writes `cell` (u32 per particle) and `count` (u32
+    /// per cell, and one more for the free slots' sentinel cell).
     pub fn new(
         ctx: &GpuContext,
         grid: GridUniform,
         pos: &wgpu::Buffer,
+        kind: &wgpu::Buffer,
         cell: &wgpu::Buffer,
         count: &wgpu::Buffer,
     ) -> Result<GpuBin> {
         ctx.check_binding("the particle positions", grid.counts[0] as u64 * 16)?;
-        ctx.check_binding("the cell counts", grid.counts[1] as u64 * 4)?;
+        ctx.check_binding("the cell counts", (grid.counts[1] as u64 + 1) * 4)?;
         let grid_buffer = ctx.uniform("grid", &grid);
-        let dispatch = Dispatch::new(ctx, "bin", &[&grid_buffer, pos, cell, count], grid.counts[0])?;
+        let dispatch = Dispatch::new(ctx, "bin", &[&grid_buffer, pos, cell, count, kind], grid.counts[0])?;
         Ok(GpuBin { dispatch, count: count.clone(), _grid: grid_buffer })
     }
 

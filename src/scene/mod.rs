@@ -315,6 +315,16 @@ impl Case {
         columns * self.base_layers
     }
 
+    /// Particle slots the GPU path allocates for a run of `duration` from `particles` particles. Without
+    /// an inflow the count never grows. With one, each inflow column injects one particle per dx/w0
+    /// (src/cpu/inject.rs), and in the worst case (nothing leaves through the top) all of them stay.
+    pub fn capacity(&self, particles: usize, duration: f64) -> usize {
+        let Some(src) = &self.source else { return particles };
+        let columns = self.inflow_count() / self.base_layers.max(1);
+        let per_column = (src.velocity * duration.max(0.0) / self.dx).ceil() as usize + 1;
+        particles + columns * per_column
+    }
+
     /// Cells of the neighbour grid (each holds three u32: count, start, next).
     pub fn cell_count(&self) -> f64 {
         let lo = self.grid_lo();
