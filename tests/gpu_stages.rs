@@ -95,16 +95,33 @@ fn check_bin<const D: usize>(g: &GpuContext, n: usize, periodic: [bool; D]) {
     let pos_buf = g.storage_buffer("pos", n as u64 * 16);
     g.queue.write_buffer(&pos_buf, 0, bytemuck::cast_slice(&pos4));
     let cell_buf = g.storage_buffer("cell", n as u64 * 4);
-    let count_buf = g.storage_buffer("count", grid.cell_count() as u64 * 4);
+    let cells = grid.cell_count();
+    // One more count for the free slots' sentinel cell (none here: every slot holds a fluid particle).
+    let count_buf = g.storage_buffer("count", (cells as u64 + 1) * 4);
+    let kind_buf = g.storage_buffer("kind", n as u64 * 4);
     let stage = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
     stage.record(&mut encoder);
     g.queue.submit([encoder.finish()]);
     let gpu_cell: Vec<u32> = bytemuck::cast_slice(&g.read_back(&cell_buf, n as u64 * 4).unwrap()).to_vec();
-    let gpu_count: Vec<u32> =
-        bytemuck::cast_slice(&g.read_back(&count_buf, grid.cell_count() as u64 * 4).unwrap()).to_vec();
+    let gpu_count: Vec<u32> = bytemuck::cast_slice(&g.read_back(&count_buf, cells as u64 * 4 + 4).unwrap()).to_vec();
     assert!(gpu_cell == cell, "{D}-D bin of {n}: cell indices differ");
-    assert!(gpu_count == count, "{D}-D bin of {n}: counts differ");
+    assert!(gpu_count[..cells] == count[..], "{D}-D bin of {n}: counts differ");
+    assert_eq!(gpu_count[cells], 0, "no free slots");
+
+    // Free slots (kind 3) go to the sentinel cell, whatever their position; the others stay.
+    let kinds: Vec<u32> = (0..n).map(|i| if i % 7 == 3 { plumesph::cpu::FREE_SLOT as u32 } else { 0 }).collect();
+    g.queue.write_buffer(&kind_buf, 0, bytemuck::cast_slice(&kinds));
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    stage.record(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+    let gpu_cell: Vec<u32> = bytemuck::cast_slice(&g.read_back(&cell_buf, n as u64 * 4).unwrap()).to_vec();
+    let gpu_count: Vec<u32> = bytemuck::cast_slice(&g.read_back(&count_buf, cells as u64 * 4 + 4).unwrap()).to_vec();
+    for i in 0..n {
+        let expected = if kinds[i] == 0 { cell[i] } else { cells as u32 };
+        assert_eq!(gpu_cell[i], expected, "{D}-D bin with free slots: particle {i}");
+    }
+    assert_eq!(gpu_count[cells] as usize, kinds.iter().filter(|&&k| k != 0).count(), "sentinel count");
 }
 
 #[test]
@@ -141,7 +158,8 @@ fn bin_scan_scatter_sort_like_the_cpu() {
     let pos_buf = g.storage_buffer("pos", n as u64 * 16);
     g.queue.write_buffer(&pos_buf, 0, bytemuck::cast_slice(&pos4));
     let cell_buf = g.storage_buffer("cell", n as u64 * 4);
-    let count_buf = g.storage_buffer("count", cells as u64 * 4);
+    let count_buf = g.storage_buffer("count", (cells as u64 + 1) * 4);
+    let kind_buf = g.storage_buffer("kind", n as u64 * 4);
     let start_buf = g.storage_buffer("start", (cells as u64 + 1) * 4);
     let order_buf = g.storage_buffer("order", n as u64 * 4);
     let b = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
@@ -232,9 +250,12 @@ fn kick_predict_drift_match_cpu() {
         length: glam::Vec4::new(1.0, 1.0, 1.0, 0.0),
         counts: glam::UVec4::new(n as u32, 0b01, 0, 0),
     };
-    let stage =
-        GpuIntegrate::new(g, base, &ParticleBuffers { pos: &pos, vel: &vel, acc: &acc, pred: &pred, kind: &kind })
-            .unwrap();
+    let stage = GpuIntegrate::new(
+        g,
+        base,
+        &ParticleBuffers { pos: &pos, vel: &vel, acc: &acc, pred: &pred, kind: &kind, scalars: None },
+    )
+    .unwrap();
     stage.set_dt(g, dt);
     let mut encoder = g.device.create_command_encoder(&Default::default());
     stage.record_first_half(&mut encoder);
@@ -309,6 +330,7 @@ fn check_rates<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case) {
         kind: &kind_b,
         acc: &acc,
         shift_grad: None,
+        scalars: None,
     };
     let stage = GpuRates::new(g, case, GridUniform::new(&grid, n as u32), &b).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
@@ -385,10 +407,17 @@ fn control_reduction_matches_cpu() {
             buffer("acc", bytemuck::cast_slice(&acc)),
             buffer("kind", bytemuck::cast_slice(&kind)),
         );
+        let counters = buffer("counters", &[0; 20]);
         // Positions lie in [-0.5, 0.5)^3; the guard box holds them, bar particles 8 and 99,999.
         let guard = (vec![-0.5, -0.5, -0.5], vec![0.5, 0.5, 0.5]);
-        let stage = GpuControl::new(g, n as u32, rho0, &guard, &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k })
-            .unwrap();
+        let stage = GpuControl::new(
+            g,
+            n as u32,
+            rho0,
+            &guard,
+            &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k, counters: &counters },
+        )
+        .unwrap();
         let mut encoder = g.device.create_command_encoder(&Default::default());
         stage.record(g, &mut encoder);
         g.queue.submit([encoder.finish()]);

@@ -106,7 +106,7 @@ pub struct RatesBuffers<'a> {
 pub struct GpuRates {
     eos: Dispatch,
     rates: Dispatch,
-    _uniforms: [wgpu::Buffer; 5],
+    _uniforms: [wgpu::Buffer; 6],
 }
 
 impl GpuRates {
@@ -129,8 +129,9 @@ impl GpuRates {
             }
             (true, None) => anyhow::bail!("the scene shifts particles but no gradient buffer was given"),
         };
-        let no_scalars = ctx.storage_buffer("unused scalars", 16);
-        let (scal, dscal) = b.scalars.unwrap_or((&no_scalars, &no_scalars));
+        // Two placeholders: one buffer cannot be bound read-only and read-write in one dispatch.
+        let no_scalars = (ctx.storage_buffer("unused scalars", 16), ctx.storage_buffer("unused scalar rates", 16));
+        let (scal, dscal) = b.scalars.unwrap_or((&no_scalars.0, &no_scalars.1));
         let bindings = [
             (0, &grid_u),
             (1, &rates_u),
@@ -145,7 +146,7 @@ impl GpuRates {
             (10, dscal),
         ];
         let rates = Dispatch::entry(ctx, "rates", "main", &bindings, n, &constants)?;
-        Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused, no_scalars] })
+        Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused, no_scalars.0, no_scalars.1] })
     }
 
     /// Bytes of the buffers this stage allocated.
