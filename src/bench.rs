@@ -273,7 +273,7 @@ fn cpu_solver<T: Real, const D: usize>(case: &Case) -> Result<Solver<T, D>> {
     Solver::new(case, initial_particles::<T, D>(case)).map_err(|b| anyhow::anyhow!("the initial state fails: {b}"))
 }
 
-fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOptions) -> Result<Row> {
+pub(crate) fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOptions) -> Result<Row> {
     let need = case.memory_estimate(std::mem::size_of::<T>());
     check_memory(need)?;
     let mut solver = cpu_solver::<T, D>(case)?;
@@ -290,7 +290,7 @@ fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOptions) -> Res
     })
 }
 
-fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &BenchOptions) -> Result<Row> {
+pub(crate) fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &BenchOptions) -> Result<Row> {
     // The f32 CPU solver the GPU state is built from, its upload copies and, on a software adapter
     // (device buffers in host memory), the GPU buffers: the peak resident size was 3.0 times the CPU
     // f32 estimate on lavapipe (2-D, 1 M particles).

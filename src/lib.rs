@@ -12,6 +12,7 @@ pub mod output;
 pub mod plan;
 pub mod real;
 pub mod run;
+pub mod savings;
 pub mod scene;
 pub mod validate;
 pub mod verify;

@@ -106,6 +106,10 @@ enum Command {
         /// Worker threads of the CPU path [default: all cores].
         #[arg(long)]
         threads: Option<usize>,
+        /// Instead of the throughput table: time this scene with only its effects and with every
+        /// other effect switched on but zero (what the run plan saves), on the backends asked for.
+        #[arg(long)]
+        savings: Option<PathBuf>,
     },
     /// List the GPU adapters wgpu finds (name, backend, device type, key limits).
     Adapters,
@@ -261,7 +265,7 @@ fn main_inner() -> Result<()> {
             );
             Ok(())
         }
-        Command::Bench { sizes, dims, backend, adapter, precision, steps, min_seconds, csv, threads } => {
+        Command::Bench { sizes, dims, backend, adapter, precision, steps, min_seconds, csv, threads, savings } => {
             set_threads(threads)?;
             let mut opts = BenchOptions::new(backend, precision);
             opts.sizes = sizes;
@@ -269,6 +273,9 @@ fn main_inner() -> Result<()> {
             opts.adapter = adapter;
             opts.steps = steps;
             opts.min_seconds = min_seconds;
+            if let Some(scene) = savings {
+                return plumesph::savings::run(&Case::load(&scene)?, &opts, &mut std::io::stdout());
+            }
             let rows = plumesph::bench::run(&opts, &mut std::io::stdout())?;
             if let Some(path) = csv {
                 plumesph::bench::write_csv(&path, &rows)?;

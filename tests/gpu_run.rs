@@ -123,17 +123,23 @@ fn buffer_bytes_counts_the_particle_and_grid_buffers() {
 #[test]
 fn gpu_restart_reproduces_the_uninterrupted_gpu_run() {
     let Some(g) = gpu() else { return };
+    let g = std::sync::Arc::new(g);
+    // The column, and the jet, whose restart also carries the injection counters and ids.
+    check_gpu_restart(&g, "hydrostatic_2d.toml", 0.03, 0.01);
+    check_gpu_restart(&g, "jet_2d_quick.toml", 0.04, 0.02);
+}
+
+fn check_gpu_restart(g: &std::sync::Arc<GpuContext>, name: &str, end: f64, interval: f64) {
     use plumesph::output::snapshot::read_snapshot;
     use plumesph::run::{RunOptions, run};
-    let g = std::sync::Arc::new(g);
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(name);
     let mut text = std::fs::read_to_string(&path).unwrap();
-    for (key, value) in [("time.end", 0.03), ("time.snapshot_interval", 0.01)] {
+    for (key, value) in [("time.end", end), ("time.snapshot_interval", interval)] {
         text = plumesph::scene::override_key(&text, key, toml::Value::Float(value)).unwrap();
     }
     let case = Case::from_text(&path, &text).unwrap();
     let dir = |tag: &str| {
-        let d = std::env::temp_dir().join(format!("plumesph-gpu-restart-{tag}-{}", std::process::id()));
+        let d = std::env::temp_dir().join(format!("plumesph-gpu-restart-{tag}-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
         d
     };
@@ -143,7 +149,7 @@ fn gpu_restart_reproduces_the_uninterrupted_gpu_run() {
     let full = run(&case, &opts).unwrap();
     let snaps = snapshots(&full_dir);
     let mut opts = RunOptions::new(&cont_dir);
-    opts.gpu = Some(g);
+    opts.gpu = Some(g.clone());
     opts.restart = Some(snaps[1].clone());
     let cont = run(&case, &opts).unwrap();
     let (a, b) = (
@@ -151,9 +157,10 @@ fn gpu_restart_reproduces_the_uninterrupted_gpu_run() {
         read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap(),
     );
     assert_eq!(a.step, b.step);
-    // The GPU path is deterministic (stable sort, per-particle sums in a fixed order, order-free max
-    // reductions) and a snapshot holds its f32 state exactly, so a restart continues bit for bit.
-    assert!(a == b, "the restarted GPU run differs from the uninterrupted one");
+    // Per-particle sums run in a fixed order, the max reductions are order-free, and the sort,
+    // though not stable within a cell, runs its atomics in the same order on lavapipe for the same
+    // layout; a snapshot holds the f32 state exactly, so a restart continues bit for bit.
+    assert!(a == b, "{name}: the restarted GPU run differs from the uninterrupted one");
     let _ = std::fs::remove_dir_all(full_dir);
     let _ = std::fs::remove_dir_all(cont_dir);
 }

@@ -76,3 +76,33 @@ fn buoyancy_switched_on_but_zero_changes_nothing() {
     assert_eq!(tracer(&a, ta), tracer(&b, tb));
     assert!(b.state.scalars.iter().skip(b.scalars.buoyancy.unwrap()).step_by(2).all(|&x| x == 0.0));
 }
+
+#[test]
+fn savings_variant_switches_on_every_zeroable_effect_at_zero() {
+    // `plumesph bench --savings` compares a scene with this variant: it must add each missing effect
+    // at zero strength and leave the scene's own effects as they are.
+    for case in shipped_scenes() {
+        let all = plumesph::savings::all_effects_on_but_zero(&case).unwrap();
+        let (e, a) = (&case.effects, &all.effects);
+        let name = case.path.display();
+        assert!(a.buoyancy.is_some() && a.tracer.is_some() && a.viscosity.is_some(), "{name}");
+        assert!(a.artificial_viscosity.is_some() && a.body_force.is_some(), "{name}");
+        if e.buoyancy.is_none() {
+            assert_eq!(a.buoyancy.as_ref().unwrap().stratification, 0.0, "{name}");
+            assert!(case.source.as_ref().is_none_or(|s| s.buoyancy == 0.0), "{name}: b stays 0");
+        }
+        if e.viscosity.is_none() {
+            assert_eq!(a.viscosity, Some(0.0), "{name}");
+        }
+        if e.artificial_viscosity.is_none() {
+            assert_eq!(a.artificial_viscosity, Some((0.0, 0.0)), "{name}");
+        }
+        if let Some(g) = &e.body_force {
+            assert_eq!(a.body_force.as_ref(), Some(g), "{name}: its own body force is kept");
+        } else {
+            assert!(a.body_force.as_ref().unwrap().iter().all(|&x| x == 0.0), "{name}");
+        }
+        assert_eq!(a.particle_shifting, e.particle_shifting, "{name}: shifting as the scene has it");
+        assert!(all.stages().len() >= case.stages().len(), "{name}");
+    }
+}
