@@ -3,6 +3,9 @@
 //#include common/dispatch.wgsl
 //#include common/particle.wgsl
 
+// Whether any axis is periodic (src/plan.rs): a scene without periodic sides compiles no wrap.
+override PERIODIC: bool = true;
+
 struct StepParams {
     // x: half dt, y: dt
     dt: vec4<f32>,
@@ -77,7 +80,7 @@ fn drift(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         return;
     }
     var x = pos[i].xyz + step.dt.y * vel[i].xyz;
-    for (var k = 0u; k < 3u; k = k + 1u) {
+    for (var k = 0u; k < 3u && PERIODIC; k = k + 1u) {
         if ((step.counts.y & (1u << k)) != 0u) {
             let rel = x[k] - step.lo[k];
             if (rel < 0.0) {

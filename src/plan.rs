@@ -119,6 +119,8 @@ pub fn report(case: &Case) -> String {
         None => {
             let constants: Vec<String> = rates_constants(case).iter().map(|(k, v)| format!("{k}={v}")).collect();
             let _ = writeln!(s, "GPU rates shader overrides: {}", constants.join(", "));
+            let periodic = case.periodic.iter().any(|&p| p);
+            let _ = writeln!(s, "GPU drift shader overrides: PERIODIC={}", periodic as u8);
         }
     }
     let n = case.particle_count();

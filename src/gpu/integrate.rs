@@ -45,8 +45,15 @@ impl GpuIntegrate {
         let kick = Dispatch::entry(ctx, "integrate", "kick", &[(0, &params), (2, b.vel), (3, b.acc)], n, &[])?;
         let predict =
             Dispatch::entry(ctx, "integrate", "predict", &[(0, &params), (2, b.vel), (3, b.acc), (4, b.pred)], n, &[])?;
-        let drift =
-            Dispatch::entry(ctx, "integrate", "drift", &[(0, &params), (1, b.pos), (2, b.vel), (5, b.kind)], n, &[])?;
+        let periodic = [("PERIODIC", if base.counts[1] != 0 { 1.0 } else { 0.0 })];
+        let drift = Dispatch::entry(
+            ctx,
+            "integrate",
+            "drift",
+            &[(0, &params), (1, b.pos), (2, b.vel), (5, b.kind)],
+            n,
+            &periodic,
+        )?;
         let scalars = match b.scalars {
             Some((scal, dscal)) => {
                 let bind = [(0, &params), (6, scal), (7, dscal)];
