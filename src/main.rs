@@ -111,6 +111,25 @@ enum Command {
         #[arg(long)]
         savings: Option<PathBuf>,
     },
+    /// Accuracy against cost: run the variants of a sweep file (cases/sweeps/) and write
+    /// OUT/results.csv, results.md, convergence.txt and a PNG of error against wall time
+    /// (docs/accuracy-cost.md). An interrupted sweep resumes: finished variants are kept in OUT/variants/.
+    Sweep {
+        /// The sweep file, e.g. cases/sweeps/taylor_green.toml.
+        sweep: PathBuf,
+        /// Output directory [default: runs/sweep/<sweep name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Variants run at once [default: 1: each CPU variant already uses every core through rayon].
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Worker threads of the CPU variants [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Pick the GPU adapter whose name contains this text (gpu variants).
+        #[arg(long)]
+        adapter: Option<String>,
+    },
     /// List the GPU adapters wgpu finds (name, backend, device type, key limits).
     Adapters,
     /// Validate a scene and print what follows from it, without running it.
@@ -281,6 +300,21 @@ fn main_inner() -> Result<()> {
                 plumesph::bench::write_csv(&path, &rows)?;
             }
             anyhow::ensure!(!rows.is_empty(), "no case was measured (see the messages above)");
+            Ok(())
+        }
+        Command::Sweep { sweep, out, jobs, threads, adapter } => {
+            set_threads(threads)?;
+            let sw = plumesph::sweep::Sweep::load(&sweep)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("runs/sweep").join(&sw.name));
+            let opts = plumesph::sweep::SweepOptions { out: out.clone(), jobs, progress: true, adapter };
+            let report = plumesph::sweep::run(&sw, &opts)?;
+            println!("{} variants: {} ran, {} already done", report.outcomes.len(), report.ran, report.skipped);
+            for (label, order, n) in &report.orders {
+                println!("observed order with resolution ({label}, {n} runs): {order:.2}");
+            }
+            for f in &report.files {
+                println!("wrote {}", f.display());
+            }
             Ok(())
         }
         Command::Adapters => {

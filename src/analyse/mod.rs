@@ -11,6 +11,7 @@ mod fits;
 mod output;
 mod pictures;
 mod plots;
+pub(crate) use plots::{FONT_NAME as PLOT_FONT, register_font as register_plot_font};
 mod profiles;
 mod run_dir;
 mod stratified;

@@ -1,0 +1,107 @@
+//! The accuracy-cost sweep: file validation, a tiny Taylor-Green sweep with its outputs and resume, and
+//! the convergence order of the kernel interpolation.
+
+mod common;
+
+use plumesph::kernel::KernelKind;
+use plumesph::sweep::{Sweep, SweepOptions, interpolation_errors, run, slope};
+use std::path::Path;
+
+fn write_sweep(dir: &Path, text: &str) -> std::path::PathBuf {
+    let scene = common::case_path("taylor_green_2d.toml");
+    let path = dir.join("s.toml");
+    std::fs::write(&path, text.replace("SCENE", &scene.display().to_string())).unwrap();
+    path
+}
+
+fn load_err(dir: &Path, text: &str) -> String {
+    let path = write_sweep(dir, text);
+    format!("{:#}", Sweep::load(&path).expect_err("the sweep file should be refused"))
+}
+
+#[test]
+fn sweep_file_errors_name_the_file_and_key() {
+    let dir = common::temp_dir("sweep-errors");
+    let cases = [
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\nbogus = 1\n", "`bogus`"),
+        ("study = \"taylor_green\"\n", "`scene`"),
+        ("scene = \"nowhere.toml\"\nstudy = \"taylor_green\"\n", "`scene`"),
+        ("scene = \"SCENE\"\nstudy = \"tg\"\n", "`study`"),
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\nuntil = -1.0\n", "`until`"),
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\n\"particles.spacing\" = [-0.1]\n", "particles.spacing"),
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\n\"particles.kernel\" = [\"gauss\"]\n", "particles.kernel"),
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\nbackend = [\"cpu-f16\"]\n", "backend"),
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\nmode = \"random\"\n", "`mode`"),
+    ];
+    for (text, key) in cases {
+        let e = load_err(&dir, text);
+        assert!(e.contains("s.toml") && e.contains(key), "{text:?}: the error should name s.toml and {key}: {e}");
+    }
+}
+
+#[test]
+fn shipped_sweeps_are_valid() {
+    for name in ["kernel_interpolation", "taylor_green", "jet_2d", "stratified_plume_2d"] {
+        let path = common::case_path(&format!("sweeps/{name}.toml"));
+        let s = Sweep::load(&path).unwrap_or_else(|e| panic!("{e:#}"));
+        assert!(s.variants().unwrap().len() >= 2, "{name}");
+    }
+}
+
+#[test]
+fn taylor_green_sweep_writes_tables_and_plot_falls_with_resolution_and_resumes() {
+    let dir = common::temp_dir("sweep-tg");
+    let path = write_sweep(
+        &dir,
+        "scene = \"SCENE\"\nstudy = \"taylor_green\"\nuntil = 0.1\n[axes]\n\"particles.spacing\" = [0.0625, 0.03125]\n",
+    );
+    let sweep = Sweep::load(&path).unwrap();
+    let opts = SweepOptions { out: dir.join("out"), jobs: 1, progress: false, adapter: None };
+    let report = run(&sweep, &opts).unwrap();
+    assert_eq!((report.ran, report.skipped), (2, 0));
+    for f in ["results.csv", "results.md", "convergence.txt", "taylor_green.png"] {
+        let p = opts.out.join(f);
+        assert!(p.exists() && std::fs::metadata(&p).unwrap().len() > 0, "{f} missing");
+    }
+    let csv = std::fs::read_to_string(opts.out.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    let o = &report.outcomes;
+    assert!(o.iter().all(|o| o.failure.is_empty()), "{:?}", o.iter().map(|o| &o.failure).collect::<Vec<_>>());
+    let (coarse, fine) = if o[0].dx > o[1].dx { (&o[0], &o[1]) } else { (&o[1], &o[0]) };
+    assert!(fine.error < coarse.error, "error should fall with resolution: {} -> {}", coarse.error, fine.error);
+    assert!(fine.particle_steps > coarse.particle_steps && fine.memory_bytes > coarse.memory_bytes);
+    assert_eq!(report.orders.len(), 1);
+    // A rerun redoes nothing; a changed axis value runs only the new variant.
+    let again = run(&sweep, &opts).unwrap();
+    assert_eq!((again.ran, again.skipped), (0, 2));
+    assert_eq!(again.outcomes[0].error, report.outcomes[0].error);
+    let path = write_sweep(
+        &dir,
+        "scene = \"SCENE\"\nstudy = \"taylor_green\"\nuntil = 0.1\n[axes]\n\"particles.spacing\" = [0.0625, 0.05]\n",
+    );
+    let third = run(&Sweep::load(&path).unwrap(), &opts).unwrap();
+    assert_eq!((third.ran, third.skipped), (1, 1));
+}
+
+/// On a regular periodic lattice the interpolation error of a smooth function is the kernel's smoothing
+/// error, W^(kh) - 1 ~ (kh)^2 (the second moment of a symmetric kernel: order 2 at fixed h/dx), plus the
+/// lattice (aliasing) error, the partition-of-unity deficit sum_m W^(2 pi m h/dx), which does not fall
+/// with dx at fixed h/dx. At h/dx = 1.3 that deficit (~1e-2 for Wendland C2) hides the order altogether
+/// (the shipped kernel_interpolation sweep shows the plateau); at h/dx = 3 it is far below the smoothing
+/// error for n <= 128, and the measured slopes are 2.03 (value) and 2.0 (gradient). The tolerance
+/// 1.85..2.2 allows the deficit's small contribution while a first-order error or a normalisation bug
+/// (order 0) fails.
+#[test]
+fn kernel_interpolation_converges_at_second_order_for_wendland_c2() {
+    let ns = [32usize, 64, 128];
+    let mut value = Vec::new();
+    let mut gradient = Vec::new();
+    for &n in &ns {
+        let (e, g, _) = interpolation_errors::<2>(KernelKind::WendlandC2, n, 3.0, 0.0, 1);
+        value.push((1.0 / n as f64, e));
+        gradient.push((1.0 / n as f64, g));
+    }
+    let (p, q) = (slope(&value), slope(&gradient));
+    assert!((1.85..2.2).contains(&p), "value order {p}: {value:?}");
+    assert!((1.85..2.2).contains(&q), "gradient order {q}: {gradient:?}");
+}
