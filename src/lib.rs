@@ -13,7 +13,7 @@ pub mod plan;
 pub mod real;
 pub mod run;
 pub mod savings;
-pub mod sweep;
 pub mod scene;
+pub mod sweep;
 pub mod validate;
 pub mod verify;

@@ -170,7 +170,11 @@ impl Sweep {
         Case::from_text(&scene_path, &scene_text).map_err(|e| fail(path, "scene", format!("is not valid: {e}")))?;
         let study_name = str_of("study")?.ok_or_else(|| fail(path, "study", "is missing"))?;
         let study = Study::parse(study_name).ok_or_else(|| {
-            fail(path, "study", format!("is {study_name:?}; give taylor_green, kernel_interpolation, jet or stratified_plume"))
+            fail(
+                path,
+                "study",
+                format!("is {study_name:?}; give taylor_green, kernel_interpolation, jet or stratified_plume"),
+            )
         })?;
         let until = num_of("until")?;
         if let Some(u) = until
@@ -228,7 +232,18 @@ impl Sweep {
             }
             axes.push((key.clone(), values.clone()));
         }
-        Ok(Sweep { path: path.to_path_buf(), name, scene_path, scene_text, study, until, perturbation, mode, axes, backends })
+        Ok(Sweep {
+            path: path.to_path_buf(),
+            name,
+            scene_path,
+            scene_text,
+            study,
+            until,
+            perturbation,
+            mode,
+            axes,
+            backends,
+        })
     }
 
     /// The variants: the cartesian product of the axes (mode = "product"), or each axis varied alone
@@ -238,7 +253,10 @@ impl Sweep {
         match self.mode {
             Mode::Product => {
                 for (_, vals) in &self.axes {
-                    combos = combos.into_iter().flat_map(|c| (0..vals.len()).map(move |i| [c.clone(), vec![i]].concat())).collect();
+                    combos = combos
+                        .into_iter()
+                        .flat_map(|c| (0..vals.len()).map(move |i| [c.clone(), vec![i]].concat()))
+                        .collect();
                 }
             }
             Mode::OneAtATime => {
@@ -417,7 +435,12 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Report> {
 
 /// Measures one variant. A variant that blows up or cannot run is an outcome with `failure` set, not
 /// an error of the sweep.
-fn measure(sweep: &Sweep, v: &Variant, opts: &SweepOptions, gpu: &Mutex<Option<Arc<crate::gpu::GpuContext>>>) -> Result<Outcome> {
+fn measure(
+    sweep: &Sweep,
+    v: &Variant,
+    opts: &SweepOptions,
+    gpu: &Mutex<Option<Arc<crate::gpu::GpuContext>>>,
+) -> Result<Outcome> {
     let case = Case::from_text(&sweep.scene_path, &v.scene_text).map_err(|e| anyhow!("{e}"))?;
     let mut o = Outcome {
         key: v.key.clone(),
@@ -535,7 +558,10 @@ fn tg_error(case: &Case, snap: &crate::output::Snapshot, t: f64) -> f64 {
     (max_speed - u).abs() / u
 }
 
-fn gpu_context(opts: &SweepOptions, gpu: &Mutex<Option<Arc<crate::gpu::GpuContext>>>) -> Result<Arc<crate::gpu::GpuContext>> {
+fn gpu_context(
+    opts: &SweepOptions,
+    gpu: &Mutex<Option<Arc<crate::gpu::GpuContext>>>,
+) -> Result<Arc<crate::gpu::GpuContext>> {
     let mut g = gpu.lock().unwrap();
     if g.is_none() {
         *g = Some(Arc::new(crate::gpu::GpuContext::new(opts.adapter.as_deref())?));
@@ -617,10 +643,7 @@ fn free_shear_study(
     o.steps = summary.steps;
     o.particles = summary.particles as u64;
     o.particle_steps = summary.particles as f64 * summary.steps as f64;
-    let a = crate::analyse::analyse(
-        &dir,
-        &crate::analyse::AnalyseOptions { plots: false, ..Default::default() },
-    )?;
+    let a = crate::analyse::analyse(&dir, &crate::analyse::AnalyseOptions { plots: false, ..Default::default() })?;
     o.error = match sweep.study {
         Study::Jet => a.m_deviation,
         _ => (a.z_max / a.z_max_theory - 1.0).abs(),
@@ -686,17 +709,19 @@ pub fn pareto(points: &[(f64, f64)]) -> Vec<usize> {
         .filter(|&i| {
             let (t, e) = points[i];
             e.is_finite()
-                && !points.iter().enumerate().any(|(j, &(tj, ej))| {
-                    j != i && tj <= t && ej <= e && (tj < t || ej < e)
-                })
+                && !points.iter().enumerate().any(|(j, &(tj, ej))| j != i && tj <= t && ej <= e && (tj < t || ej < e))
         })
         .collect()
 }
 
-pub const CSV_HEADER: &str =
-    "study,backend,settings,dx,h_over_dx,particles,steps,particle_steps,wall_s,memory_bytes,error,error2,pareto,failure";
+pub const CSV_HEADER: &str = "study,backend,settings,dx,h_over_dx,particles,steps,particle_steps,wall_s,memory_bytes,error,error2,pareto,failure";
 
-fn write_outputs(sweep: &Sweep, out: &Path, outcomes: &[Outcome], orders: &[(String, f64, usize)]) -> Result<Vec<PathBuf>> {
+fn write_outputs(
+    sweep: &Sweep,
+    out: &Path,
+    outcomes: &[Outcome],
+    orders: &[(String, f64, usize)],
+) -> Result<Vec<PathBuf>> {
     let points: Vec<(f64, f64)> = outcomes
         .iter()
         .map(|o| if o.failure.is_empty() { (o.wall_seconds.max(1e-6), o.error) } else { (f64::NAN, f64::NAN) })
@@ -774,7 +799,8 @@ fn plot(path: &Path, sweep: &Sweep, outcomes: &[Outcome], points: &[(f64, f64)],
     use plotters::prelude::*;
     crate::analyse::register_plot_font()?;
     let err = |e: &dyn std::fmt::Display| anyhow!("cannot draw {}: {e}", path.display());
-    let ok: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.0.is_finite() && p.1 > 0.0 && p.1.is_finite()).collect();
+    let ok: Vec<(f64, f64)> =
+        points.iter().copied().filter(|p| p.0.is_finite() && p.1 > 0.0 && p.1.is_finite()).collect();
     let (mut t0, mut t1, mut e0, mut e1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(t, e) in &ok {
         (t0, t1, e0, e1) = (t0.min(t), t1.max(t), e0.min(e), e1.max(e));

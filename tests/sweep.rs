@@ -29,7 +29,10 @@ fn sweep_file_errors_name_the_file_and_key() {
         ("scene = \"SCENE\"\nstudy = \"tg\"\n", "`study`"),
         ("scene = \"SCENE\"\nstudy = \"taylor_green\"\nuntil = -1.0\n", "`until`"),
         ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\n\"particles.spacing\" = [-0.1]\n", "particles.spacing"),
-        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\n\"particles.kernel\" = [\"gauss\"]\n", "particles.kernel"),
+        (
+            "scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\n\"particles.kernel\" = [\"gauss\"]\n",
+            "particles.kernel",
+        ),
         ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\nbackend = [\"cpu-f16\"]\n", "backend"),
         ("scene = \"SCENE\"\nstudy = \"taylor_green\"\nmode = \"random\"\n", "`mode`"),
     ];
