@@ -91,7 +91,7 @@ fn taylor_green_sweep_writes_tables_and_plot_falls_with_resolution_and_resumes()
 /// lattice (aliasing) error, the partition-of-unity deficit sum_m W^(2 pi m h/dx), which does not fall
 /// with dx at fixed h/dx. At h/dx = 1.3 that deficit (~1e-2 for Wendland C2) hides the order altogether
 /// (the shipped kernel_interpolation sweep shows the plateau); at h/dx = 3 it is far below the smoothing
-/// error for n <= 128, and the measured slopes are 2.03 (value) and 2.0 (gradient). The tolerance
+/// error for n <= 128, and the measured slopes are 1.98 (value) and 1.95 (gradient). The tolerance
 /// 1.85..2.2 allows the deficit's small contribution while a first-order error or a normalisation bug
 /// (order 0) fails.
 #[test]
