@@ -14,5 +14,6 @@ pub mod real;
 pub mod run;
 pub mod savings;
 pub mod scene;
+pub mod sweep;
 pub mod validate;
 pub mod verify;
