@@ -44,13 +44,34 @@ pub fn report(case: &Case) -> String {
     }
     if let Some(nu) = case.effects.viscosity {
         match case.entrainment {
-            Some(alpha) => {
-                let _ = writeln!(s, "eddy viscosity nu_T = {nu:.4e} from entrainment alpha = {alpha}");
-            }
+            Some(alpha) => match &case.effects.eddy_profile {
+                None => {
+                    let _ = writeln!(s, "eddy viscosity nu_T = {nu:.4e} from entrainment alpha = {alpha}");
+                }
+                Some(p) => {
+                    let top = case.hi[d - 1];
+                    let _ = writeln!(
+                        s,
+                        "eddy viscosity nu_T(z) = {nu:.4e} ((z + z_v)/z_v)^{} (self-similar, z above the source, virtual origin z_v = {:.4}) from entrainment alpha = {alpha}: {:.4e} at the top",
+                        p.exponent,
+                        p.z_virtual,
+                        nu * p.factor(top)
+                    );
+                }
+            },
             None => {
                 let _ = writeln!(s, "viscosity nu = {nu:.4e}");
             }
         }
+    }
+    if let Some(sp) = &case.effects.sponge {
+        let _ = writeln!(
+            s,
+            "sponge: the top {} of the domain (from {}), relaxation rate up to {}/time at the top",
+            sp.thickness,
+            case.hi[d - 1] - sp.thickness,
+            sp.rate
+        );
     }
     let _ = writeln!(
         s,

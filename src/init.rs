@@ -39,16 +39,51 @@ pub fn lattice<const D: usize>(lo: &[f64], counts: &[usize], dx: f64) -> Vec<[f6
         .collect()
 }
 
+/// The density of the ambient at rest at height z, as the initial profile gives it: the hydrostatic
+/// density of the reference gravity below the top of the fill (profile `hydrostatic`), else the density
+/// of the background pressure. The source's inflow buffer carries it (`cpu::inject`), so that the jet
+/// leaves the base at the ambient's pressure.
+#[derive(Clone, Debug)]
+pub struct AmbientDensity {
+    eos: Option<EquationOfState<f64>>,
+    rho0: f64,
+    background: f64,
+    /// rho0 g for the hydrostatic profile, 0 otherwise.
+    rho0_g: f64,
+    surface: f64,
+}
+
+impl AmbientDensity {
+    pub fn new(case: &Case) -> Self {
+        let v = case.vertical();
+        let g = case.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
+        AmbientDensity {
+            eos: case.effects.pressure.as_ref().map(|p| EquationOfState::<f64>::new(p, case.rho0, case.c0)),
+            rho0: case.rho0,
+            background: case.effects.pressure.as_ref().map_or(0.0, |p| p.background_pressure),
+            rho0_g: if case.profile == ProfileKind::Hydrostatic { case.rho0 * g } else { 0.0 },
+            surface: case.fill_hi[v],
+        }
+    }
+
+    /// The density at which the equation of state gives pressure p.
+    pub fn of_pressure(&self, p: f64) -> f64 {
+        self.eos.as_ref().map_or(self.rho0, |e| e.density(p))
+    }
+
+    /// The ambient's density at height z.
+    pub fn at(&self, z: f64) -> f64 {
+        self.of_pressure(self.background + self.rho0_g * (self.surface - z))
+    }
+}
+
 pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D> {
-    let eos = case.effects.pressure.as_ref().map(|p| EquationOfState::<f64>::new(p, case.rho0, case.c0));
-    let density_at = |p: f64| eos.as_ref().map_or(case.rho0, |e| e.density(p));
-    let background = case.effects.pressure.as_ref().map_or(0.0, |p| p.background_pressure);
+    let ambient = AmbientDensity::new(case);
+    let density_at = |p: f64| ambient.of_pressure(p);
+    let background = ambient.background;
     let volume = case.dx.powi(D as i32);
     let v = case.vertical();
-    // Hydrostatic profile: depth below the top of the fill.
-    let surface = case.fill_hi[v];
-    let g = case.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
-    let hydrostatic = |z: f64| density_at(background + case.rho0 * g * (surface - z));
+    let hydrostatic = |z: f64| ambient.at(z);
 
     let scalars = Scalars::of(case);
     let mut particles = Particles { scalar_count: scalars.count(), ..Particles::default() };
@@ -81,7 +116,7 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
             (0..D).map(|k| ((case.hi[k] - case.lo[k]) / case.dx + 1e-9).floor() as usize).collect();
         counts[v] = case.base_layers;
         for x in lattice::<D>(&lo, &counts, case.dx) {
-            let rho = if case.profile == ProfileKind::Hydrostatic { hydrostatic(x[v]) } else { density_at(background) };
+            let rho = hydrostatic(x[v]);
             // The base inside the source is its inflow buffer, moving up with the source's fluid.
             let inflow = case.source.as_ref().filter(|s| s.contains(&x[..v]));
             let (vel, kind) = match inflow {

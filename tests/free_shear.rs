@@ -147,3 +147,205 @@ fn no_fluid_passes_below_the_base() {
     // Fluid may sit a fraction of dx into the base's kernel range but never reaches its first layer.
     assert!(lowest > base_top - 0.5 * case.dx as f32, "fluid reached {lowest} (base top {base_top})");
 }
+
+/// Densities of the fixed base and the inflow buffer after `steps` steps of `dt`: the largest
+/// |rho/rho_ambient - 1| of each (the ambient's hydrostatic density at the particle's height).
+fn base_and_buffer_deviation<const D: usize>(case: &Case, dt: f64, steps: usize) -> (f64, f64) {
+    let mut s: Solver<f64, D> = solver(case);
+    for _ in 0..steps {
+        s.advance(dt).unwrap();
+    }
+    let ambient = plumesph::init::AmbientDensity::new(case);
+    let (mut fixed, mut inflow) = (0.0f64, 0.0f64);
+    for i in 0..s.len() {
+        let dev = (s.state.rho[i] / ambient.at(s.state.pos[i][D - 1]) - 1.0).abs();
+        match s.state.kind[i] {
+            FLUID => {}
+            INFLOW => inflow = inflow.max(dev),
+            _ => fixed = fixed.max(dev),
+        }
+    }
+    (fixed, inflow)
+}
+
+#[test]
+fn base_beside_the_inflow_buffer_keeps_its_density() {
+    // Counting the buffer's motion past the base in the base's continuity sum, where the base's floor
+    // cuts the kernel, made the base beside the buffer's bottom expand at a constant rate: the 2-D quick
+    // jet's base reached rho = -2.9 by t = 0.5 and the 3-D quick jet stopped at t = 0.35 (docs/validation.md).
+    // Now the base responds to the fluid only by a few per cent and the buffer carries the ambient's density.
+    let (fixed, inflow) = base_and_buffer_deviation::<2>(&jet(3e-4, &[]), 3e-4, 1500);
+    assert!(fixed < 0.05, "2-D: a base particle's density is {:.1} % from the ambient's", 100.0 * fixed);
+    assert!(inflow < 1e-12, "2-D: an inflow particle's density is {inflow:e} from the ambient's");
+    // A small 3-D jet with the quick scene's 3-layer base (2h deep), to t = 0.3.
+    let case = variant(
+        "jet_3d_quick.toml",
+        &[
+            ("domain.max", Value::Array(vec![Value::Float(0.32), Value::Float(0.32), Value::Float(0.3)])),
+            ("source.centre", Value::Array(vec![Value::Float(0.16), Value::Float(0.16)])),
+            ("time.dt", Value::Float(5e-4)),
+        ],
+    );
+    let (fixed, inflow) = base_and_buffer_deviation::<3>(&case, 5e-4, 600);
+    assert!(fixed < 0.05, "3-D: a base particle's density is {:.1} % from the ambient's", 100.0 * fixed);
+    assert!(inflow < 1e-12, "3-D: an inflow particle's density is {inflow:e} from the ambient's");
+}
+
+#[test]
+fn self_similar_eddy_viscosity_is_the_similarity_solutions() {
+    // Planar jet (Goertler): nu_T(z) = alpha Q(z) / 6 with Q = 2 (alpha M0 (z + z_v))^(1/2), z_v = W/(4 alpha),
+    // so that Q(0) = Q0. Line plume (Schmidt): nu_T = c alpha Q(z), Q = (2 alpha)^(2/3) F0^(1/3) (z + z_v).
+    let profile = ("effects.viscosity.profile", Value::String("self_similar".into()));
+    let jet = variant("jet_2d_quick.toml", &[profile.clone()]);
+    let src = jet.source.as_ref().unwrap();
+    let alpha = jet.entrainment.unwrap();
+    let (q0, m0) = (src.width * src.velocity, src.width * src.velocity * src.velocity);
+    let p = jet.effects.eddy_profile.unwrap();
+    for z in [0.0, 0.1, 0.5, 1.2] {
+        let q = 2.0 * (alpha * m0 * (z + src.width / (4.0 * alpha))).sqrt();
+        let nu = jet.effects.viscosity.unwrap() * p.factor(jet.lo[1] + z);
+        assert!((nu / (alpha * q / 6.0) - 1.0).abs() < 1e-12, "jet at z = {z}: nu {nu}");
+        if z == 0.0 {
+            assert!((q / q0 - 1.0).abs() < 1e-12, "the virtual origin gives Q0 at the source");
+        }
+    }
+    assert_eq!(p.factor(jet.lo[1] - 0.03), 1.0, "below the source phi = 1");
+    let plume = variant("plume_2d_quick.toml", &[profile.clone()]);
+    let src = plume.source.as_ref().unwrap();
+    let alpha = plume.entrainment.unwrap();
+    let f0 = src.width * src.velocity * src.buoyancy;
+    let p = plume.effects.eddy_profile.unwrap();
+    let c = plumesph::scene::planar_plume_coefficient(1.0);
+    for z in [0.0, 0.3, 1.0] {
+        let q = (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt() * (z + p.z_virtual);
+        let nu = plume.effects.viscosity.unwrap() * p.factor(plume.lo[1] + z);
+        assert!((nu / (c * alpha * q) - 1.0).abs() < 1e-12, "plume at z = {z}");
+    }
+    assert!((plume.effects.viscosity.unwrap() / (c * alpha * src.width * src.velocity) - 1.0).abs() < 1e-12);
+    // Diffusivities derived from nu follow the profile; the viscous time-step limit uses the top's nu.
+    assert!(plume.effects.buoyancy.as_ref().unwrap().follows_viscosity);
+    let (dt, _) = plume.stable_dt(0.0, 0.0, plume.rho0);
+    let nu_top = plume.effects.viscosity.unwrap() * p.factor(plume.hi[1]);
+    assert!(dt <= 0.125 * plume.h * plume.h / nu_top * (1.0 + 1e-12));
+}
+
+#[test]
+fn height_dependent_viscosity_conserves_momentum_and_scales_the_viscous_force() {
+    // The pair form nu_ij = nu0 (phi_i + phi_j)/2 keeps the viscous pair terms antisymmetric: with the
+    // fluid at rho0 (no pressure, no gravity) and moving only well above the base (so no fixed or inflow
+    // particle takes part), the fluid's total force is zero to round-off. And the force on the fluid at
+    // height z is phi(z) times the constant-nu0 one, phi varying little across a kernel.
+    let make = |profile: &str| {
+        let path = case_path("jet_2d_quick.toml");
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text = remove_key(&text, "initial").unwrap();
+        text = remove_key(&text, "effects.body_force").unwrap();
+        text = remove_key(&text, "effects.artificial_viscosity").unwrap();
+        text =
+            plumesph::scene::override_key(&text, "effects.viscosity.profile", Value::String(profile.into())).unwrap();
+        if profile == "constant" {
+            // The self-similar profile's nu at the source, as a constant.
+            let nu0 =
+                variant("jet_2d_quick.toml", &[("effects.viscosity.profile", Value::String("self_similar".into()))])
+                    .effects
+                    .viscosity
+                    .unwrap();
+            text = remove_key(&text, "effects.viscosity").unwrap();
+            text = plumesph::scene::override_key(&text, "effects.viscosity.nu", Value::Float(nu0)).unwrap();
+        }
+        case_from("jet_2d_quick.toml", text)
+    };
+    // Accelerations by particle id for a velocity field given at each fluid particle above z_min.
+    let forces = |case: &Case, field: &mut dyn FnMut([f64; 2]) -> [f64; 2]| {
+        let mut p = initial_particles::<f64, 2>(case);
+        let z_min = case.lo[1] + 4.0 * case.h;
+        for i in 0..p.len() {
+            p.vel[i] = if p.kind[i] == FLUID && p.pos[i][1] > z_min { field(p.pos[i]) } else { [0.0, 0.0] };
+        }
+        let s = Solver::<f64, 2>::new(case, p).unwrap();
+        let mut by_id = vec![([0.0; 2], 0.0, 0u8); s.len()];
+        for i in 0..s.len() {
+            by_id[s.state.id[i] as usize] = (s.rates.acc[i], s.state.pos[i][1], s.state.kind[i]);
+        }
+        let total: [f64; 2] = std::array::from_fn(|k| (0..s.len()).map(|i| s.state.mass[i] * s.rates.acc[i][k]).sum());
+        let scale: f64 = (0..s.len()).map(|i| s.state.mass[i] * s.rates.acc[i][0].abs()).sum();
+        (by_id, total, scale)
+    };
+    let varying = make("self_similar");
+    let mut state = 99u64;
+    let mut random = |_: [f64; 2]| -> [f64; 2] {
+        std::array::from_fn(|_| {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+    };
+    let (_, total, scale) = forces(&varying, &mut random);
+    assert!(scale > 0.0);
+    assert!(total[0].abs() < 1e-12 * scale && total[1].abs() < 1e-12 * scale, "total force {total:?}, scale {scale:e}");
+    // A horizontal shear u = sin(2 pi x / L): div(nu grad u) = nu(z) u'' exactly, as nu depends on z only.
+    let length = varying.hi[0] - varying.lo[0];
+    let mut shear = |x: [f64; 2]| [(std::f64::consts::TAU * x[0] / length).sin(), 0.0];
+    let (a, _, _) = forces(&varying, &mut shear);
+    let (b, _, _) = forces(&make("constant"), &mut shear);
+    let p = varying.effects.eddy_profile.unwrap();
+    let z_compared = varying.lo[1] + 6.5 * varying.h;
+    let largest = b.iter().filter(|(_, z, _)| *z > z_compared).map(|(acc, _, _)| acc[0].abs()).fold(0.0, f64::max);
+    let (mut worst, mut count) = (0.0f64, 0);
+    for ((acc, z, kind), (acc0, _, _)) in a.iter().zip(&b) {
+        // Fluid whose whole kernel moves (the resting layer over the base 2h away) and whose force is
+        // not near a zero of u''.
+        if *kind == FLUID && *z > z_compared && acc0[0].abs() > 0.3 * largest {
+            worst = worst.max((acc[0] / (acc0[0] * p.factor(*z)) - 1.0).abs());
+            count += 1;
+        }
+    }
+    assert!(count > 1000, "{count} particles compared (largest {largest:e})");
+    assert!(worst < 0.02, "viscous force against phi(z) x the constant-nu0 one: off by {:.2} %", 100.0 * worst);
+}
+
+#[test]
+fn sponge_relaxes_velocity_and_buoyancy_in_its_layer_only() {
+    // The quick plume with the fluid moving at a uniform velocity and buoyancy: with a sponge, the
+    // acceleration and the buoyancy rate of each fluid particle change by exactly -s(z) u and -s(z) b,
+    // s = rate (depth into the layer / thickness)^2, and not at all below the layer.
+    let (thickness, rate) = (0.3, 8.0);
+    let plain = load("plume_2d_quick.toml");
+    let mut table = toml::Table::new();
+    table.insert("thickness".into(), Value::Float(thickness));
+    table.insert("rate".into(), Value::Float(rate));
+    let damped = variant("plume_2d_quick.toml", &[("effects.sponge", Value::Table(table))]);
+    assert!(damped.stages().iter().any(|s| s.starts_with("sponge")));
+    let (u, b) = ([0.1, 0.3], 0.2);
+    let run = |case: &Case| {
+        let mut p = initial_particles::<f64, 2>(case);
+        let ns = p.scalar_count;
+        for i in 0..p.len() {
+            if p.kind[i] == FLUID {
+                p.vel[i] = u;
+                p.scalars[i * ns] = b;
+            }
+        }
+        let s = Solver::<f64, 2>::new(case, p).unwrap();
+        let mut by_id = vec![([0.0; 2], 0.0, 0.0, 0u8); s.len()];
+        for i in 0..s.len() {
+            by_id[s.state.id[i] as usize] =
+                (s.rates.acc[i], s.rates.dscalar[i * ns], s.state.pos[i][1], s.state.kind[i]);
+        }
+        by_id
+    };
+    let (a, b_rates) = (run(&plain), run(&damped));
+    let bottom = damped.hi[1] - thickness;
+    let mut inside = 0;
+    for ((acc0, db0, z, kind), (acc1, db1, _, _)) in a.iter().zip(&b_rates) {
+        let depth = ((z - bottom) / thickness).max(0.0);
+        let s = if *kind == FLUID { rate * depth * depth } else { 0.0 };
+        inside += (s > 0.0) as usize;
+        for k in 0..2 {
+            assert!((acc1[k] - acc0[k] + s * u[k]).abs() < 1e-9, "z = {z}: acceleration {acc1:?} against {acc0:?}");
+        }
+        assert!((db1 - db0 + s * b).abs() < 1e-9, "z = {z}: buoyancy rate {db1} against {db0}");
+    }
+    assert!(inside > 1000, "{inside} particles in the layer");
+    // The time step resolves the relaxation.
+    assert!(damped.stable_dt(0.0, 0.0, damped.rho0).0 <= 0.5 / rate);
+}

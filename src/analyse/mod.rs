@@ -358,7 +358,9 @@ fn summarise(
         Some(r) => r,
         None => {
             let rise = z_max.min(z_m);
-            let top = if rise.is_finite() { rise } else { height };
+            // Below the sponge under the top, where there is one: it absorbs the flow.
+            let free = height - case.effects.sponge.map_or(0.0, |s| s.thickness);
+            let top = if rise.is_finite() { rise.min(free) } else { free };
             (5.0 * src.width, 0.8 * top)
         }
     };

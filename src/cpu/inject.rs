@@ -5,6 +5,12 @@
 //! the base becomes fluid (carrying the source's buoyancy and tracer 1), and a new inflow particle takes
 //! its place one buffer depth lower, so the lattice stays regular and each lattice column injects one
 //! particle every dx/w0: the rate is exact by construction, and fluid never appears in occupied space.
+//! The buffer is a pipe at the ambient's pressure: every step each inflow particle gets the density of
+//! the ambient at rest at its height (`init::AmbientDensity`), so the jet leaves the base at the
+//! ambient's pressure, and the rates pass gives inflow particles no density rate. (Before, new inflow
+//! particles started at rho0, a pressure deficit of rho0 g H below the hydrostatic base beside them,
+//! and continuity with the base compressed the buffer's edge columns: in the quick 2-D jet the buffer
+//! held p = -1.1 at its centre and +15 at its edges against the ambient's 0.75, with rho0 w0^2 = 1.)
 //! Particles that cross the top of the domain (an open top) are removed.
 
 use super::particles::{FLUID, INFLOW, Particles};
@@ -27,7 +33,8 @@ pub struct Inflow<T, const D: usize> {
     /// Buffer depth (the base's thickness): a replacement starts this far below.
     pub depth: T,
     pub velocity: Vector<T, D>,
-    pub rho0: T,
+    /// The ambient's density at rest against height, which the buffer carries.
+    pub ambient: crate::init::AmbientDensity,
     /// Scalar record of injected fluid (buoyancy b0, tracer 1).
     pub scalars: Vec<T>,
 }
@@ -47,14 +54,15 @@ impl<T: Real, const D: usize> Inflow<T, D> {
             top: T::from_f64(case.lo[v]),
             depth: T::from_f64(case.base_depth()),
             velocity: std::array::from_fn(|k| if k == v { T::from_f64(src.velocity) } else { T::ZERO }),
-            rho0: T::from_f64(case.rho0),
+            ambient: crate::init::AmbientDensity::new(case),
             scalars: record,
         })
     }
 }
 
-/// Converts the inflow particles above the base into fluid and refills the buffer below; returns how
-/// many became fluid. New particles get ids from `next_id` on, in index order (deterministic).
+/// Converts the inflow particles above the base into fluid, refills the buffer below and gives every
+/// inflow particle the ambient's density at its height; returns how many became fluid. New particles
+/// get ids from `next_id` on, in index order (deterministic).
 pub fn inject<T: Real, const D: usize>(
     s: &mut Particles<T, D>,
     pred: &mut Predicted<T, D>,
@@ -66,7 +74,13 @@ pub fn inject<T: Real, const D: usize>(
     let n = s.len();
     let mut injected = 0;
     for i in 0..n {
-        if s.kind[i] != INFLOW || s.pos[i][v] < inflow.top {
+        if s.kind[i] != INFLOW {
+            continue;
+        }
+        if s.pos[i][v] < inflow.top {
+            let rho = T::from_f64(inflow.ambient.at(s.pos[i][v].to_f64()));
+            s.rho[i] = rho;
+            pred.rho[i] = rho;
             continue;
         }
         s.kind[i] = FLUID;
@@ -74,12 +88,13 @@ pub fn inject<T: Real, const D: usize>(
         let mut x = s.pos[i];
         x[v] -= inflow.depth;
         let mass = s.mass[i];
-        s.push_with_id(x, inflow.velocity, inflow.rho0, mass, INFLOW, *next_id);
+        let rho = T::from_f64(inflow.ambient.at(x[v].to_f64()));
+        s.push_with_id(x, inflow.velocity, rho, mass, INFLOW, *next_id);
         *next_id += 1;
         let first = s.scalars.len() - ns;
         s.scalars[first..].copy_from_slice(&inflow.scalars);
         pred.vel.push(inflow.velocity);
-        pred.rho.push(inflow.rho0);
+        pred.rho.push(rho);
         pred.scalars.extend_from_slice(&inflow.scalars);
     }
     injected

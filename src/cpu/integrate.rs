@@ -10,8 +10,8 @@
 //! is far below the viscous damping of the resolved modes.
 //! Transported scalars (buoyancy, tracer) follow the density's scheme.
 //! Positions wrap into the domain on periodic axes. Fixed particles never move; inflow particles move
-//! at their prescribed velocity (their acceleration is zero); both have a density that evolves like the
-//! fluid's.
+//! at their prescribed velocity (their acceleration is zero). Fixed particles' density evolves like the
+//! fluid's; inflow particles' density rate is zero (the `inject` stage gives them the ambient's).
 
 use super::inject::Predicted;
 use super::particles::{FIXED, Particles, Rates};

@@ -13,6 +13,7 @@ pub mod scan;
 pub mod scatter;
 pub mod shift;
 pub mod solver;
+pub mod sponge;
 
 pub use particles::{FIXED, FLUID, INFLOW, Particles, Rates, Scalars};
 pub use solver::Solver;

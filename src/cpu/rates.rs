@@ -15,14 +15,26 @@
 //!   tracer, with constant diffusivities kappa:
 //!   Dphi_i/Dt = sum_j m_j kappa (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2) (phi_i - phi_j);
 //!   the pair terms are antisymmetric, so sum_i m_i phi_i is conserved to round-off among fluid particles.
+//!   With a height-dependent eddy viscosity nu(z) = nu0 phi(z) (`effects.viscosity.profile`), a pair
+//!   uses the mean of its two particles' values, nu_ij = nu0 (phi_i + phi_j) / 2 (Morris et al.'s
+//!   (mu_i + mu_j) form, which keeps the pair terms antisymmetric, so momentum is conserved); scalar
+//!   diffusivities derived from nu follow the same phi_ij.
 //! - body force: the scene's constant acceleration.
 //! - shifting gradients (Lind et al. 2012), when the scene shifts particles: grad C (with the tensile
 //!   correction), grad rho and grad u, for the shift and its Taylor correction of rho and u.
 //! Fixed particles get a density rate (so their pressure holds the fluid up) and zero acceleration.
+//! A fixed particle's continuity sum runs over the part of its support that is symmetric about it in
+//! the vertical: neighbours no higher above it than its height above the base's floor (the lower edge
+//! of the base). The base stands for a solid that continues below, and the source's inflow buffer for
+//! a pipe flow that does: a uniform flow up the pipe compresses nothing. Cut by the floor, the support
+//! saw the buffer's particles above it streaming away and none coming from below, so the base beside the
+//! buffer expanded without bound (density below zero by t = 0.25 in the quick 3-D jet, whose base is
+//! only 2h deep; docs/validation.md). The band changes nothing for a particle at least 2h above the
+//! floor. Inflow particles get neither rate: their density is the ambient's, set by the `inject` stage.
 //! Effects are const generic parameters: a scene without viscosity runs a loop with no viscous code.
 
 use super::grid::Grid;
-use super::particles::{FLUID, Neighbour, Rates, ShiftGradients};
+use super::particles::{FLUID, INFLOW, Neighbour, Rates, ShiftGradients};
 use crate::kernel::{CubicSpline, Kernel, KernelKind, Shape, WendlandC2};
 use crate::real::{Real, Vector, dot};
 use rayon::prelude::*;
@@ -40,6 +52,40 @@ pub struct RatesParams<T, const D: usize> {
     pub inv_w_dx: T,
     /// Diffusivities of the transported scalars, in their record order.
     pub kappa: [T; 2],
+    /// Height of the base's floor (its lower edge); very low without a base.
+    pub base_floor: T,
+    /// A height-dependent eddy viscosity: nu and the diffusivities that follow it are scaled by
+    /// phi_ij = (phi(z_i) + phi(z_j)) / 2.
+    pub eddy: Option<EddyFactor<T>>,
+    /// Which scalar diffusivities follow the eddy viscosity's profile, in record order.
+    pub kappa_follows: [bool; 2],
+}
+
+/// phi(z) = ((z - z_s)^+ / z_v + 1)^p with p = 1/2 or 1 (`scene::EddyProfile`), in the working precision.
+#[derive(Clone, Copy, Debug)]
+pub struct EddyFactor<T> {
+    pub z_source: T,
+    pub inv_z_virtual: T,
+    /// p = 1/2 (else 1).
+    pub square_root: bool,
+}
+
+impl<T: Real> EddyFactor<T> {
+    pub fn new(p: &crate::scene::EddyProfile) -> Self {
+        assert!(p.exponent == 0.5 || p.exponent == 1.0, "eddy profile exponent {}", p.exponent);
+        EddyFactor {
+            z_source: T::from_f64(p.z_source),
+            inv_z_virtual: T::from_f64(1.0 / p.z_virtual),
+            square_root: p.exponent == 0.5,
+        }
+    }
+
+    #[inline(always)]
+    pub fn at(&self, z: T) -> T {
+        let dz = z - self.z_source;
+        let x = T::ONE + if dz > T::ZERO { dz * self.inv_z_virtual } else { T::ZERO };
+        if self.square_root { x.sqrt() } else { x }
+    }
 }
 
 /// Lind et al. (2012), eq. 13: grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad_i W_ij, R = 0.2, n = 4.
@@ -127,6 +173,8 @@ fn run<
     let kind = input.kind;
     let body = input.params.body_force;
     let has_body_force = body.iter().any(|&g| g != T::ZERO);
+    // Inflow particles carry the ambient's density (the `inject` stage sets it): no density rate.
+    let density_rate = |i: usize, d: T| if kind[i] == INFLOW { T::ZERO } else { d };
     let finish = |i: usize, acc: Vector<T, D>| -> Vector<T, D> {
         if kind[i] != FLUID {
             return [T::ZERO; D];
@@ -146,14 +194,14 @@ fn run<
     if SHIFT {
         pairs.zip(out.shift.par_iter_mut()).enumerate().with_min_len(256).for_each(|(i, ((acc, drho), shift))| {
             let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, NS>(i, input, Some(shift));
-            *drho = d;
+            *drho = density_rate(i, d);
             *acc = finish(i, a);
             store(i, ds);
         });
     } else {
         pairs.enumerate().with_min_len(256).for_each(|(i, (acc, drho))| {
             let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, NS>(i, input, None);
-            *drho = d;
+            *drho = density_rate(i, d);
             *acc = finish(i, a);
             store(i, ds);
         });
@@ -206,6 +254,7 @@ fn particle_rates<
     let mut sh = ShiftGradients::<T, D>::default();
     let mut ds = [T::ZERO; NS];
     let phi_i: [T; NS] = std::array::from_fn(|s| scalars[i * NS + s]);
+    let eddy_i = params.eddy.map(|e| e.at(xi[D - 1]));
     let cell = grid.coords(&xi);
     for &(first, last, shift) in grid.neighbour_runs(&cell).as_slice() {
         let (a, b) = (start[first] as usize, start[last + 1] as usize);
@@ -226,10 +275,14 @@ fn particle_rates<
                 v[k] = vi[k] - nj.vel[k];
             }
             let v_dot_r = dot(&v, &r);
-            drho += m_j * f * v_dot_r;
             if !fluid_i {
+                // A fixed particle: the vertically symmetric part of its support (module notes).
+                if -r[D - 1] <= xi[D - 1] - params.base_floor {
+                    drho += m_j * f * v_dot_r;
+                }
                 continue;
             }
+            drho += m_j * f * v_dot_r;
             let rho_j = nj.rho;
             if SHIFT {
                 // grad_i W_ij = f x_ij, weighted by the volume V_j = m_j / rho_j.
@@ -260,9 +313,15 @@ fn particle_rates<
             // Morris's diffusion coefficient without the diffusivity, shared by viscosity and scalars.
             let diffusion =
                 if VISC || NS > 0 { m_j * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2)) } else { T::ZERO };
-            let c_v = if VISC { params.nu * diffusion } else { T::ZERO };
+            // The height-dependent eddy viscosity's pair factor (1 for a constant one).
+            let eddy = match (params.eddy, eddy_i) {
+                (Some(e), Some(at_i)) if VISC || NS > 0 => T::from_f64(0.5) * (at_i + e.at(nj.pos[D - 1])),
+                _ => T::ONE,
+            };
+            let c_v = if VISC { params.nu * eddy * diffusion } else { T::ZERO };
             for s in 0..NS {
-                ds[s] += params.kappa[s] * diffusion * (phi_i[s] - scalars[(a + o) * NS + s]);
+                let kappa = if params.kappa_follows[s] { params.kappa[s] * eddy } else { params.kappa[s] };
+                ds[s] += kappa * diffusion * (phi_i[s] - scalars[(a + o) * NS + s]);
             }
             for k in 0..D {
                 acc[k] += c_r * r[k];

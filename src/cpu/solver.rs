@@ -8,10 +8,11 @@ use super::grid::Grid;
 use super::inject::{Inflow, Predicted, inject, remove};
 use super::integrate::{Wrap, drift, kick, predict};
 use super::particles::{FIXED, FLUID, Neighbour, Particles, Rates, Scalars};
-use super::rates::{RatesInput, RatesParams, Terms, rates};
+use super::rates::{EddyFactor, RatesInput, RatesParams, Terms, rates};
 use super::scan::scan;
 use super::scatter::{gather, gather_one, gather_strided, scatter_order};
 use super::shift::shift;
+use super::sponge::{SpongeInput, SpongeParams, sponge};
 use crate::kernel::Kernel;
 use crate::output::{Field, Snapshot};
 use crate::real::{Real, Vector, dot};
@@ -161,11 +162,14 @@ impl<T: Real, const D: usize> Solver<T, D> {
         let scalars = Scalars::of(case);
         let ns = scalars.count();
         let mut kappa = [T::ZERO; 2];
+        let mut kappa_follows = [false; 2];
         if let (Some(k), Some(b)) = (scalars.buoyancy, &e.buoyancy) {
             kappa[k] = T::from_f64(b.diffusivity);
+            kappa_follows[k] = b.follows_viscosity;
         }
         if let (Some(k), Some(t)) = (scalars.tracer, &e.tracer) {
             kappa[k] = T::from_f64(t.diffusivity);
+            kappa_follows[k] = t.follows_viscosity;
         }
         let predicted =
             |n: usize| Predicted { vel: vec![[T::ZERO; D]; n], rho: vec![T::ZERO; n], scalars: vec![T::ZERO; n * ns] };
@@ -186,6 +190,9 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 body_force: std::array::from_fn(|k| T::from_f64(body[k])),
                 inv_w_dx: T::from_f64(1.0 / Kernel::<f64>::new(case.kernel, case.h, D).value(case.dx)),
                 kappa,
+                base_floor: T::from_f64(if case.base_layers > 0 { case.grid_lo()[D - 1] } else { -1e30 }),
+                eddy: e.eddy_profile.as_ref().map(EddyFactor::new),
+                kappa_follows,
             },
             eos: e.pressure.as_ref().map(|p| EquationOfState::new(p, case.rho0, case.c0)),
             wrap: Wrap { periodic: grid.periodic, lo: grid.lo, length: grid.length },
@@ -296,6 +303,23 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 n_squared: T::from_f64(b.stratification * b.stratification),
             };
             buoyancy(&input, &mut self.rates);
+        }
+        if let Some(sp) = &self.case.effects.sponge {
+            let top = self.case.hi[D - 1];
+            let input = SpongeInput {
+                params: SpongeParams {
+                    bottom: T::from_f64(top - sp.thickness),
+                    inv_thickness: T::from_f64(1.0 / sp.thickness),
+                    rate: T::from_f64(sp.rate),
+                },
+                kind: &self.state.kind,
+                pos: &self.state.pos,
+                vel: &self.pred.vel,
+                scalars: &self.pred.scalars,
+                stride: self.scalars.count(),
+                buoyancy: self.scalars.buoyancy,
+            };
+            sponge(&input, &mut self.rates);
         }
     }
 

@@ -31,3 +31,115 @@ pub fn eddy_viscosity(dimension: usize, source: &Source, alpha: f64, z_ref: f64)
     let c = if dimension == 3 { 0.25 } else { 0.375 };
     c * alpha * bw
 }
+
+/// A height-dependent eddy viscosity nu_T(z) = nu0 phi(z), phi(z) = ((z - z_s)^+ + z_v)/z_v)^p: the
+/// self-similar planar jet (p = 1/2) or line plume (p = 1) whose virtual origin lies z_v below the
+/// source (at height z_s), so that nu0 = nu_T at the source. Below the source phi = 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EddyProfile {
+    /// Height of the source (the top of the base).
+    pub z_source: f64,
+    /// Distance of the virtual origin below the source.
+    pub z_virtual: f64,
+    /// Exponent p: 1/2 (planar jet) or 1 (line plume).
+    pub exponent: f64,
+}
+
+impl EddyProfile {
+    /// phi(z) = nu_T(z) / nu_T(source).
+    pub fn factor(&self, z: f64) -> f64 {
+        (((z - self.z_source).max(0.0) + self.z_virtual) / self.z_virtual).powf(self.exponent)
+    }
+}
+
+/// The self-similar eddy viscosity of a planar (2-D) source (docs/physics.md, "Self-similar eddy
+/// viscosity"): nu_T(z) = c alpha Q(z), with Q(z) the MTT top-hat volume flux from a virtual origin z_v
+/// below the source chosen so that Q(0) = Q0:
+/// - planar jet (Goertler 1942): c = 1/6, Q = 2 (alpha M0 (z + z_v))^(1/2), z_v = W/(4 alpha);
+/// - line plume (Schmidt 1941): c = [`planar_plume_coefficient`] for the buoyancy's Prandtl number,
+///   Q = (2 alpha)^(2/3) F0^(1/3) (z + z_v), z_v = Q0 / ((2 alpha)^(2/3) F0^(1/3)).
+/// Returns nu0 = c alpha Q0 and the profile, or why there is none.
+pub fn self_similar_eddy_viscosity(
+    source: &Source,
+    alpha: f64,
+    z_source: f64,
+    prandtl: f64,
+) -> Result<(f64, EddyProfile), String> {
+    let q0 = source.width * source.velocity;
+    let f0 = (q0 * source.buoyancy).abs();
+    if f0 == 0.0 {
+        let z_virtual = source.width / (4.0 * alpha);
+        return Ok((alpha * q0 / 6.0, EddyProfile { z_source, z_virtual, exponent: 0.5 }));
+    }
+    let c = planar_plume_coefficient(prandtl);
+    if !c.is_finite() {
+        return Err(format!("the line plume's similarity solution has no solution for Prandtl number {prandtl}"));
+    }
+    let growth = (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt();
+    Ok((c * alpha * q0, EddyProfile { z_source, z_virtual: q0 / growth, exponent: 1.0 }))
+}
+
+/// The coefficient c of nu_T = c alpha Q of the self-similar turbulent line plume with an eddy
+/// viscosity nu_T = eps z independent of the horizontal coordinate x and a buoyancy diffusivity
+/// nu_T / Pr (Schmidt 1941's plume). With the stream function psi = A z F(eta), eta = sigma x / z and
+/// sigma = A / eps, the boundary-layer equations become
+///   F''' + F F'' + K H = 0,   H' + Pr F H = 0   (g' = (G / z) H(eta), K = G / (eps A sigma^3)),
+/// with F(0) = F''(0) = 0 (symmetry), F'(0) = 1 (a scale: the equations are invariant under
+/// F -> a F(a eta), K -> a^4 K), H(0) = 1, and K found by shooting for F'(infinity) = 0. The top-hat
+/// fluxes are Q = 2 A z F_inf and M = 2 A^2 sigma z I2 (I2 the integral of F'^2 from 0 to infinity), so
+/// alpha = (dQ/dz) Q / (2 M) = F_inf^2 / (sigma I2) and c = eps / (alpha dQ/dz) = I2 / (2 F_inf^3):
+/// 0.1344 for Pr = 1. NaN if the shooting finds no bracket.
+pub fn planar_plume_coefficient(prandtl: f64) -> f64 {
+    const STEP: f64 = 2e-3;
+    const END: f64 = 25.0;
+    // Integrates from the axis; returns whether F' went negative (K too large), F at the end and I2.
+    let shoot = |k: f64| -> (bool, f64, f64) {
+        let rhs = |y: [f64; 4]| [y[1], y[2], -y[0] * y[2] - k * y[3].exp(), -prandtl * y[0]];
+        let add = |y: [f64; 4], d: [f64; 4], s: f64| std::array::from_fn::<f64, 4, _>(|i| y[i] + s * d[i]);
+        let mut y = [0.0, 1.0, 0.0, 0.0];
+        let mut i2 = 0.0;
+        for _ in 0..(END / STEP) as usize {
+            let k1 = rhs(y);
+            let k2 = rhs(add(y, k1, 0.5 * STEP));
+            let k3 = rhs(add(y, k2, 0.5 * STEP));
+            let k4 = rhs(add(y, k3, STEP));
+            let y1: [f64; 4] = std::array::from_fn(|i| y[i] + STEP / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+            i2 += 0.5 * STEP * (y[1] * y[1] + y1[1] * y1[1]);
+            y = y1;
+            if y[1] < 0.0 {
+                return (true, y[0], i2);
+            }
+        }
+        (false, y[0], i2)
+    };
+    let (mut lo, mut hi) = (1e-4, 100.0);
+    if !(prandtl.is_finite() && prandtl > 0.0) || shoot(lo).0 || !shoot(hi).0 {
+        return f64::NAN;
+    }
+    for _ in 0..64 {
+        let mid = (lo * hi).sqrt();
+        if shoot(mid).0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let (_, f_inf, i2) = shoot(lo);
+    i2 / (2.0 * f_inf.powi(3))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_plume_coefficient_matches_the_similarity_solution() {
+        // Solved independently (numpy RK4 with shooting, step 5e-4): c = 0.13437 for Pr = 1 and
+        // 0.11399 for Pr = 0.7.
+        let c1 = planar_plume_coefficient(1.0);
+        assert!((c1 - 0.13437).abs() < 2e-4, "Pr 1: {c1}");
+        let c07 = planar_plume_coefficient(0.7);
+        assert!((c07 - 0.11399).abs() < 2e-4, "Pr 0.7: {c07}");
+        assert!(planar_plume_coefficient(-1.0).is_nan());
+    }
+}

@@ -4,11 +4,11 @@ mod eddy;
 mod locate;
 pub mod spec;
 
-pub use eddy::eddy_viscosity;
+pub use eddy::{EddyProfile, eddy_viscosity, planar_plume_coefficient, self_similar_eddy_viscosity};
 
 use crate::kernel::KernelKind;
 use spec::SceneSpec;
-pub use spec::{EosKind, ProfileKind};
+pub use spec::{EddyProfileKind, EosKind, ProfileKind};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -50,13 +50,24 @@ pub struct Effects {
     pub pressure: Option<Eos>,
     /// Monaghan's Pi_ij: (alpha, beta).
     pub artificial_viscosity: Option<(f64, f64)>,
-    /// Kinematic viscosity nu.
+    /// Kinematic viscosity nu (with `eddy_profile`, its value at the source).
     pub viscosity: Option<f64>,
+    /// A height-dependent eddy viscosity nu(z) = viscosity x phi(z) (`effects.viscosity.profile =
+    /// "self_similar"`); scalar diffusivities derived from nu follow it.
+    pub eddy_profile: Option<EddyProfile>,
     pub body_force: Option<Vec<f64>>,
     /// Particle shifting coefficient A.
     pub particle_shifting: Option<f64>,
     pub buoyancy: Option<Buoyancy>,
     pub tracer: Option<Tracer>,
+    pub sponge: Option<Sponge>,
+}
+
+/// The absorbing layer under the open top: thickness d and the relaxation rate at the top.
+#[derive(Clone, Copy, Debug)]
+pub struct Sponge {
+    pub thickness: f64,
+    pub rate: f64,
 }
 
 /// Buoyancy relative to the ambient (Boussinesq): N and the diffusivity kappa of b.
@@ -64,12 +75,17 @@ pub struct Effects {
 pub struct Buoyancy {
     pub stratification: f64,
     pub diffusivity: f64,
+    /// The diffusivity is nu / Pr (given as a Prandtl number or by default), so it follows a
+    /// height-dependent eddy viscosity.
+    pub follows_viscosity: bool,
 }
 
 /// A passive tracer with diffusivity kappa_c.
 #[derive(Clone, Debug)]
 pub struct Tracer {
     pub diffusivity: f64,
+    /// The diffusivity is nu / Sc, so it follows a height-dependent eddy viscosity.
+    pub follows_viscosity: bool,
 }
 
 /// An inflow slot (2-D) or disc (3-D) in the base.
@@ -137,6 +153,7 @@ pub enum DtLimit {
     Viscous,
     Force,
     Buoyancy,
+    Sponge,
     Fixed,
 }
 
@@ -147,6 +164,7 @@ impl DtLimit {
             DtLimit::Viscous => "viscous diffusion, 0.125 h^2/nu",
             DtLimit::Force => "acceleration, 0.25 sqrt(h/max|a|)",
             DtLimit::Buoyancy => "buoyancy frequency, 0.25/N",
+            DtLimit::Sponge => "sponge relaxation, 0.5/rate",
             DtLimit::Fixed => "fixed by time.dt",
         }
     }
@@ -229,10 +247,13 @@ impl Case {
         let c = self.sound_speed(max_density).max(self.c0);
         let mut dt = self.cfl * self.h / (c + max_speed);
         let mut limit = DtLimit::Acoustic;
+        // A height-dependent eddy viscosity is largest at the top of the domain.
+        let top = self.effects.eddy_profile.map_or(1.0, |p| p.factor(self.hi[self.vertical()]));
+        let follow = |yes: bool| if yes { top } else { 1.0 };
         let diffusivity = [
-            self.effects.viscosity.unwrap_or(0.0),
-            self.effects.buoyancy.as_ref().map_or(0.0, |b| b.diffusivity),
-            self.effects.tracer.as_ref().map_or(0.0, |t| t.diffusivity),
+            self.effects.viscosity.unwrap_or(0.0) * top,
+            self.effects.buoyancy.as_ref().map_or(0.0, |b| b.diffusivity * follow(b.follows_viscosity)),
+            self.effects.tracer.as_ref().map_or(0.0, |t| t.diffusivity * follow(t.follows_viscosity)),
         ]
         .into_iter()
         .fold(0.0, f64::max);
@@ -256,6 +277,13 @@ impl Case {
         if n > 0.0 && 0.25 / n < dt {
             dt = 0.25 / n;
             limit = DtLimit::Buoyancy;
+        }
+        // The sponge's relaxation u' = -s u: leapfrog is stable for s dt < 2; 0.5 keeps it accurate.
+        if let Some(sp) = &self.effects.sponge {
+            if 0.5 / sp.rate < dt {
+                dt = 0.5 / sp.rate;
+                limit = DtLimit::Sponge;
+            }
         }
         (dt, limit)
     }
@@ -379,6 +407,16 @@ impl Case {
                 "buoyancy (b along the vertical)".to_string()
             });
         }
+        if self.effects.sponge.is_some() {
+            s.push(
+                if self.effects.buoyancy.is_some() {
+                    "sponge (relax u and b towards rest in the layer under the top)"
+                } else {
+                    "sponge (relax u towards rest in the layer under the top)"
+                }
+                .into(),
+            );
+        }
         let mut kick = "kick (half step)".to_string();
         if self.effects.body_force.is_some() {
             kick.push_str(" + body force");
@@ -463,20 +501,51 @@ impl Validator<'_> {
         Ok(Source { centre: src.centre.clone(), width: src.width, velocity: src.velocity, buoyancy: src.buoyancy })
     }
 
+    /// nu (at the source, for a height-dependent profile) and the profile.
     fn viscosity(
         &self,
         v: &spec::ViscositySpec,
         source: Option<&Source>,
         d: usize,
         dom: &spec::DomainSpec,
-    ) -> Result<f64, SceneError> {
+        buoyancy: Option<&spec::BuoyancySpec>,
+    ) -> Result<(f64, Option<EddyProfile>), SceneError> {
+        if v.profile == EddyProfileKind::SelfSimilar {
+            const KEY: &str = "effects.viscosity.profile";
+            if v.entrainment.is_none() {
+                return Err(self.err(
+                    KEY,
+                    "\"self_similar\" derives nu_T(z) from the entrainment coefficient: give `entrainment` (with a [source]) instead of `nu`",
+                ));
+            }
+            if d != 2 {
+                return Err(self.err(
+                    KEY,
+                    "\"self_similar\" is for 2-D scenes: the round jet's constant nu_T is already self-similar (docs/physics.md), and the round plume's profile is not implemented; remove it",
+                ));
+            }
+            if v.reference_height.is_some() {
+                return Err(self.err(
+                    "effects.viscosity.reference_height",
+                    "matches a constant nu_T at one height; the \"self_similar\" profile matches every height: remove one of them",
+                ));
+            }
+            if let Some(b) = buoyancy {
+                if b.diffusivity.is_some() && source.is_some_and(|s| s.buoyancy != 0.0) {
+                    return Err(self.err(
+                        "effects.buoyancy.diffusivity",
+                        "is constant, but the \"self_similar\" line plume needs the buoyancy's diffusivity to follow nu_T(z): give `prandtl` instead",
+                    ));
+                }
+            }
+        }
         match (v.nu, v.entrainment) {
             (Some(nu), None) => {
                 self.positive("effects.viscosity.nu", nu)?;
                 if v.reference_height.is_some() {
                     return Err(self.err("effects.viscosity.reference_height", "is used only with `entrainment`"));
                 }
-                Ok(nu)
+                Ok((nu, None))
             }
             (None, Some(alpha)) => {
                 if !(alpha.is_finite() && alpha > 0.0 && alpha < 1.0) {
@@ -491,6 +560,12 @@ impl Validator<'_> {
                         "derives nu_T from the source's scales, but the scene has no [source]; give `nu` instead",
                     ));
                 };
+                if v.profile == EddyProfileKind::SelfSimilar {
+                    let prandtl = buoyancy.and_then(|b| b.prandtl).unwrap_or(1.0);
+                    return self_similar_eddy_viscosity(src, alpha, dom.min[d - 1], prandtl)
+                        .map(|(nu, p)| (nu, Some(p)))
+                        .map_err(|m| self.err("effects.buoyancy.prandtl", m));
+                }
                 let height = dom.max[d - 1] - dom.min[d - 1];
                 let z_ref = v.reference_height.unwrap_or(0.5 * height);
                 if !(z_ref.is_finite() && z_ref > 0.0 && z_ref <= height) {
@@ -499,7 +574,7 @@ impl Validator<'_> {
                         format!("is {z_ref}; give a height above the source within the domain (0 < z <= {height})"),
                     ));
                 }
-                Ok(eddy_viscosity(d, src, alpha, z_ref))
+                Ok((eddy_viscosity(d, src, alpha, z_ref), None))
             }
             (Some(_), Some(_)) => {
                 Err(self.err("effects.viscosity.entrainment", "give either `nu` or `entrainment`, not both"))
@@ -749,9 +824,12 @@ impl Validator<'_> {
             None => None,
             Some(src) => Some(self.source(src, d, dom, dx, base_layers)?),
         };
-        let viscosity = match &e.viscosity {
-            None => None,
-            Some(v) => Some(self.viscosity(v, source.as_ref(), d, dom)?),
+        let (viscosity, eddy_profile) = match &e.viscosity {
+            None => (None, None),
+            Some(v) => {
+                let (nu, profile) = self.viscosity(v, source.as_ref(), d, dom, e.buoyancy.as_ref())?;
+                (Some(nu), profile)
+            }
         };
         let entrainment = e.viscosity.as_ref().and_then(|v| v.entrainment);
         let scalar_diffusivity = |key: &str, number: Option<f64>, number_name: &str, given: Option<f64>| {
@@ -793,13 +871,38 @@ impl Validator<'_> {
                     ));
                 }
                 let kappa = scalar_diffusivity("effects.buoyancy", b.prandtl, "prandtl", b.diffusivity)?;
-                Some(Buoyancy { stratification: n, diffusivity: kappa })
+                Some(Buoyancy { stratification: n, diffusivity: kappa, follows_viscosity: b.diffusivity.is_none() })
             }
         };
         let tracer = match &e.tracer {
             None => None,
-            Some(t) => {
-                Some(Tracer { diffusivity: scalar_diffusivity("effects.tracer", t.schmidt, "schmidt", t.diffusivity)? })
+            Some(t) => Some(Tracer {
+                diffusivity: scalar_diffusivity("effects.tracer", t.schmidt, "schmidt", t.diffusivity)?,
+                follows_viscosity: t.diffusivity.is_none(),
+            }),
+        };
+        let sponge = match &e.sponge {
+            None => None,
+            Some(sp) => {
+                if !dom.open_top {
+                    return Err(self.err(
+                        "effects.sponge",
+                        "absorbs the flow under the open top, but the scene has none: set domain.open_top = true or remove it",
+                    ));
+                }
+                let height = dom.max[d - 1] - dom.min[d - 1];
+                if !(sp.thickness.is_finite() && sp.thickness > 0.0 && sp.thickness <= 0.5 * height) {
+                    return Err(self.err(
+                        "effects.sponge.thickness",
+                        format!(
+                            "is {}; give a layer 0 < d <= half the domain's height ({})",
+                            sp.thickness,
+                            0.5 * height
+                        ),
+                    ));
+                }
+                self.positive("effects.sponge.rate", sp.rate)?;
+                Some(Sponge { thickness: sp.thickness, rate: sp.rate })
             }
         };
         if let Some(src) = &source {
@@ -886,10 +989,12 @@ impl Validator<'_> {
                 pressure,
                 artificial_viscosity,
                 viscosity,
+                eddy_profile,
                 body_force,
                 particle_shifting,
                 buoyancy,
                 tracer,
+                sponge,
             },
             source,
             open_top: dom.open_top,

@@ -138,6 +138,19 @@ pub struct EffectsSpec {
     pub particle_shifting: Option<ShiftingSpec>,
     pub buoyancy: Option<BuoyancySpec>,
     pub tracer: Option<TracerSpec>,
+    pub sponge: Option<SpongeSpec>,
+}
+
+/// An absorbing layer under the open top (needs `domain.open_top`): fluid in it is relaxed towards the
+/// ambient at rest, Du/Dt -= s u and Db/Dt -= s b with s = rate (depth into the layer / thickness)^2,
+/// so that the flow's momentum and buoyancy are absorbed before the top (docs/physics.md).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpongeSpec {
+    /// Thickness d of the layer below the top (at most half the domain's height).
+    pub thickness: f64,
+    /// Largest relaxation rate s at the top (1/time).
+    pub rate: f64,
 }
 
 /// A slot (2-D) or disc (3-D) in the base through which fluid enters at a constant rate: the base's
@@ -243,8 +256,23 @@ pub struct ViscositySpec {
     /// (docs/physics.md, "Eddy viscosity"). Needs [source].
     pub entrainment: Option<f64>,
     /// Height above the source at which nu_T is matched to the self-similar flow (planar flows and
-    /// plumes, whose nu_T varies with height) [default: half the domain's height].
+    /// plumes, whose nu_T varies with height) [default: half the domain's height]. Only with the
+    /// `constant` profile.
     pub reference_height: Option<f64>,
+    /// How nu_T varies with height (with `entrainment`): `constant` [default], one value matched at
+    /// `reference_height`; or `self_similar` (2-D only), nu_T(z) of the self-similar planar jet
+    /// (Goertler 1942, growing as z^(1/2)) or line plume (Schmidt 1941, growing as z) at every height,
+    /// with the virtual origin that gives the source's volume flux (docs/physics.md).
+    #[serde(default)]
+    pub profile: EddyProfileKind,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EddyProfileKind {
+    #[default]
+    Constant,
+    SelfSimilar,
 }
 
 #[derive(Debug, Deserialize)]
