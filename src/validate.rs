@@ -299,11 +299,25 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 Outcome::Info,
             ));
             c.push(check(
+                "z_max, MTT from the source's Q0, M0, F0",
+                s.z_max_source,
+                format!("{:.3} (point source)", s.z_max_theory),
+                "-".into(),
+                Outcome::Info,
+            ));
+            c.push(check(
                 "z_n (intrusion centroid)",
                 s.z_n,
                 format!("{:.3} ({theory_alpha})", s.z_n_theory),
                 pct(HEIGHT_TOLERANCE),
                 within(s.z_n, s.z_n_theory, HEIGHT_TOLERANCE),
+            ));
+            c.push(check(
+                "z_n, MTT from the source's Q0, M0, F0",
+                s.z_n_source,
+                format!("{:.3} (point source)", s.z_n_theory),
+                "-".into(),
+                Outcome::Info,
             ));
             let ratio = theory::stratified_zn_ratio(s.dimension);
             c.push(check(

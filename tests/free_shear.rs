@@ -306,8 +306,9 @@ fn height_dependent_viscosity_conserves_momentum_and_scales_the_viscous_force() 
 #[test]
 fn sponge_relaxes_velocity_and_buoyancy_in_its_layer_only() {
     // The quick plume with the fluid moving at a uniform velocity and buoyancy: with a sponge, the
-    // acceleration and the buoyancy rate of each fluid particle change by exactly -s(z) u and -s(z) b,
-    // s = rate (depth into the layer / thickness)^2, and not at all below the layer.
+    // vertical acceleration and the buoyancy rate of each fluid particle change by exactly -s(z) w and
+    // -s(z) b, s = rate (depth into the layer / thickness)^2, and not at all below the layer; the
+    // horizontal acceleration does not change.
     let (thickness, rate) = (0.3, 8.0);
     let plain = load("plume_2d_quick.toml");
     let mut table = toml::Table::new();
@@ -340,9 +341,11 @@ fn sponge_relaxes_velocity_and_buoyancy_in_its_layer_only() {
         let depth = ((z - bottom) / thickness).max(0.0);
         let s = if *kind == FLUID { rate * depth * depth } else { 0.0 };
         inside += (s > 0.0) as usize;
-        for k in 0..2 {
-            assert!((acc1[k] - acc0[k] + s * u[k]).abs() < 1e-9, "z = {z}: acceleration {acc1:?} against {acc0:?}");
-        }
+        assert!((acc1[0] - acc0[0]).abs() < 1e-9, "z = {z}: horizontal acceleration {acc1:?} against {acc0:?}");
+        assert!(
+            (acc1[1] - acc0[1] + s * u[1]).abs() < 1e-9,
+            "z = {z}: vertical acceleration {acc1:?} against {acc0:?}"
+        );
         assert!((db1 - db0 + s * b).abs() < 1e-9, "z = {z}: buoyancy rate {db1} against {db0}");
     }
     assert!(inside > 1000, "{inside} particles in the layer");

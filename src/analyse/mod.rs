@@ -161,6 +161,9 @@ pub struct Summary {
     pub alpha_theory: f64,
     pub z_max_theory: f64,
     pub z_n_theory: f64,
+    /// The same MTT heights integrated from the source's own Q0, M0, F0 instead of a point source.
+    pub z_max_source: f64,
+    pub z_n_source: f64,
     /// Files written (CSV, HDF5, PNG).
     pub files: Vec<PathBuf>,
 }
@@ -224,6 +227,8 @@ impl Summary {
                 ),
                 row("z_max_theory", self.z_max_theory, length, "MTT z_max for alpha_theory and F0"),
                 row("z_n_theory", self.z_n_theory, length, "MTT z_n for alpha_theory and F0"),
+                row("z_max_source", self.z_max_source, length, "MTT z_max from the source's Q0, M0, F0"),
+                row("z_n_source", self.z_n_source, length, "MTT z_n from the source's Q0, M0, F0"),
             ]);
         }
         rows
@@ -374,6 +379,8 @@ fn summarise(
     let fit = fits::fit(profiles, d, fit_range);
 
     let f0 = area * src.velocity * src.buoyancy;
+    let q0 = area * src.velocity;
+    let m0 = q0 * src.velocity;
     let (alpha_theory, z_max_theory, z_n_theory) = if kind == FlowKind::StratifiedPlume {
         // MTT with the measured alpha where the fit found one, else the scene's.
         let alpha = if fit.alpha.is_finite() && fit.alpha > 0.0 { fit.alpha } else { case.entrainment.unwrap_or(nan) };
@@ -422,6 +429,16 @@ fn summarise(
         alpha_theory,
         z_max_theory,
         z_n_theory,
+        z_max_source: if kind == FlowKind::StratifiedPlume {
+            theory::stratified_heights_from_source(d, alpha_theory, q0, m0, f0, n).0
+        } else {
+            nan
+        },
+        z_n_source: if kind == FlowKind::StratifiedPlume {
+            theory::stratified_heights_from_source(d, alpha_theory, q0, m0, f0, n).1
+        } else {
+            nan
+        },
         files: Vec::new(),
     })
 }

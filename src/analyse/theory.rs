@@ -131,6 +131,41 @@ pub fn stratified_profile(dimension: usize, alpha: f64, f0: f64, n: f64, z: &[f6
     out
 }
 
+/// Rise and spreading heights above a real source of fluxes (q0, m0, f0) (top-hat, no pi) in a linear
+/// stratification: the same MTT equations as [`stratified_profile`] integrated from the source instead
+/// of a point source (RK4, 20000 steps to the rise height). z_n is where F changes sign, z_max where M
+/// reaches zero. A source with the fluxes of a pure plume at height z_v reaches z_max(point) - z_v; a
+/// lazy source (less momentum) less far than its point-source equivalent. NaN without a solution.
+pub fn stratified_heights_from_source(dimension: usize, alpha: f64, q0: f64, m0: f64, f0: f64, n: f64) -> (f64, f64) {
+    if !(alpha > 0.0 && q0 > 0.0 && m0 > 0.0 && f0 > 0.0 && n > 0.0) {
+        return (f64::NAN, f64::NAN);
+    }
+    let rhs = |y: [f64; 3]| {
+        let [q, m, f] = y;
+        let dq = 2.0 * alpha * if dimension == 2 { m / q } else { m.sqrt() };
+        [dq, f * q / m, -n * n * q]
+    };
+    let h = stratified_z_max(dimension, alpha, f0, n) / 20000.0;
+    let (mut y, mut z, mut z_n) = ([q0, m0, f0], 0.0, f64::NAN);
+    for _ in 0..200_000 {
+        let add = |y: [f64; 3], k: [f64; 3], s: f64| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
+        let k1 = rhs(y);
+        let k2 = rhs(add(y, k1, 0.5 * h));
+        let k3 = rhs(add(y, k2, 0.5 * h));
+        let k4 = rhs(add(y, k3, h));
+        let y1: [f64; 3] = std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
+            return (z, z_n);
+        }
+        if z_n.is_nan() && y1[2] < 0.0 {
+            z_n = z + h * y[2] / (y[2] - y1[2]);
+        }
+        y = y1;
+        z += h;
+    }
+    (f64::NAN, f64::NAN)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,5 +184,22 @@ mod tests {
             let zn = prof.iter().find(|r| r[3] < 0.0).unwrap()[0];
             assert!((zn / zm - stratified_zn_ratio(d)).abs() < 5e-3, "{d}-D: z_n/z_max {}", zn / zm);
         }
+    }
+
+    #[test]
+    fn heights_from_a_pure_plume_source_are_the_point_source_ones_less_its_height() {
+        // A source with the fluxes of the pure plume at height z_v (planar: Q and M proportional to z,
+        // F = F0) is that plume: it rises to z_max - z_v and spreads at z_n - z_v (N small over z_v:
+        // F changes by N^2 Q z_v / 2, 0.1 % here).
+        let (alpha, f0, n) = (0.11, 0.0125, 1.5);
+        let zv = 0.01;
+        let (q0, m0) = (plume_q(2, alpha, f0, zv), plume_m(2, alpha, f0, zv));
+        let (zm, zn) = stratified_heights_from_source(2, alpha, q0, m0, f0, n);
+        let point = stratified_z_max(2, alpha, f0, n);
+        assert!((zm - (point - zv)).abs() < 3e-3 * point, "z_max {zm} against {}", point - zv);
+        assert!((zn - (0.689 * point - zv)).abs() < 5e-3 * point, "z_n {zn} against {}", 0.689 * point - zv);
+        // The quick scene's lazy source (w0 = 0.1, b0 = 2.5, W = 0.05) rises less far: 0.494 (numpy RK4).
+        let (zm, zn) = stratified_heights_from_source(2, alpha, 0.005, 0.0005, 0.0125, n);
+        assert!((zm - 0.494).abs() < 3e-3 && (zn - 0.327).abs() < 3e-3, "lazy source: {zm}, {zn}");
     }
 }

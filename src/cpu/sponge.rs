@@ -1,10 +1,14 @@
 //! Stage `sponge`: an absorbing layer under the open top (Rayleigh damping, as in the absorbing layers
 //! of atmospheric models, Durran & Klemp 1983, Mon. Wea. Rev. 111, 2341). In the layer of thickness d
-//! below the top H, each fluid particle is relaxed towards the ambient at rest:
-//!   Du/Dt -= s(z) u,   Db/Dt -= s(z) b,   s(z) = rate ((z - (H - d)) / d)^2,
-//! so the jet's or plume's momentum and buoyancy are absorbed before the top instead of raising a
-//! mound on the open top (which is a free surface under the reference gravity) and making it drain
-//! (docs/physics.md). The tracer is not touched. Evaluated with the predicted u and b, like every rate.
+//! below the top H, each fluid particle's vertical velocity and buoyancy are relaxed towards the
+//! ambient at rest:
+//!   Dw/Dt -= s(z) w,   Db/Dt -= s(z) b,   s(z) = rate ((z - (H - d)) / d)^2,
+//! so the jet's or plume's vertical momentum and buoyancy are absorbed before the top instead of
+//! raising a mound on the open top (which is a free surface under the reference gravity) and making it
+//! drain (docs/physics.md). The horizontal velocity is left free, so that the absorbed flow can spread
+//! sideways (damping it too blocked the spreading: the quick plume's fluid piled up in the layer and
+//! the top removed it, draining the box by 7 % in 6 s). The tracer is not touched. Evaluated with the
+//! predicted w and b, like every rate.
 
 use super::particles::{FLUID, Rates};
 use crate::real::{Real, Vector};
@@ -43,9 +47,7 @@ pub fn sponge<T: Real, const D: usize>(input: &SpongeInput<'_, T, D>, out: &mut 
     let damp = |i: usize, acc: &mut Vector<T, D>| -> T {
         let s = if kind[i] == FLUID { params.strength(pos[i][D - 1]) } else { T::ZERO };
         if s > T::ZERO {
-            for k in 0..D {
-                acc[k] -= s * vel[i][k];
-            }
+            acc[D - 1] -= s * vel[i][D - 1];
         }
         s
     };

@@ -410,9 +410,9 @@ impl Case {
         if self.effects.sponge.is_some() {
             s.push(
                 if self.effects.buoyancy.is_some() {
-                    "sponge (relax u and b towards rest in the layer under the top)"
+                    "sponge (relax w and b towards rest in the layer under the top)"
                 } else {
-                    "sponge (relax u towards rest in the layer under the top)"
+                    "sponge (relax w towards rest in the layer under the top)"
                 }
                 .into(),
             );

@@ -141,9 +141,10 @@ pub struct EffectsSpec {
     pub sponge: Option<SpongeSpec>,
 }
 
-/// An absorbing layer under the open top (needs `domain.open_top`): fluid in it is relaxed towards the
-/// ambient at rest, Du/Dt -= s u and Db/Dt -= s b with s = rate (depth into the layer / thickness)^2,
-/// so that the flow's momentum and buoyancy are absorbed before the top (docs/physics.md).
+/// An absorbing layer under the open top (needs `domain.open_top`): the vertical velocity and buoyancy
+/// of fluid in it are relaxed towards the ambient at rest, Dw/Dt -= s w and Db/Dt -= s b with
+/// s = rate (depth into the layer / thickness)^2, so that the flow's vertical momentum and buoyancy are
+/// absorbed before the top (docs/physics.md).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpongeSpec {
