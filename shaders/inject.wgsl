@@ -12,7 +12,7 @@
 override SCALARS: bool = false;
 
 struct InjectParams {
-    // x: top of the base, y: buffer depth, z: inflow speed, w: rho0
+    // x: top of the base, y: buffer depth, z: inflow speed, w: rho0 (the densities: `ambient`)
     inflow: vec4<f32>,
     // The scalars injected fluid carries (xy, record order), as scal holds them (zw: predictions).
     scalars: vec4<f32>,
@@ -20,6 +20,9 @@ struct InjectParams {
     counts: vec4<u32>,
     // x: height of the open top
     top: vec4<f32>,
+    // The ambient's density at rest, rho0 (1 + k (surface - z))^e, which the buffer carries (CPU twin:
+    // init::AmbientDensity): x: k, y: surface, z: e, w: 1 where no power is needed (e = 1 or k = 0)
+    ambient: vec4<f32>,
 }
 
 // The run's counters, kept on the GPU and read back with the step's control reduction.
@@ -44,6 +47,14 @@ const NEEDED: u32 = 4u;
 @group(0) @binding(8) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> scal: array<vec4<f32>>;
 
+fn ambient_density(z: f32) -> f32 {
+    let x = params.ambient.x * (params.ambient.y - z);
+    if (params.ambient.w != 0.0) {
+        return params.inflow.w * (1.0 + x);
+    }
+    return params.inflow.w * pow(max(1.0 + x, 0.0), params.ambient.z);
+}
+
 fn crossed(i: u32) -> bool {
     return kind[i] == INFLOW && pos[i][params.counts.w] >= params.inflow.x;
 }
@@ -55,7 +66,14 @@ fn mark(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if (i >= params.counts.x || kind[i] != INFLOW) {
         return;
     }
-    flags[id[i] - params.counts.y] = select(0u, 1u, crossed(i));
+    let c = crossed(i);
+    flags[id[i] - params.counts.y] = select(0u, 1u, c);
+    if (!c) {
+        // The buffer is a pipe at the ambient's pressure: its density is the ambient's at its height.
+        let rho = ambient_density(pos[i][params.counts.w]);
+        vel[i].w = rho;
+        pred[i].w = rho;
+    }
 }
 
 // The replacement inflow particle in `slot`: one buffer depth below particle i, with its id.
@@ -64,7 +82,7 @@ fn spawn(i: u32, slot: u32) {
     var x = pos[i];
     x[v] = x[v] - params.inflow.y;
     pos[slot] = x;
-    var u = vec4<f32>(0.0, 0.0, 0.0, params.inflow.w);
+    var u = vec4<f32>(0.0, 0.0, 0.0, ambient_density(x[v]));
     u[v] = params.inflow.z;
     vel[slot] = u;
     pred[slot] = u;

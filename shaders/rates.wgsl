@@ -2,7 +2,7 @@
 // per particle sums over the neighbours in the 5^D cells around it the density rate (continuity) and
 // the acceleration (pressure, artificial viscosity, viscosity, body force). The terms are override
 // constants fixed when the pipeline is built from the scene's effects, so the loop holds only those.
-// Free slots (kind FREE) get zero rates.
+// Free slots (kind FREE) get zero rates; inflow particles no density rate.
 //#include common/dispatch.wgsl
 //#include common/grid.wgsl
 //#include common/kernel.wgsl
@@ -17,6 +17,9 @@ override SHIFTING: bool = false;
 // Transported scalars diffused in the pass (Cleary & Monaghan 1999; CPU twin in src/cpu/rates.rs):
 // 0, 1 or 2, their predictions in scal.zw and their rates written to dscal.xy.
 override SCALARS: u32 = 0u;
+// A height-dependent eddy viscosity nu0 phi(z) (`effects.viscosity.profile`; CPU twin: EddyFactor in
+// src/cpu/rates.rs): a pair uses (phi_i + phi_j)/2, and so do the diffusivities that follow nu.
+override EDDY: bool = false;
 
 struct RatesParams {
     kernel: KernelParams,
@@ -25,6 +28,18 @@ struct RatesParams {
     body_force: vec4<f32>,
     // xy: the scalars' diffusivities kappa, in record order
     kappa: vec4<f32>,
+    // x: height of the base's floor; the eddy profile phi(z) = (1 + (z - y)^+ z)^(1/2 if w = 1, else 1)
+    column: vec4<f32>,
+    // x: vertical axis, y: bit s set if scalar s's diffusivity follows the eddy profile
+    axes: vec4<u32>,
+}
+
+fn eddy_factor(z: f32) -> f32 {
+    let x = 1.0 + max(z - params.column.y, 0.0) * params.column.z;
+    if (params.column.w != 0.0) {
+        return sqrt(x);
+    }
+    return x;
 }
 
 @group(0) @binding(0) var<uniform> grid: Grid;
@@ -91,6 +106,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if (SCALARS > 0u) {
         phi_i = scal[i].zw;
     }
+    let vertical = params.axes.x;
+    // A fixed particle sums continuity over the vertically symmetric part of its support (CPU twin).
+    let band = xi[vertical] - params.column.x;
+    var eddy_i = 1.0;
+    if (EDDY) {
+        eddy_i = eddy_factor(xi[vertical]);
+    }
     var grad_c = vec3<f32>(0.0);
     var grad_rho = vec3<f32>(0.0);
     var grad_u = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
@@ -113,8 +135,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                     let m_j = pos[j].w;
                     let v = vi - pred[j].xyz;
                     let v_dot_r = dot(v, r);
+                    if (!fluid_i) {
+                        if (-r[vertical] <= band) {
+                            drho = drho + m_j * f * v_dot_r;
+                        }
+                        continue;
+                    }
                     drho = drho + m_j * f * v_dot_r;
-                    if (!fluid_i) { continue; }
                     let rho_j = pred[j].w;
                     if (SHIFTING) {
                         let vf = m_j / rho_j * f;
@@ -143,14 +170,20 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                     if (VISCOSITY || SCALARS > 0u) {
                         diffusion = m_j * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2));
                     }
+                    var eddy = 1.0;
+                    if (EDDY) {
+                        eddy = 0.5 * (eddy_i + eddy_factor(pos[j][vertical]));
+                    }
                     if (VISCOSITY) {
-                        a = a + params.physics.w * diffusion * v;
+                        a = a + params.physics.w * eddy * diffusion * v;
                     }
                     if (SCALARS > 0u) {
                         let dphi = phi_i - scal[j].zw;
-                        ds.x = ds.x + params.kappa.x * diffusion * dphi.x;
+                        let kappa = select(params.kappa.xy, params.kappa.xy * eddy,
+                                           vec2<bool>((params.axes.y & 1u) != 0u, (params.axes.y & 2u) != 0u));
+                        ds.x = ds.x + kappa.x * diffusion * dphi.x;
                         if (SCALARS > 1u) {
-                            ds.y = ds.y + params.kappa.y * diffusion * dphi.y;
+                            ds.y = ds.y + kappa.y * diffusion * dphi.y;
                         }
                     }
                 }
@@ -161,6 +194,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         a = a + params.body_force.xyz;
     } else {
         a = vec3<f32>(0.0);
+    }
+    // Inflow particles carry the ambient's density (the `inject` stage sets it): no density rate.
+    if (kind[i] == INFLOW) {
+        drho = 0.0;
     }
     acc[i] = vec4<f32>(a, drho);
     if (SCALARS > 0u) {

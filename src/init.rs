@@ -4,7 +4,7 @@
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::{FIXED, FLUID, INFLOW, Particles, Scalars};
 use crate::real::Real;
-use crate::scene::{Case, ProfileKind};
+use crate::scene::{Case, EosKind, ProfileKind};
 use std::f64::consts::PI;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, reproducible generator for lattice perturbations.
@@ -39,16 +39,70 @@ pub fn lattice<const D: usize>(lo: &[f64], counts: &[usize], dx: f64) -> Vec<[f6
         .collect()
 }
 
+/// The density of the ambient at rest at height z, as the initial profile gives it: the hydrostatic
+/// density of the reference gravity below the top of the fill (profile `hydrostatic`), else the density
+/// of the background pressure. The source's inflow buffer carries it (`cpu::inject`), so that the jet
+/// leaves the base at the ambient's pressure.
+#[derive(Clone, Debug)]
+pub struct AmbientDensity {
+    eos: Option<EquationOfState<f64>>,
+    rho0: f64,
+    background: f64,
+    /// rho0 g for the hydrostatic profile, 0 otherwise.
+    rho0_g: f64,
+    surface: f64,
+    power_law: [f64; 3],
+}
+
+impl AmbientDensity {
+    pub fn new(case: &Case) -> Self {
+        let v = case.vertical();
+        let g = case.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
+        let rho0_g = if case.profile == ProfileKind::Hydrostatic { case.rho0 * g } else { 0.0 };
+        let c0_sq = case.c0 * case.c0;
+        let power_law = match &case.effects.pressure {
+            Some(p) if rho0_g != 0.0 => match p.kind {
+                EosKind::Tait => [p.gamma * g / c0_sq, case.fill_hi[v], 1.0 / p.gamma],
+                EosKind::Linear => [g / c0_sq, case.fill_hi[v], 1.0],
+            },
+            _ => [0.0, case.fill_hi[v], 1.0],
+        };
+        AmbientDensity {
+            power_law,
+            eos: case.effects.pressure.as_ref().map(|p| EquationOfState::<f64>::new(p, case.rho0, case.c0)),
+            rho0: case.rho0,
+            background: case.effects.pressure.as_ref().map_or(0.0, |p| p.background_pressure),
+            rho0_g,
+            surface: case.fill_hi[v],
+        }
+    }
+
+    /// The same density as rho0 (1 + k (surface - z))^e: (k, surface, e), the form the GPU's `inject`
+    /// evaluates in f32 (shaders/inject.wgsl). Tait: p - p_b = B ((rho/rho0)^gamma - 1), B = rho0
+    /// c0^2/gamma, so k = gamma g/c0^2 and e = 1/gamma; linear: k = g/c0^2, e = 1; no pressure or
+    /// no hydrostatic profile: k = 0.
+    pub fn power_law(&self) -> [f64; 3] {
+        self.power_law
+    }
+
+    /// The density at which the equation of state gives pressure p.
+    pub fn of_pressure(&self, p: f64) -> f64 {
+        self.eos.as_ref().map_or(self.rho0, |e| e.density(p))
+    }
+
+    /// The ambient's density at height z.
+    pub fn at(&self, z: f64) -> f64 {
+        self.of_pressure(self.background + self.rho0_g * (self.surface - z))
+    }
+}
+
 pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D> {
-    let eos = case.effects.pressure.as_ref().map(|p| EquationOfState::<f64>::new(p, case.rho0, case.c0));
-    let density_at = |p: f64| eos.as_ref().map_or(case.rho0, |e| e.density(p));
-    let background = case.effects.pressure.as_ref().map_or(0.0, |p| p.background_pressure);
+    let ambient = AmbientDensity::new(case);
+    let density_at = |p: f64| ambient.of_pressure(p);
+    let background = ambient.background;
     let volume = case.dx.powi(D as i32);
     let v = case.vertical();
-    // Hydrostatic profile: depth below the top of the fill.
-    let surface = case.fill_hi[v];
-    let g = case.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
-    let hydrostatic = |z: f64| density_at(background + case.rho0 * g * (surface - z));
+    let hydrostatic = |z: f64| ambient.at(z);
 
     let scalars = Scalars::of(case);
     let mut particles = Particles { scalar_count: scalars.count(), ..Particles::default() };
@@ -87,8 +141,7 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
         // range of them lets the GPU rank injections by id (src/cpu/inject.rs).
         for pass_inflow in [false, true] {
             for x in sites.iter().filter(|x| inside(x).is_some() == pass_inflow) {
-                let rho =
-                    if case.profile == ProfileKind::Hydrostatic { hydrostatic(x[v]) } else { density_at(background) };
+                let rho = hydrostatic(x[v]);
                 let (vel, kind) = match inside(x) {
                     Some(s) => (std::array::from_fn(|k| if k == v { s.velocity } else { 0.0 }), INFLOW),
                     None => ([0.0; D], FIXED),

@@ -81,6 +81,7 @@ pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
         ("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }),
         ("SHIFTING", flag(e.particle_shifting.is_some())),
         ("SCALARS", case.scalar_count() as f64),
+        ("EDDY", flag(e.eddy_profile.is_some())),
     ]
 }
 

@@ -15,6 +15,7 @@ struct InjectUniform {
     scalars: Vec4,
     counts: UVec4,
     top: Vec4,
+    ambient: Vec4,
 }
 
 /// Places in the counters buffer (shaders/inject.wgsl).
@@ -43,6 +44,8 @@ pub struct InflowSpec {
     pub depth: f32,
     pub speed: f32,
     pub rho0: f32,
+    /// The ambient density's power law (k, surface, e) (`init::AmbientDensity::power_law`).
+    pub ambient: [f64; 3],
     pub scalars: [f32; 2],
     pub first_id: u32,
     pub particles: u32,
@@ -62,20 +65,25 @@ pub struct GpuRemove {
 }
 
 fn uniform(slots: u32, vertical: u32, inflow: Option<&InflowSpec>, top: f32) -> InjectUniform {
-    let (inflow, scalars, first, count) = match inflow {
-        Some(s) => (
-            Vec4::new(s.base_top, s.depth, s.speed, s.rho0),
-            Vec4::new(s.scalars[0], s.scalars[1], 0.0, 0.0),
-            s.first_id,
-            s.particles,
-        ),
-        None => (Vec4::ZERO, Vec4::ZERO, 0, 0),
+    let (inflow, scalars, first, count, ambient) = match inflow {
+        Some(s) => {
+            let [k, surface, e] = s.ambient;
+            (
+                Vec4::new(s.base_top, s.depth, s.speed, s.rho0),
+                Vec4::new(s.scalars[0], s.scalars[1], 0.0, 0.0),
+                s.first_id,
+                s.particles,
+                Vec4::new(k as f32, surface as f32, e as f32, (e == 1.0 || k == 0.0) as u32 as f32),
+            )
+        }
+        None => (Vec4::ZERO, Vec4::ZERO, 0, 0, Vec4::ZERO),
     };
     InjectUniform {
         inflow,
         scalars,
         counts: UVec4::new(slots, first, count, vertical),
         top: Vec4::new(top, 0.0, 0.0, 0.0),
+        ambient,
     }
 }
 
@@ -97,7 +105,7 @@ impl GpuInject {
             ctx,
             "inject",
             "mark",
-            &[(0, &params), (1, b.pos), (4, b.kind), (5, b.id), (6, &flags)],
+            &[(0, &params), (1, b.pos), (2, b.vel), (3, b.pred), (4, b.kind), (5, b.id), (6, &flags)],
             slots,
             &[],
         )?;

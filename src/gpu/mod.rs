@@ -14,6 +14,7 @@ pub mod shader;
 pub mod shift;
 pub mod solver;
 pub mod sort;
+pub mod sponge;
 
 pub use context::GpuContext;
 

@@ -29,6 +29,10 @@ pub struct RatesUniform {
     pub body_force: Vec4,
     /// The scalars' diffusivities, in record order.
     pub kappa: Vec4,
+    /// The base's floor; the eddy profile's source height, 1/z_virtual and 1 for p = 1/2.
+    pub column: Vec4,
+    /// The vertical axis; bit s set where scalar s's diffusivity follows the eddy profile.
+    pub axes: UVec4,
 }
 
 impl RatesUniform {
@@ -43,6 +47,17 @@ impl RatesUniform {
                 body[k] = *v as f32;
             }
         }
+        let s = crate::cpu::Scalars::of(case);
+        let (mut kappa, mut follows) = (Vec4::ZERO, 0u32);
+        if let (Some(i), Some(b)) = (s.buoyancy, &case.effects.buoyancy) {
+            kappa[i] = b.diffusivity as f32;
+            follows |= (b.follows_viscosity as u32) << i;
+        }
+        if let (Some(i), Some(t)) = (s.tracer, &case.effects.tracer) {
+            kappa[i] = t.diffusivity as f32;
+            follows |= (t.follows_viscosity as u32) << i;
+        }
+        let eddy = case.effects.eddy_profile.as_ref();
         RatesUniform {
             h: Vec4::new(h as f32, (1.0 / h) as f32, (sigma / h.powi(d)) as f32, (sigma / h.powi(d + 2)) as f32),
             support: Vec4::new(
@@ -53,17 +68,14 @@ impl RatesUniform {
             ),
             physics: Vec4::new(case.c0 as f32, alpha as f32, beta as f32, case.effects.viscosity.unwrap_or(0.0) as f32),
             body_force: body,
-            kappa: {
-                let s = crate::cpu::Scalars::of(case);
-                let mut k = Vec4::ZERO;
-                if let (Some(i), Some(b)) = (s.buoyancy, &case.effects.buoyancy) {
-                    k[i] = b.diffusivity as f32;
-                }
-                if let (Some(i), Some(t)) = (s.tracer, &case.effects.tracer) {
-                    k[i] = t.diffusivity as f32;
-                }
-                k
-            },
+            kappa,
+            column: Vec4::new(
+                if case.base_layers > 0 { case.grid_lo()[case.vertical()] as f32 } else { -1e30 },
+                eddy.map_or(0.0, |p| p.z_source as f32),
+                eddy.map_or(0.0, |p| (1.0 / p.z_virtual) as f32),
+                eddy.map_or(0.0, |p| (p.exponent == 0.5) as u32 as f32),
+            ),
+            axes: UVec4::new(case.vertical() as u32, follows, 0, 0),
         }
     }
 }

@@ -18,6 +18,7 @@ const SOURCES: &[(&str, &str)] = &[
     ("shift.wgsl", include_str!("../../shaders/shift.wgsl")),
     ("inject.wgsl", include_str!("../../shaders/inject.wgsl")),
     ("buoyancy.wgsl", include_str!("../../shaders/buoyancy.wgsl")),
+    ("sponge.wgsl", include_str!("../../shaders/sponge.wgsl")),
 ];
 
 /// The composed source of a stage; each module is included once.

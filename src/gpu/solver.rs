@@ -6,6 +6,7 @@
 
 use super::GpuContext;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
+use super::sponge::{GpuSponge, SpongeBuffers};
 use super::control::{ControlBuffers, ControlResult, GpuControl};
 use super::inject::{self as counter, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
@@ -35,6 +36,7 @@ pub struct GpuSolver<'a, const D: usize> {
     inject: Option<GpuInject>,
     remove: Option<GpuRemove>,
     buoyancy: Option<GpuBuoyancy>,
+    sponge: Option<GpuSponge>,
     /// Offset of start[cells] (the first free slot after the sort) in the cell-start buffer.
     live_offset: u64,
     // Primary particle buffers, and the sorted copies the gathers write.
@@ -218,6 +220,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                     depth: case.base_depth() as f32,
                     speed: src.velocity as f32,
                     rho0: case.rho0 as f32,
+                    ambient: crate::init::AmbientDensity::new(&case).power_law(),
                     scalars: values,
                     first_id: first,
                     particles: inflow_ids.len() as u32,
@@ -272,6 +275,18 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             )?),
             _ => None,
         };
+        let sponge = match &case.effects.sponge {
+            Some(sp) => Some(GpuSponge::new(
+                ctx,
+                slots,
+                vertical,
+                case.hi[D - 1],
+                sp,
+                Scalars::of(&case).buoyancy,
+                &SpongeBuffers { kind: &kind, pos: &pos, pred: &pred, acc: &acc, scalars: scal_pair },
+            )?),
+            None => None,
+        };
         let shift = match shift_grad {
             Some(grad) => {
                 let base = ShiftUniform {
@@ -300,6 +315,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             inject,
             remove,
             buoyancy,
+            sponge,
             live_offset: cells as u64 * 4,
             pos,
             vel,
@@ -354,6 +370,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         self.rates.record(&mut e);
         if let Some(b) = &self.buoyancy {
             b.record(&mut e);
+        }
+        if let Some(s) = &self.sponge {
+            s.record(&mut e);
         }
         self.integrate.record_kick(&mut e);
         if let (Some((shift, _)), Some(a)) = (&self.shift, self.case.effects.particle_shifting) {
@@ -459,6 +478,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             + self.inject.as_ref().map_or(0, GpuInject::bytes)
             + self.remove.as_ref().map_or(0, GpuRemove::bytes)
             + self.buoyancy.as_ref().map_or(0, GpuBuoyancy::bytes)
+            + self.sponge.as_ref().map_or(0, GpuSponge::bytes)
             + self.integrate.bytes()
             + self.bin.bytes()
             + self.scan.bytes()
