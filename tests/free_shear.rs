@@ -310,7 +310,12 @@ fn sponge_relaxes_velocity_and_buoyancy_in_its_layer_only() {
     // -s(z) b, s = rate (depth into the layer / thickness)^2, and not at all below the layer; the
     // horizontal acceleration does not change.
     let (thickness, rate) = (0.3, 8.0);
-    let plain = load("plume_2d_quick.toml");
+    // The shipped quick plume has a sponge of its own: the plain scene is it without one.
+    let path = case_path("plume_2d_quick.toml");
+    let mut table: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
+    table["effects"].as_table_mut().unwrap().remove("sponge");
+    let plain = Case::from_text(&path, &toml::to_string(&table).unwrap()).unwrap();
+    assert!(plain.effects.sponge.is_none());
     let mut table = toml::Table::new();
     table.insert("thickness".into(), Value::Float(thickness));
     table.insert("rate".into(), Value::Float(rate));

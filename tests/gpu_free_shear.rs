@@ -128,3 +128,46 @@ fn buoyancy_switched_on_but_zero_changes_nothing_on_the_gpu() {
     assert!(b.field("buoyancy").unwrap().data.iter().all(|&x| x == 0.0));
     assert!(a.field("buoyancy").is_none());
 }
+
+#[test]
+fn sponge_and_height_dependent_eddy_viscosity_match_cpu_f32() {
+    let Some(g) = gpu() else { return };
+    // The quick plume has both (a self-similar nu_T(z) and a sponge under the top). The fluid starts
+    // rising at w = 0.1 with b = 0.3 everywhere, so the sponge has vertical motion and buoyancy to
+    // damp from the first step, and the viscous and diffusive terms carry nu_T(z) everywhere.
+    let case = load("plume_2d_quick.toml");
+    assert!(case.effects.sponge.is_some() && case.effects.eddy_profile.is_some());
+    let record = plumesph::cpu::Scalars::of(&case);
+    let (b, ns) = (record.buoyancy.unwrap(), record.count());
+    let mut particles = initial_particles::<f32, 2>(&case);
+    for i in 0..particles.len() {
+        if particles.kind[i] == FLUID {
+            particles.vel[i] = [0.0, 0.1];
+            particles.scalars[i * ns + b] = 0.3;
+        }
+    }
+    let mut cpu = Solver::<f32, 2>::new(&case, particles).unwrap();
+    let mut gpu = GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
+    let steps = 100;
+    for _ in 0..steps {
+        let dt = cpu.dt;
+        cpu.advance(dt).unwrap();
+        gpu.advance(dt).unwrap().unwrap();
+    }
+    let snap = gpu.snapshot().unwrap();
+    assert_close("plume with a sponge and nu_T(z)", &differences::<2>(&case, &snap, &cpu.snapshot(), steps));
+    // The sponge acted on the GPU: in its top half the fluid rises slower than below the layer (without
+    // it the flow stays uniform, ratio 1; with it 0.89 after these 0.06 s: the pressure of the column
+    // below, pushing up, resists the damping that s = 2.5-10 /s alone would give).
+    let (pos, vel, kind) = (&snap.field("position").unwrap().data, &snap.field("velocity").unwrap().data, &snap.kind);
+    let (top, d) = (case.hi[1], case.effects.sponge.as_ref().unwrap().thickness);
+    let mean_w = |lo: f64, hi: f64| {
+        let w: Vec<f64> = (0..kind.len())
+            .filter(|&i| kind[i] == FLUID && (lo..hi).contains(&(pos[2 * i + 1] as f64)))
+            .map(|i| vel[2 * i + 1] as f64)
+            .collect();
+        w.iter().sum::<f64>() / w.len() as f64
+    };
+    let (below, inside) = (mean_w(0.5, top - d), mean_w(top - d / 2.0, top));
+    assert!(inside < 0.95 * below, "w in the sponge's top half {inside} against {below} below it");
+}
