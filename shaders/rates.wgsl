@@ -13,12 +13,17 @@ override VISCOSITY: bool = false;
 // Gradients for particle shifting (Lind et al. 2012; CPU twin in src/cpu/rates.rs): grad C with the
 // tensile correction, grad rho, and the rows of grad u, five vec4 per particle.
 override SHIFTING: bool = false;
+// Density diffusion (delta-SPH with the hydrostatic correction; CPU twin and sources in
+// src/cpu/rates.rs) between fluid particles, of rho - rho_H from the eos stage.
+override DENSITY_DIFFUSION: bool = false;
 
 struct RatesParams {
     kernel: KernelParams,
     // x: c0, y: alpha, z: beta, w: nu
     physics: vec4<f32>,
     body_force: vec4<f32>,
+    // x: delta h c0 of density diffusion
+    diffusion: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> grid: Grid;
@@ -30,6 +35,7 @@ struct RatesParams {
 @group(0) @binding(6) var<storage, read> kind: array<u32>;
 @group(0) @binding(7) var<storage, read_write> acc: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read_write> shift_grad: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> diffusion_density: array<f32>;
 
 // The neighbour cell at offset o along an axis: its index and the periodic image shift, or -1.
 fn neighbour_axis(c: u32, o: i32, axis: u32) -> vec2<f32> {
@@ -70,6 +76,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let eps_h2 = 0.01 * h * h;
     let c = cell_coords(grid, pos[i]);
     var drho = 0.0;
+    var dd = 0.0;
+    var rho_dd_i = 0.0;
+    if (DENSITY_DIFFUSION) {
+        rho_dd_i = diffusion_density[i];
+    }
     var a = vec3<f32>(0.0);
     var grad_c = vec3<f32>(0.0);
     var grad_rho = vec3<f32>(0.0);
@@ -96,6 +107,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                     drho = drho + m_j * f * v_dot_r;
                     if (!fluid_i) { continue; }
                     let rho_j = pred[j].w;
+                    if (DENSITY_DIFFUSION && kind[j] == FLUID) {
+                        dd = dd - 2.0 * (diffusion_density[j] - rho_dd_i) * f * r2 / (r2 + eps_h2) * m_j / rho_j;
+                    }
                     if (SHIFTING) {
                         let vf = m_j / rho_j * f;
                         let w = kernel_value(params.kernel, sqrt(r2)) * params.kernel.support.y;
@@ -130,6 +144,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         a = a + params.body_force.xyz;
     } else {
         a = vec3<f32>(0.0);
+    }
+    if (DENSITY_DIFFUSION) {
+        drho = drho + params.diffusion.x * dd;
     }
     acc[i] = vec4<f32>(a, drho);
     if (SHIFTING) {

@@ -7,7 +7,7 @@ pub fn report(case: &Case) -> String {
     let mut s = String::new();
     let d = case.dimension;
     let (u, a) = case.initial_scales();
-    let (dt, limit) = case.stable_dt(u, a, case.rho0);
+    let (dt, limit) = case.stable_dt(u, a, case.initial_max_density());
     let dt = case.fixed_dt.unwrap_or(dt);
     let _ = writeln!(s, "scene {}: valid", case.path.display());
     let inflow = case.inflow_count();
@@ -51,6 +51,19 @@ pub fn report(case: &Case) -> String {
                 let _ = writeln!(s, "viscosity nu = {nu:.4e}");
             }
         }
+    }
+    if let Some(dd) = &case.effects.density_diffusion {
+        let _ = writeln!(
+            s,
+            "density diffusion: delta = {}, diffusivity delta h c0 = {:.4e}, {}",
+            dd.delta,
+            dd.delta * case.h * case.c0,
+            if dd.hydrostatic {
+                "of rho - rho_H (hydrostatic correction)"
+            } else {
+                "of rho (no hydrostatic correction)"
+            }
+        );
     }
     let _ = writeln!(
         s,

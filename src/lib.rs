@@ -13,5 +13,6 @@ pub mod plan;
 pub mod real;
 pub mod run;
 pub mod scene;
+pub mod stress;
 pub mod validate;
 pub mod verify;

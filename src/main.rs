@@ -144,6 +144,40 @@ enum Command {
         #[arg(long)]
         no_plots: bool,
     },
+    /// The stress suite (issue 6, docs/stability.md): hard cases built from the shipped scenes, each
+    /// checked for finite fields, bounded density deviation, no energy growth without forcing, no fluid
+    /// below the base and an exact mass balance; the deliberately unstable scene must stop with its
+    /// report. Prints a table; exits non-zero if a case fails.
+    Stress {
+        /// The long variants (1e5 steps for the long run; minutes to an hour on 2 cores) instead of the
+        /// quick ones (the tests in tests/stress.rs).
+        #[arg(long)]
+        long: bool,
+        /// gpu: each case the GPU path supports runs there, the others on the CPU (the table says which).
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: plumesph::stress::StressBackend,
+        /// Pick the GPU adapter whose name contains this text.
+        #[arg(long)]
+        adapter: Option<String>,
+        /// Only these cases (comma-separated), e.g. fast_jet,unstable.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+        /// Set a scene key in every case, e.g. `--set effects.density_diffusion={delta=0.1}` (repeatable).
+        #[arg(long, value_parser = plumesph::stress::parse_set)]
+        set: Vec<(String, toml::Value)>,
+        /// Remove a scene key or table in every case, e.g. `--unset effects.particle_shifting`.
+        #[arg(long)]
+        unset: Vec<String>,
+        /// Directory holding the shipped scenes.
+        #[arg(long, default_value = "cases")]
+        cases: PathBuf,
+        /// Output directory (the unstable scene's snapshots and report, OUT/stress.md).
+        #[arg(long, default_value = "runs/stress")]
+        out: PathBuf,
+        /// Worker threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Run the quick 2-D jet, plume and stratified plume scenes on the CPU, analyse them and check them
     /// against theory and the literature; prints the table, writes OUT/validation.md, exits non-zero if
     /// a check fails.
@@ -302,6 +336,21 @@ fn main_inner() -> Result<()> {
                 summary.files.len(),
                 opts.out_dir.unwrap_or_else(|| run_dir.join("analysis")).display()
             );
+            Ok(())
+        }
+        Command::Stress { long, backend, adapter, only, set, unset, cases, out, threads } => {
+            set_threads(threads)?;
+            let mut overrides: Vec<(String, Option<toml::Value>)> = unset.into_iter().map(|k| (k, None)).collect();
+            overrides.extend(set.into_iter().map(|(k, v)| (k, Some(v))));
+            let opts =
+                plumesph::stress::StressOptions { cases, out: out.clone(), long, backend, adapter, only, overrides };
+            let results = plumesph::stress::run(&opts, &mut std::io::stderr())?;
+            let table = plumesph::stress::markdown(&results);
+            print!("{table}");
+            std::fs::write(out.join("stress.md"), &table)
+                .with_context(|| format!("cannot write {}", out.join("stress.md").display()))?;
+            let failed: Vec<&str> = results.iter().filter(|r| !r.passed()).map(|r| r.name).collect();
+            anyhow::ensure!(failed.is_empty(), "{} stress case(s) failed: {}", failed.len(), failed.join(", "));
             Ok(())
         }
         Command::Validate { cases, out, until, reuse, threads } => {

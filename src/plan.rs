@@ -41,6 +41,9 @@ pub fn cpu_arrays(case: &Case) -> Vec<Array> {
     if case.effects.particle_shifting.is_some() {
         a.push(Array::new("shifting gradients: grad C, grad rho, grad u", 2 * d + d * d, 0));
     }
+    if case.effects.density_diffusion.is_some() {
+        a.push(Array::new("density diffusion: rho - rho_H (cell order)", 1, 0));
+    }
     let names = [(case.effects.buoyancy.is_some(), "buoyancy"), (case.effects.tracer.is_some(), "tracer")];
     for (_, name) in names.iter().filter(|(on, _)| *on) {
         a.push(Array::new(&format!("{name}: value, prediction (+ sorted copies), rate"), 5, 0));
@@ -60,6 +63,9 @@ pub fn gpu_arrays(case: &Case) -> Vec<Array> {
     if case.effects.particle_shifting.is_some() {
         a.push(Array::new("shifting gradients (5 vec4 f32)", 0, 80));
     }
+    if case.effects.density_diffusion.is_some() {
+        a.push(Array::new("density diffusion: rho - rho_H (f32)", 0, 4));
+    }
     a
 }
 
@@ -77,19 +83,26 @@ pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
         ("VISCOSITY", flag(e.viscosity.is_some())),
         ("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }),
         ("SHIFTING", flag(e.particle_shifting.is_some())),
+        ("DENSITY_DIFFUSION", flag(e.density_diffusion.is_some())),
     ]
+}
+
+/// The override constants of shaders/eos.wgsl (it also writes rho - rho_H for density diffusion).
+pub fn eos_constants(case: &Case) -> Vec<(&'static str, f64)> {
+    vec![("DENSITY_DIFFUSION", if case.effects.density_diffusion.is_some() { 1.0 } else { 0.0 })]
 }
 
 /// The CPU rates pass's monomorphised variant (src/cpu/rates.rs).
 pub fn cpu_rates_variant(case: &Case) -> String {
     let e = &case.effects;
     format!(
-        "rates::<{}, PRESSURE={}, AV={}, VISC={}, SHIFT={}, SCALARS={}>",
+        "rates::<{}, PRESSURE={}, AV={}, VISC={}, SHIFT={}, DDIFF={}, SCALARS={}>",
         case.kernel.name(),
         e.pressure.is_some(),
         e.artificial_viscosity.is_some(),
         e.viscosity.is_some(),
         e.particle_shifting.is_some(),
+        e.density_diffusion.is_some(),
         case.scalar_count()
     )
 }
@@ -117,6 +130,8 @@ pub fn report(case: &Case) -> String {
         None => {
             let constants: Vec<String> = rates_constants(case).iter().map(|(k, v)| format!("{k}={v}")).collect();
             let _ = writeln!(s, "GPU rates shader overrides: {}", constants.join(", "));
+            let eos: Vec<String> = eos_constants(case).iter().map(|(k, v)| format!("{k}={v}")).collect();
+            let _ = writeln!(s, "GPU eos shader overrides: {}", eos.join(", "));
         }
     }
     let n = case.particle_count();

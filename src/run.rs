@@ -65,6 +65,8 @@ pub struct RunSummary {
     pub time: f64,
     pub wall_seconds: f64,
     pub last_snapshot: Option<PathBuf>,
+    /// How many steps each time-step limit set, in the order the limits first bound.
+    pub dt_limits: Vec<(DtLimit, u64)>,
 }
 
 impl RunSummary {
@@ -83,7 +85,17 @@ impl std::fmt::Display for RunSummary {
             self.time,
             self.wall_seconds,
             self.particle_steps_per_second()
-        )
+        )?;
+        let steps: u64 = self.dt_limits.iter().map(|(_, n)| n).sum();
+        if steps > 0 {
+            let parts: Vec<String> = self
+                .dt_limits
+                .iter()
+                .map(|(l, n)| format!("{} {:.1} %", l.short(), 100.0 * *n as f64 / steps as f64))
+                .collect();
+            write!(f, "; time step set by {}", parts.join(", "))?;
+        }
+        Ok(())
     }
 }
 
@@ -267,10 +279,19 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     let progress = Progress::new(opts.progress, solver.time(), t_end);
     let start_step = solver.step();
     let wall = Instant::now();
+    let mut dt_limits: Vec<(DtLimit, u64)> = Vec::new();
+    if opts.progress {
+        let (dt, limit) = solver.dt();
+        eprintln!("time step {dt:.4e} at t = {:.6}, set by {}", solver.time(), limit.name());
+    }
     while solver.time() < t_end - tolerance && opts.max_steps.is_none_or(|m| solver.step() - start_step < m) {
         let target = next_snapshot.min(t_end);
         let (stable, limit) = solver.dt();
         let dt = if solver.time() + stable > target - tolerance { target - solver.time() } else { stable };
+        match dt_limits.iter_mut().find(|(l, _)| *l == limit) {
+            Some((_, n)) => *n += 1,
+            None => dt_limits.push((limit, 1)),
+        }
         if let Err(blow_up) = solver.advance(dt)? {
             progress.finish();
             let kept = output.as_ref().and_then(|o| o.last.as_ref());
@@ -295,7 +316,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
             }
             next_snapshot += interval;
         }
-        progress.update(solver.time(), solver.step() - start_step, &wall);
+        progress.update(solver.time(), solver.step() - start_step, &wall, solver.dt());
     }
     if let Some(out) = output.as_mut() {
         out.write(&solver)?;
@@ -307,6 +328,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         time: solver.time(),
         wall_seconds: wall.elapsed().as_secs_f64(),
         last_snapshot: output.and_then(|o| o.last),
+        dt_limits,
     })
 }
 
@@ -354,21 +376,29 @@ impl Progress {
         Progress { bar, plain: enabled && !terminal, t0, t_end, last_line: std::cell::Cell::new(Instant::now()) }
     }
 
-    fn update(&self, t: f64, steps: u64, wall: &Instant) {
+    /// `dt`: the next step's stable time step and the limit that sets it (shown with the progress).
+    fn update(&self, t: f64, steps: u64, wall: &Instant, dt: (f64, DtLimit)) {
         let frac = ((t - self.t0) / (self.t_end - self.t0).max(1e-300)).clamp(0.0, 1.0);
         let rate = steps as f64 / wall.elapsed().as_secs_f64().max(1e-9);
         if let Some(bar) = &self.bar {
             if steps % 16 == 0 || frac >= 1.0 {
                 bar.set_position((frac * TICKS as f64) as u64);
-                bar.set_message(format!("t = {t:.4e} / {:.4e}, {rate:.1} steps/s", self.t_end));
+                bar.set_message(format!(
+                    "t = {t:.4e} / {:.4e}, {rate:.1} steps/s, dt {:.3e} ({})",
+                    self.t_end,
+                    dt.0,
+                    dt.1.short()
+                ));
             }
         } else if self.plain && self.last_line.get().elapsed() > Duration::from_secs(10) {
             self.last_line.set(Instant::now());
             let left = wall.elapsed().as_secs_f64() * (1.0 - frac) / frac.max(1e-9);
             eprintln!(
-                "t = {t:.4e} / {:.4e} ({:.1} %), {steps} steps, {rate:.1} steps/s, about {left:.0} s left",
+                "t = {t:.4e} / {:.4e} ({:.1} %), {steps} steps, {rate:.1} steps/s, about {left:.0} s left; dt {:.3e} set by {}",
                 self.t_end,
-                100.0 * frac
+                100.0 * frac,
+                dt.0,
+                dt.1.short()
             );
         }
     }

@@ -6,20 +6,27 @@ use common::*;
 use plumesph::output::snapshot::read_snapshot;
 use plumesph::run::{RunOptions, run};
 
-#[test]
-fn too_low_sound_speed_stops_with_a_report_and_keeps_the_last_snapshot() {
-    // The hydrostatic column starting at uniform density (profile rest) with c0 = 1 m/s, where
-    // sqrt(g H) = 3.1 m/s: the column collapses and compresses far beyond weak compressibility.
-    let case = variant(
+/// The hydrostatic column starting at uniform density (profile rest) with c0 = 1 m/s, where
+/// sqrt(g H) = 3.1 m/s: the column collapses and compresses far beyond weak compressibility.
+fn too_low_sound_speed() -> plumesph::scene::Case {
+    variant(
         "hydrostatic_2d.toml",
         &[
             ("initial.profile", toml::Value::String("rest".into())),
             ("fluid.sound_speed", toml::Value::Float(1.0)),
             ("time.snapshot_interval", toml::Value::Float(0.02)),
         ],
-    );
-    let dir = temp_dir("blow-up");
-    let err = run(&case, &RunOptions::new(&dir)).expect_err("the run must stop").to_string();
+    )
+}
+
+/// Runs the scene (on the GPU when given) and checks the message, the report and the kept snapshot.
+fn stops_with_a_report_and_keeps_the_last_snapshot(gpu: Option<plumesph::gpu::GpuContext>) {
+    let case = too_low_sound_speed();
+    let on_gpu = gpu.is_some();
+    let dir = temp_dir(if on_gpu { "blow-up-gpu" } else { "blow-up" });
+    let mut opts = RunOptions::new(&dir);
+    opts.gpu = gpu.map(std::sync::Arc::new);
+    let err = format!("{:#}", run(&case, &opts).expect_err("the run must stop"));
     assert!(err.contains("density") && err.contains("raise the sound speed"), "message: {err}");
     let kept = err.lines().find_map(|l| l.strip_prefix("Last good snapshot: ")).expect("names the last snapshot");
     let snap = read_snapshot(std::path::Path::new(kept)).expect("the last good snapshot reads back");
@@ -31,13 +38,33 @@ fn too_low_sound_speed_stops_with_a_report_and_keeps_the_last_snapshot() {
         .map(|(r, _)| (r / case.rho0 - 1.0).abs())
         .fold(0.0, f64::max);
     assert!(worst <= plumesph::cpu::solver::MAX_DENSITY_DEVIATION, "the kept snapshot is itself bad: {worst}");
+    assert!(rho.iter().all(|r| r.is_finite()), "the kept snapshot is not finite");
     // The report file says the same, machine-readably.
     let report: toml::Table =
         toml::from_str(&std::fs::read_to_string(dir.join(plumesph::run::BLOW_UP_REPORT)).unwrap()).unwrap();
     assert_eq!(report["quantity"].as_str(), Some("density"));
     assert_eq!(report["last_good_snapshot"].as_str(), Some(kept));
     assert!(report["step"].as_integer().unwrap() > 0);
+    assert!(report["step"].as_integer().unwrap() as u64 > snap.step, "the kept snapshot precedes the stop");
     let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn too_low_sound_speed_stops_with_a_report_and_keeps_the_last_snapshot() {
+    stops_with_a_report_and_keeps_the_last_snapshot(None);
+}
+
+#[test]
+fn too_low_sound_speed_stops_on_the_gpu_too() {
+    let g = match plumesph::gpu::GpuContext::new(None) {
+        Ok(g) => g,
+        Err(e) => {
+            eprintln!("GPU TEST DID NOT RUN: {e:#}");
+            return;
+        }
+    };
+    assert!(plumesph::plan::gpu_unsupported(&too_low_sound_speed()).is_none());
+    stops_with_a_report_and_keeps_the_last_snapshot(Some(g));
 }
 
 /// The hydrostatic column with a fixed step and one fluid particle next to the base thrown down at

@@ -34,6 +34,25 @@ fn taylor_green_and_hydrostatic_200_steps_match_cpu_f32() {
 }
 
 #[test]
+fn hydrostatic_column_with_density_diffusion_200_steps_matches_cpu_f32() {
+    let Some(g) = gpu() else { return };
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+    let mut t = toml::Table::new();
+    t.insert("delta".into(), toml::Value::Float(0.1));
+    let text = plumesph::scene::override_key(
+        &std::fs::read_to_string(&path).unwrap(),
+        "effects.density_diffusion",
+        toml::Value::Table(t),
+    )
+    .unwrap();
+    let col = compare::<2>(&g, &Case::from_text(&path, &text).unwrap(), 200).unwrap();
+    eprintln!("hydrostatic with density diffusion: {col:?}");
+    // The bounds of the plain column above: the term is in both twins or the density departs at once.
+    let column_velocity = col.velocity * col.velocity_scale / 9.81f64.sqrt();
+    assert!(col.position < 3e-4 && col.density < 1e-5 && column_velocity < 3e-4, "column: {col:?}");
+}
+
+#[test]
 fn shipped_taylor_green_with_shifting_matches_cpu_f32() {
     let Some(g) = gpu() else { return };
     let case = Case::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();

@@ -264,9 +264,18 @@ fn kick_predict_drift_match_cpu() {
 
 /// Runs the GPU eos + rates on a CPU f32 solver's sorted state and compares with the CPU's rates.
 fn check_rates<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case) {
+    check_rates_of::<D>(g, case, plumesph::init::initial_particles::<f32, D>(case));
+}
+
+/// The same on given particles.
+fn check_rates_of<const D: usize>(
+    g: &GpuContext,
+    case: &plumesph::scene::Case,
+    particles: plumesph::cpu::Particles<f32, D>,
+) {
     use plumesph::cpu::Solver;
     use plumesph::gpu::rates::{GpuRates, RatesBuffers};
-    let s = Solver::<f32, D>::new(case, plumesph::init::initial_particles::<f32, D>(case)).unwrap();
+    let s = Solver::<f32, D>::new(case, particles).unwrap();
     let st = &s.state;
     let n = st.len();
     let grid = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
@@ -350,6 +359,40 @@ fn rates_match_cpu_taylor_green_and_hydrostatic() {
     check_rates::<2>(g, &Case::from_text(&path, &text).unwrap());
     let hs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
     check_rates::<2>(g, &Case::load(&hs).unwrap());
+}
+
+#[test]
+fn rates_match_cpu_with_density_diffusion() {
+    let Some(g) = gpu() else { return };
+    use plumesph::scene::{Case, override_key};
+    let dd = |text: &str, hydrostatic: bool| {
+        let mut t = toml::Table::new();
+        t.insert("delta".into(), toml::Value::Float(0.5));
+        t.insert("hydrostatic".into(), toml::Value::Boolean(hydrostatic));
+        override_key(text, "effects.density_diffusion", toml::Value::Table(t)).unwrap()
+    };
+    // Noisy densities (0.5 %), so that the diffusion is a large part of the density rate.
+    let noisy = |case: &Case, seed: u64| {
+        let mut p = plumesph::init::initial_particles::<f32, 2>(case);
+        let mut rng = Rng(seed);
+        for i in 0..p.len() {
+            if p.kind[i] == plumesph::cpu::FLUID {
+                p.rho[i] *= 1.0 + 0.01 * (rng.unit() - 0.5);
+            }
+        }
+        p
+    };
+    for hydrostatic in [true, false] {
+        let hs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+        let text = dd(&std::fs::read_to_string(&hs).unwrap(), hydrostatic);
+        let text = override_key(&text, "particles.fill.perturbation", toml::Value::Float(0.2)).unwrap();
+        let case = Case::from_text(&hs, &text).unwrap();
+        check_rates_of::<2>(g, &case, noisy(&case, 5));
+    }
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml");
+    let text = plumesph::scene::remove_key(&std::fs::read_to_string(&path).unwrap(), "effects.particle_shifting");
+    let case = Case::from_text(&path, &dd(&text.unwrap(), true)).unwrap();
+    check_rates_of::<2>(g, &case, noisy(&case, 6));
 }
 
 #[test]

@@ -38,6 +38,9 @@ fn every_shipped_scene_plans_exactly_its_effects() {
         assert_eq!(has(&stages, "shift ("), e.particle_shifting.is_some(), "{name}: shift stage");
         assert_eq!(has(&arrays, "shifting gradients"), e.particle_shifting.is_some(), "{name}: shifting storage");
         assert_eq!(has(&variant, "VISC=true"), e.viscosity.is_some(), "{name}: viscous term");
+        assert_eq!(has(&variant, "DDIFF=true"), e.density_diffusion.is_some(), "{name}: density diffusion");
+        assert_eq!(has(&stages, "density diffusion"), e.density_diffusion.is_some(), "{name}: density diffusion");
+        assert_eq!(has(&arrays, "rho - rho_H"), e.density_diffusion.is_some(), "{name}: density diffusion storage");
         let scalars = e.buoyancy.is_some() as usize + e.tracer.is_some() as usize;
         assert!(has(&variant, &format!("SCALARS={scalars}")), "{name}: diffused scalars in {variant}");
         // A jet pays nothing for buoyancy.
@@ -75,4 +78,28 @@ fn buoyancy_switched_on_but_zero_changes_nothing() {
     };
     assert_eq!(tracer(&a, ta), tracer(&b, tb));
     assert!(b.state.scalars.iter().skip(b.scalars.buoyancy.unwrap()).step_by(2).all(|&x| x == 0.0));
+}
+
+#[test]
+fn density_diffusion_is_planned_in_both_twins_and_sets_a_time_step_limit() {
+    let mut t = toml::Table::new();
+    t.insert("delta".into(), Value::Float(1.0));
+    let case = variant("hydrostatic_2d.toml", &[("effects.density_diffusion", Value::Table(t))]);
+    let stages = case.stages().join("\n");
+    assert!(stages.contains("density diffusion (delta-SPH, hydrostatic correction)"), "{stages}");
+    assert!(cpu_rates_variant(&case).contains("DDIFF=true"));
+    assert!(cpu_arrays(&case).iter().any(|a| a.name.contains("rho - rho_H")));
+    assert!(plumesph::plan::gpu_arrays(&case).iter().any(|a| a.name.contains("rho - rho_H")));
+    assert!(plumesph::plan::rates_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
+    assert!(plumesph::plan::eos_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
+    let report = plumesph::plan::report(&case);
+    assert!(report.contains("DENSITY_DIFFUSION=1") && report.contains("DDIFF=true"), "{report}");
+    // delta = 1: 0.125 h / (delta c0) is below the acoustic 0.25 h / c0.
+    let (dt, limit) = case.stable_dt(0.0, 0.0, case.rho0);
+    assert_eq!(limit, plumesph::scene::DtLimit::DensityDiffusion);
+    assert!((dt - 0.125 * case.h / case.c0).abs() < 1e-15);
+    // Without it, nothing of it is planned.
+    let plain = load("hydrostatic_2d.toml");
+    assert!(plumesph::plan::rates_constants(&plain).contains(&("DENSITY_DIFFUSION", 0.0)));
+    assert!(!plain.stages().join("\n").contains("density diffusion"));
 }

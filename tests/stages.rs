@@ -24,6 +24,11 @@ fn brute_force_rates<const D: usize>(s: &Solver<f64, D>) -> (Vec<f64>, Vec<[f64;
     let g = case.effects.body_force.clone().unwrap_or(vec![0.0; D]);
     let h = case.h;
     let n = st.len();
+    // Density diffusion (docs/physics.md): delta h c0 sum_j 2 (rho~_i - rho~_j) F r^2/(r^2 + 0.01 h^2) V_j
+    // between fluid particles, rho~ = rho - rho_H(z) with the reference profile.
+    let delta_h_c0 = case.effects.density_diffusion.map_or(0.0, |d| d.delta * h * case.c0);
+    let reference = case.diffusion_reference();
+    let tilde: Vec<f64> = (0..n).map(|i| st.rho[i] - reference.density(st.pos[i][D - 1])).collect();
     let mut drho = vec![0.0; n];
     let mut acc = vec![[0.0; D]; n];
     for i in 0..n {
@@ -51,6 +56,9 @@ fn brute_force_rates<const D: usize>(s: &Solver<f64, D>) -> (Vec<f64>, Vec<[f64;
                 continue;
             }
             let (ri, rj) = (st.rho[i], st.rho[j]);
+            if st.kind[j] == FLUID {
+                drho[i] += delta_h_c0 * 2.0 * (tilde[i] - tilde[j]) * f * r2 / (r2 + 0.01 * h * h) * st.mass[j] / rj;
+            }
             let mut pi_ij = 0.0;
             if case.effects.artificial_viscosity.is_some() && vr < 0.0 {
                 let mu = h * vr / (r2 + 0.01 * h * h);
@@ -113,6 +121,36 @@ fn rates_match_all_pairs_hydrostatic_with_base() {
     }
     let fresh = plumesph::cpu::Solver::new(&case, s.state.clone()).unwrap();
     assert_rates_match(&fresh);
+}
+
+#[test]
+fn rates_match_all_pairs_with_density_diffusion() {
+    let diffusion = |hydrostatic: bool| {
+        let mut t = toml::Table::new();
+        t.insert("delta".into(), toml::Value::Float(0.5));
+        t.insert("hydrostatic".into(), toml::Value::Boolean(hydrostatic));
+        ("effects.density_diffusion", toml::Value::Table(t))
+    };
+    for hydrostatic in [true, false] {
+        let case = variant(
+            "hydrostatic_2d.toml",
+            &[("particles.fill.perturbation", toml::Value::Float(0.2)), diffusion(hydrostatic)],
+        );
+        let mut s = solver::<f64, 2>(&case);
+        for _ in 0..20 {
+            s.advance(s.dt).unwrap();
+        }
+        assert_rates_match(&plumesph::cpu::Solver::new(&case, s.state.clone()).unwrap());
+    }
+    let case = variant(
+        "taylor_green_2d.toml",
+        &[
+            ("particles.spacing", toml::Value::Float(1.0 / 24.0)),
+            ("particles.fill.perturbation", toml::Value::Float(0.3)),
+            diffusion(true),
+        ],
+    );
+    assert_rates_match(&solver::<f64, 2>(&case));
 }
 
 #[test]

@@ -96,3 +96,53 @@ pub fn eos<T: Real, const D: usize>(
         };
     });
 }
+
+/// The reference profile of density diffusion, rho_H(z) = rho0 (1 + k (surface - z))^exponent
+/// (`Case::diffusion_reference`), in the working precision.
+#[derive(Clone, Copy, Debug)]
+pub struct DiffusionReference<T> {
+    pub rho0: T,
+    pub k: T,
+    pub surface: T,
+    pub exponent: T,
+    /// The exponent is 1 (linear equation of state) or k is 0 (no correction): no power needed.
+    pub linear: bool,
+}
+
+impl<T: Real> DiffusionReference<T> {
+    pub fn new(case: &crate::scene::Case) -> Self {
+        let r = case.diffusion_reference();
+        DiffusionReference {
+            rho0: T::from_f64(r.rho0),
+            k: T::from_f64(r.k),
+            surface: T::from_f64(r.surface),
+            exponent: T::from_f64(r.exponent),
+            linear: r.exponent == 1.0 || r.k == 0.0,
+        }
+    }
+
+    /// rho - rho_H(z), as (rho - rho0) - rho0 ((1 + k (surface - z))^e - 1) so that the difference of
+    /// two nearly equal densities is taken before anything is rounded to their size.
+    #[inline(always)]
+    pub fn excess(&self, rho: T, z: T) -> T {
+        let x = self.k * (self.surface - z);
+        let profile = if self.linear {
+            x
+        } else {
+            let base = T::ONE + x;
+            (if base > T::ZERO { base } else { T::ZERO }).powf(self.exponent) - T::ONE
+        };
+        (rho - self.rho0) - self.rho0 * profile
+    }
+}
+
+/// Part of the stage (density diffusion only): rho - rho_H of every particle from its predicted
+/// density and height, the quantity the delta-SPH term diffuses (Fourtakas et al. 2019).
+pub fn diffusion_density<T: Real, const D: usize>(
+    reference: &DiffusionReference<T>,
+    pos: &[Vector<T, D>],
+    rho: &[T],
+    out: &mut [T],
+) {
+    out.par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, o)| *o = reference.excess(rho[i], pos[i][D - 1]));
+}

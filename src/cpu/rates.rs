@@ -15,6 +15,14 @@
 //!   tracer, with constant diffusivities kappa:
 //!   Dphi_i/Dt = sum_j m_j kappa (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2) (phi_i - phi_j);
 //!   the pair terms are antisymmetric, so sum_i m_i phi_i is conserved to round-off among fluid particles.
+//! - density diffusion (delta-SPH; Molteni & Colagrossi 2009, CPC 180, 861, eq. 12), between fluid
+//!   particles only, of the departure rho~ = rho - rho_H from the hydrostatic density of the body force
+//!   (Fourtakas et al. 2019, Comput. Fluids 190, 346), or of rho~ = rho - rho0 without the correction:
+//!   Drho_i/Dt += delta h c0 sum_j psi_ij . grad_i W_ij m_j / rho_j with psi_ij = 2 (rho~_j - rho~_i)
+//!   x_ji / (r^2 + 0.01 h^2). Here x_ji = x_j - x_i = -x_ij (the diffusive sign in this code's
+//!   convention) and grad_i W_ij = F x_ij, so the pair term is -2 delta h c0 (rho~_j - rho~_i) F r^2 /
+//!   (r^2 + 0.01 h^2) m_j / rho_j; F < 0, so density flows from the denser particle. Multiplied by
+//!   V_i = m_i / rho_i the pair terms are antisymmetric: sum_i V_i (Drho_i/Dt)_diffusion = 0 exactly.
 //! - body force: the scene's constant acceleration.
 //! - shifting gradients (Lind et al. 2012), when the scene shifts particles: grad C (with the tensile
 //!   correction), grad rho and grad u, for the shift and its Taylor correction of rho and u.
@@ -40,6 +48,8 @@ pub struct RatesParams<T, const D: usize> {
     pub inv_w_dx: T,
     /// Diffusivities of the transported scalars, in their record order.
     pub kappa: [T; 2],
+    /// delta h c0 of density diffusion (zero without it).
+    pub density_diffusion: T,
 }
 
 /// Lind et al. (2012), eq. 13: grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad_i W_ij, R = 0.2, n = 4.
@@ -55,6 +65,8 @@ pub struct Terms {
     pub shifting: bool,
     /// Transported scalars diffused in the pass (0, 1 or 2).
     pub scalars: usize,
+    /// Density diffusion (delta-SPH); only with pressure (the scene validation requires it).
+    pub density_diffusion: bool,
 }
 
 pub struct RatesInput<'a, T, const D: usize> {
@@ -68,6 +80,8 @@ pub struct RatesInput<'a, T, const D: usize> {
     pub neighbours: &'a [Neighbour<T, D>],
     /// Predicted scalars, `Terms::scalars` per particle, in cell order.
     pub scalars: &'a [T],
+    /// rho - rho_H per particle (the `eos` stage), in cell order; empty without density diffusion.
+    pub diffusion_density: &'a [T],
 }
 
 /// Runs the pass specialised for `terms`: each term is a const generic, so the loop a scene runs holds
@@ -80,35 +94,53 @@ pub fn rates<T: Real, const D: usize>(terms: Terms, input: &RatesInput<'_, T, D>
 }
 
 fn rates_for<T: Real, const D: usize, K: Shape>(terms: Terms, input: &RatesInput<'_, T, D>, out: &mut Rates<T, D>) {
-    fn a<T: Real, const D: usize, K: Shape, const P: bool>(t: Terms, i: &RatesInput<'_, T, D>, o: &mut Rates<T, D>) {
-        if t.artificial_viscosity { b::<T, D, K, P, true>(t, i, o) } else { b::<T, D, K, P, false>(t, i, o) }
-    }
-    fn b<T: Real, const D: usize, K: Shape, const P: bool, const AV: bool>(
+    fn a<T: Real, const D: usize, K: Shape, const P: bool, const DD: bool>(
         t: Terms,
         i: &RatesInput<'_, T, D>,
         o: &mut Rates<T, D>,
     ) {
-        if t.viscosity { c::<T, D, K, P, AV, true>(t, i, o) } else { c::<T, D, K, P, AV, false>(t, i, o) }
+        if t.artificial_viscosity { b::<T, D, K, P, DD, true>(t, i, o) } else { b::<T, D, K, P, DD, false>(t, i, o) }
     }
-    fn c<T: Real, const D: usize, K: Shape, const P: bool, const AV: bool, const V: bool>(
+    fn b<T: Real, const D: usize, K: Shape, const P: bool, const DD: bool, const AV: bool>(
         t: Terms,
         i: &RatesInput<'_, T, D>,
         o: &mut Rates<T, D>,
     ) {
-        if t.shifting { d::<T, D, K, P, AV, V, true>(t, i, o) } else { d::<T, D, K, P, AV, V, false>(t, i, o) }
+        if t.viscosity { c::<T, D, K, P, DD, AV, true>(t, i, o) } else { c::<T, D, K, P, DD, AV, false>(t, i, o) }
     }
-    fn d<T: Real, const D: usize, K: Shape, const P: bool, const AV: bool, const V: bool, const S: bool>(
+    fn c<T: Real, const D: usize, K: Shape, const P: bool, const DD: bool, const AV: bool, const V: bool>(
+        t: Terms,
+        i: &RatesInput<'_, T, D>,
+        o: &mut Rates<T, D>,
+    ) {
+        if t.shifting { d::<T, D, K, P, DD, AV, V, true>(t, i, o) } else { d::<T, D, K, P, DD, AV, V, false>(t, i, o) }
+    }
+    fn d<
+        T: Real,
+        const D: usize,
+        K: Shape,
+        const P: bool,
+        const DD: bool,
+        const AV: bool,
+        const V: bool,
+        const S: bool,
+    >(
         t: Terms,
         i: &RatesInput<'_, T, D>,
         o: &mut Rates<T, D>,
     ) {
         match t.scalars {
-            0 => run::<T, D, K, P, AV, V, S, 0>(i, o),
-            1 => run::<T, D, K, P, AV, V, S, 1>(i, o),
-            _ => run::<T, D, K, P, AV, V, S, 2>(i, o),
+            0 => run::<T, D, K, P, AV, V, S, DD, 0>(i, o),
+            1 => run::<T, D, K, P, AV, V, S, DD, 1>(i, o),
+            _ => run::<T, D, K, P, AV, V, S, DD, 2>(i, o),
         }
     }
-    if terms.pressure { a::<T, D, K, true>(terms, input, out) } else { a::<T, D, K, false>(terms, input, out) }
+    // Density diffusion is instantiated with pressure only (without pressure density acts on nothing).
+    match (terms.pressure, terms.density_diffusion) {
+        (true, true) => a::<T, D, K, true, true>(terms, input, out),
+        (true, false) => a::<T, D, K, true, false>(terms, input, out),
+        (false, _) => a::<T, D, K, false, false>(terms, input, out),
+    }
 }
 
 fn run<
@@ -119,6 +151,7 @@ fn run<
     const AV: bool,
     const VISC: bool,
     const SHIFT: bool,
+    const DD: bool,
     const NS: usize,
 >(
     input: &RatesInput<'_, T, D>,
@@ -145,14 +178,14 @@ fn run<
     let pairs = out.acc.par_iter_mut().zip(out.drho.par_iter_mut());
     if SHIFT {
         pairs.zip(out.shift.par_iter_mut()).enumerate().with_min_len(256).for_each(|(i, ((acc, drho), shift))| {
-            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, NS>(i, input, Some(shift));
+            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS>(i, input, Some(shift));
             *drho = d;
             *acc = finish(i, a);
             store(i, ds);
         });
     } else {
         pairs.enumerate().with_min_len(256).for_each(|(i, (acc, drho))| {
-            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, NS>(i, input, None);
+            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS>(i, input, None);
             *drho = d;
             *acc = finish(i, a);
             store(i, ds);
@@ -188,13 +221,14 @@ fn particle_rates<
     const AV: bool,
     const VISC: bool,
     const SHIFT: bool,
+    const DD: bool,
     const NS: usize,
 >(
     i: usize,
     input: &RatesInput<'_, T, D>,
     shift_out: Option<&mut ShiftGradients<T, D>>,
 ) -> (T, Vector<T, D>, [T; NS]) {
-    let RatesInput { params, grid, start, kind, neighbours, scalars } = *input;
+    let RatesInput { params, grid, start, kind, neighbours, scalars, diffusion_density } = *input;
     let kernel = &params.kernel;
     let h = kernel.h;
     let eps_h2 = T::from_f64(0.01) * h * h;
@@ -206,6 +240,8 @@ fn particle_rates<
     let mut sh = ShiftGradients::<T, D>::default();
     let mut ds = [T::ZERO; NS];
     let phi_i: [T; NS] = std::array::from_fn(|s| scalars[i * NS + s]);
+    let rho_dd_i = if DD { diffusion_density[i] } else { T::ZERO };
+    let mut dd = T::ZERO;
     let cell = grid.coords(&xi);
     for &(first, last, shift) in grid.neighbour_runs(&cell).as_slice() {
         let (a, b) = (start[first] as usize, start[last + 1] as usize);
@@ -231,6 +267,10 @@ fn particle_rates<
                 continue;
             }
             let rho_j = nj.rho;
+            if DD && kind[a + o] == FLUID {
+                // psi_ij . grad_i W_ij without delta h c0 (module docs): -2 (rho~_j - rho~_i) F r^2/(r^2 + eps).
+                dd -= T::from_f64(2.0) * (diffusion_density[a + o] - rho_dd_i) * f * r2 / (r2 + eps_h2) * m_j / rho_j;
+            }
             if SHIFT {
                 // grad_i W_ij = f x_ij, weighted by the volume V_j = m_j / rho_j.
                 let vf = m_j / rho_j * f;
@@ -274,6 +314,9 @@ fn particle_rates<
     }
     if let Some(out) = shift_out {
         *out = sh;
+    }
+    if DD {
+        drho += params.density_diffusion * dd;
     }
     (drho, acc, ds)
 }

@@ -3,7 +3,7 @@
 
 use super::bin::bin;
 use super::buoyancy::{BuoyancyInput, buoyancy};
-use super::eos::{EquationOfState, eos};
+use super::eos::{DiffusionReference, EquationOfState, diffusion_density, eos};
 use super::grid::Grid;
 use super::inject::{Inflow, Predicted, inject, remove};
 use super::integrate::{Wrap, drift, kick, predict};
@@ -43,6 +43,13 @@ pub struct Solver<T: Real, const D: usize> {
     pub injected: u64,
     pub removed: u64,
     pub next_id: u64,
+    /// Mass injected and removed since this solver was built (not kept in snapshots): the mass balance
+    /// is sum m = initial + injected - removed.
+    pub injected_mass: f64,
+    pub removed_mass: f64,
+    /// The density diffusion's reference profile rho_H, and rho - rho_H per particle (cell order).
+    diffusion_reference: Option<DiffusionReference<T>>,
+    diffusion_density: Vec<T>,
     /// Neighbour records (position, predicted velocity and density, mass, p/rho^2) from the `eos` stage.
     neighbours: Vec<Neighbour<T, D>>,
     cell: Vec<u32>,
@@ -176,6 +183,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 viscosity: e.viscosity.is_some(),
                 shifting: e.particle_shifting.is_some(),
                 scalars: ns,
+                density_diffusion: e.density_diffusion.is_some(),
             },
             params: RatesParams {
                 kernel: Kernel::new(case.kernel, case.h, D),
@@ -186,6 +194,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 body_force: std::array::from_fn(|k| T::from_f64(body[k])),
                 inv_w_dx: T::from_f64(1.0 / Kernel::<f64>::new(case.kernel, case.h, D).value(case.dx)),
                 kappa,
+                density_diffusion: T::from_f64(e.density_diffusion.map_or(0.0, |d| d.delta * case.h * case.c0)),
             },
             eos: e.pressure.as_ref().map(|p| EquationOfState::new(p, case.rho0, case.c0)),
             wrap: Wrap { periodic: grid.periodic, lo: grid.lo, length: grid.length },
@@ -209,6 +218,10 @@ impl<T: Real, const D: usize> Solver<T, D> {
             injected: 0,
             removed: 0,
             next_id: 0,
+            injected_mass: 0.0,
+            removed_mass: 0.0,
+            diffusion_reference: e.density_diffusion.map(|_| DiffusionReference::new(case)),
+            diffusion_density: if e.density_diffusion.is_some() { vec![T::ZERO; n] } else { Vec::new() },
             neighbours: vec![Neighbour::default(); n],
             cell: vec![0; n],
             count: vec![0; cells],
@@ -270,6 +283,9 @@ impl<T: Real, const D: usize> Solver<T, D> {
         p.scalars.resize(n * ns, T::ZERO);
         self.rates.resize(n, ns);
         self.neighbours.resize(n, Neighbour::default());
+        if self.diffusion_reference.is_some() {
+            self.diffusion_density.resize(n, T::ZERO);
+        }
         self.cell.resize(n, 0);
         self.order.resize(n, 0);
     }
@@ -277,6 +293,9 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// Equation of state and the rates pass, with the predicted velocity and density.
     fn compute_rates(&mut self) {
         eos(self.eos.as_ref(), &self.state, &self.pred.vel, &self.pred.rho, &mut self.neighbours);
+        if let Some(reference) = &self.diffusion_reference {
+            diffusion_density(reference, &self.state.pos, &self.pred.rho, &mut self.diffusion_density);
+        }
         let input = RatesInput {
             params: &self.params,
             grid: &self.grid,
@@ -284,6 +303,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             kind: &self.state.kind,
             neighbours: &self.neighbours,
             scalars: &self.pred.scalars,
+            diffusion_density: &self.diffusion_density,
         };
         rates(self.terms, &input, &mut self.rates);
         if let (Some(index), Some(b)) = (self.scalars.buoyancy, &self.case.effects.buoyancy) {
@@ -306,10 +326,24 @@ impl<T: Real, const D: usize> Solver<T, D> {
         predict(&self.state, &self.rates, half, &mut self.pred);
         drift(&mut self.state, T::from_f64(dt), &self.wrap);
         if let Some(inflow) = &self.inflow {
+            let before = self.state.len();
             self.injected += inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id) as u64;
+            // Each injection appends one new inflow particle with the mass of the one that became fluid.
+            self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
         }
         if let Some(top) = self.open_top {
-            self.removed += remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
+            // The particles `remove` takes (fluid at or above the top), weighed before they go.
+            let v = D - 1;
+            let st = &self.state;
+            let leaving: f64 = (0..st.len())
+                .filter(|&i| st.kind[i] == FLUID && st.pos[i][v] >= top)
+                .map(|i| st.mass[i].to_f64())
+                .sum();
+            let removed = remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
+            self.removed += removed;
+            if removed > 0 {
+                self.removed_mass += leaving;
+            }
         }
         self.sort();
         self.compute_rates();

@@ -14,8 +14,12 @@ use glam::{UVec4, Vec4};
 pub struct EosUniform {
     /// rho0, B (Tait) or c0^2 (linear), gamma, background pressure.
     pub eos: Vec4,
-    /// Particle count; 0 Tait, 1 linear, 2 no pressure; integer gamma (0: not an integer).
+    /// Particle count; 0 Tait, 1 linear, 2 no pressure; integer gamma (0: not an integer); the
+    /// vertical axis.
     pub counts: UVec4,
+    /// Density diffusion's reference profile rho_H (`Case::diffusion_reference`): k, surface,
+    /// exponent, 1 where no power is needed.
+    pub reference: Vec4,
 }
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
@@ -27,6 +31,8 @@ pub struct RatesUniform {
     /// c0, alpha, beta, nu.
     pub physics: Vec4,
     pub body_force: Vec4,
+    /// delta h c0 of density diffusion.
+    pub diffusion: Vec4,
 }
 
 impl RatesUniform {
@@ -51,16 +57,28 @@ impl RatesUniform {
             ),
             physics: Vec4::new(case.c0 as f32, alpha as f32, beta as f32, case.effects.viscosity.unwrap_or(0.0) as f32),
             body_force: body,
+            diffusion: Vec4::new(
+                case.effects.density_diffusion.map_or(0.0, |d| d.delta * case.h * case.c0) as f32,
+                0.0,
+                0.0,
+                0.0,
+            ),
         }
     }
 }
 
 impl EosUniform {
     pub fn new(case: &Case, particles: u32) -> Self {
+        let r = case.diffusion_reference();
+        let reference =
+            Vec4::new(r.k as f32, r.surface as f32, r.exponent as f32, (r.exponent == 1.0 || r.k == 0.0) as u32 as f32);
+        let vertical = case.vertical() as u32;
         match &case.effects.pressure {
-            None => {
-                EosUniform { eos: Vec4::new(case.rho0 as f32, 0.0, 1.0, 0.0), counts: UVec4::new(particles, 2, 0, 0) }
-            }
+            None => EosUniform {
+                eos: Vec4::new(case.rho0 as f32, 0.0, 1.0, 0.0),
+                counts: UVec4::new(particles, 2, 0, vertical),
+                reference,
+            },
             Some(e) => {
                 let (kind, stiffness) = match e.kind {
                     EosKind::Tait => (0, case.rho0 * case.c0 * case.c0 / e.gamma),
@@ -69,7 +87,8 @@ impl EosUniform {
                 let gamma_int = if e.gamma.fract() == 0.0 { e.gamma as u32 } else { 0 };
                 EosUniform {
                     eos: Vec4::new(case.rho0 as f32, stiffness as f32, e.gamma as f32, e.background_pressure as f32),
-                    counts: UVec4::new(particles, kind, gamma_int, 0),
+                    counts: UVec4::new(particles, kind, gamma_int, vertical),
+                    reference,
                 }
             }
         }
@@ -91,7 +110,9 @@ pub struct RatesBuffers<'a> {
 pub struct GpuRates {
     eos: Dispatch,
     rates: Dispatch,
-    _uniforms: [wgpu::Buffer; 4],
+    /// Uniforms, the unused-binding stand-ins and, with density diffusion, rho - rho_H per particle
+    /// (cell order; written by eos, read by rates).
+    _uniforms: [wgpu::Buffer; 5],
 }
 
 impl GpuRates {
@@ -100,8 +121,24 @@ impl GpuRates {
         let eos_u = ctx.uniform("eos params", &EosUniform::new(case, n));
         let grid_u = ctx.uniform("grid", &grid);
         let rates_u = ctx.uniform("rates params", &RatesUniform::new(case));
-        let eos = Dispatch::entry(ctx, "eos", "main", &[(0, &eos_u), (1, b.pred), (2, b.p_term)], n, &[])?;
         let e = &case.effects;
+        // rho - rho_H for density diffusion; a 16-byte stand-in when the scene has none (bound anyway,
+        // as the shifting gradients below).
+        let diffusion = match e.density_diffusion {
+            Some(_) => {
+                ctx.check_binding("the density diffusion's rho - rho_H", n as u64 * 4)?;
+                ctx.storage_buffer("rho - rho_H", n as u64 * 4)
+            }
+            None => ctx.storage_buffer("unused rho - rho_H", 16),
+        };
+        let eos = Dispatch::entry(
+            ctx,
+            "eos",
+            "main",
+            &[(0, &eos_u), (1, b.pred), (2, b.p_term), (3, b.pos), (4, &diffusion)],
+            n,
+            &crate::plan::eos_constants(case),
+        )?;
         let constants = crate::plan::rates_constants(case);
         // Bound whether or not the effect is on: automatic layouts keep a binding that the source
         // names, even in a branch an override constant switches off. Unused, a 16-byte buffer does.
@@ -124,9 +161,10 @@ impl GpuRates {
             (6, b.kind),
             (7, b.acc),
             (8, grad),
+            (9, &diffusion),
         ];
         let rates = Dispatch::entry(ctx, "rates", "main", &bindings, n, &constants)?;
-        Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused] })
+        Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused, diffusion] })
     }
 
     /// Bytes of the buffers this stage allocated.

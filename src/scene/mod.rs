@@ -57,6 +57,16 @@ pub struct Effects {
     pub particle_shifting: Option<f64>,
     pub buoyancy: Option<Buoyancy>,
     pub tracer: Option<Tracer>,
+    pub density_diffusion: Option<DensityDiffusion>,
+}
+
+/// Density diffusion (delta-SPH) in the continuity equation (docs/physics.md, docs/stability.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DensityDiffusion {
+    /// delta in delta h c0.
+    pub delta: f64,
+    /// Diffuse the departure from the hydrostatic density (Fourtakas et al. 2019) rather than rho.
+    pub hydrostatic: bool,
 }
 
 /// Buoyancy relative to the ambient (Boussinesq): N and the diffusivity kappa of b.
@@ -70,6 +80,22 @@ pub struct Buoyancy {
 #[derive(Clone, Debug)]
 pub struct Tracer {
     pub diffusivity: f64,
+}
+
+/// rho_H(z) = rho0 (1 + k (surface - z))^exponent: Tait k = rho0 g / B, exponent 1/gamma; linear
+/// k = g / c0^2, exponent 1; k = 0 (rho0 everywhere) without a vertical body force or pressure.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HydrostaticProfile {
+    pub rho0: f64,
+    pub k: f64,
+    pub surface: f64,
+    pub exponent: f64,
+}
+
+impl HydrostaticProfile {
+    pub fn density(&self, z: f64) -> f64 {
+        self.rho0 * (1.0 + self.k * (self.surface - z)).max(0.0).powf(self.exponent)
+    }
 }
 
 /// An inflow slot (2-D) or disc (3-D) in the base.
@@ -137,16 +163,30 @@ pub enum DtLimit {
     Viscous,
     Force,
     Buoyancy,
+    DensityDiffusion,
     Fixed,
 }
 
 impl DtLimit {
+    /// One word or two, for progress lines and summaries.
+    pub fn short(self) -> &'static str {
+        match self {
+            DtLimit::Acoustic => "acoustic",
+            DtLimit::Viscous => "viscous",
+            DtLimit::Force => "acceleration",
+            DtLimit::Buoyancy => "buoyancy",
+            DtLimit::DensityDiffusion => "density diffusion",
+            DtLimit::Fixed => "fixed",
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             DtLimit::Acoustic => "acoustic CFL, cfl h/(c + max|u|)",
             DtLimit::Viscous => "viscous diffusion, 0.125 h^2/nu",
             DtLimit::Force => "acceleration, 0.25 sqrt(h/max|a|)",
             DtLimit::Buoyancy => "buoyancy frequency, 0.25/N",
+            DtLimit::DensityDiffusion => "density diffusion, 0.125 h/(delta c0)",
             DtLimit::Fixed => "fixed by time.dt",
         }
     }
@@ -222,6 +262,58 @@ impl Case {
         }
     }
 
+    /// The hydrostatic density profile of the body force, rho_H(z) (the `hydrostatic` initial profile,
+    /// src/init.rs): the equation of state's density at the pressure p_b + rho0 g (surface - z), with
+    /// the surface at the top of the fill and g the downward vertical body force.
+    pub fn hydrostatic_profile(&self) -> HydrostaticProfile {
+        let v = self.vertical();
+        let g = self.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
+        let (k, exponent) = match &self.effects.pressure {
+            Some(Eos { kind: EosKind::Tait, gamma, .. }) => {
+                (self.rho0 * g / (self.rho0 * self.c0 * self.c0 / gamma), 1.0 / gamma)
+            }
+            Some(Eos { kind: EosKind::Linear, .. }) => (g / (self.c0 * self.c0), 1.0),
+            None => (0.0, 1.0),
+        };
+        HydrostaticProfile { rho0: self.rho0, k, surface: self.fill_hi[v], exponent }
+    }
+
+    /// The density at which the equation of state gives p_b + dp (rho0 without pressure).
+    pub fn density_at_excess(&self, dp: f64) -> f64 {
+        match &self.effects.pressure {
+            Some(Eos { kind: EosKind::Tait, gamma, .. }) => {
+                self.rho0 * (1.0 + dp * gamma / (self.rho0 * self.c0 * self.c0)).max(0.0).powf(1.0 / gamma)
+            }
+            Some(Eos { kind: EosKind::Linear, .. }) => self.rho0 + dp / (self.c0 * self.c0),
+            None => self.rho0,
+        }
+    }
+
+    /// The largest density of the initial state, where the run's first acoustic limit takes the sound
+    /// speed: the hydrostatic profile's at the lowest base layer, the Taylor-Green pressure maximum
+    /// rho0 U^2 / 2, or the rest density.
+    pub fn initial_max_density(&self) -> f64 {
+        match self.profile {
+            ProfileKind::Hydrostatic => {
+                let v = self.vertical();
+                let lowest = if self.base_layers > 0 { self.grid_lo()[v] + 0.5 * self.dx } else { self.fill_lo[v] };
+                self.hydrostatic_profile().density(lowest)
+            }
+            ProfileKind::TaylorGreen => self.density_at_excess(0.5 * self.rho0 * self.profile_velocity.powi(2)),
+            ProfileKind::Rest => self.rho0,
+        }
+    }
+
+    /// The density that density diffusion leaves alone: rho_H of the body force with the hydrostatic
+    /// correction, the uniform rest density rho0 without it.
+    pub fn diffusion_reference(&self) -> HydrostaticProfile {
+        let hp = self.hydrostatic_profile();
+        match &self.effects.density_diffusion {
+            Some(d) if d.hydrostatic => hp,
+            _ => HydrostaticProfile { k: 0.0, ..hp },
+        }
+    }
+
     /// Time-step limits (Monaghan 1992; Morris, Fox & Zhu 1997, eqs. 8-10) for the largest speed,
     /// acceleration and density; returns the binding limit. The acoustic limit uses the sound speed at
     /// the largest density, which exceeds c0 when the fluid is compressed.
@@ -241,6 +333,14 @@ impl Case {
             if dv < dt {
                 dt = dv;
                 limit = DtLimit::Viscous;
+            }
+        }
+        // Density diffusion is a diffusion of rho with diffusivity delta h c0: the same explicit limit.
+        if let Some(dd) = &self.effects.density_diffusion {
+            let dd = 0.125 * self.h / (dd.delta * self.c0);
+            if dd < dt {
+                dt = dd;
+                limit = DtLimit::DensityDiffusion;
             }
         }
         if max_accel > 0.0 {
@@ -351,11 +451,21 @@ impl Case {
         s.push("bin (cell index and count)".into());
         s.push("scan (exclusive prefix sum over cells)".into());
         s.push("scatter (reorder particles by cell)".into());
-        s.push(if self.effects.pressure.is_some() {
-            "eos (neighbour records with the pressure term p/rho^2)".to_string()
+        let mut eos = if self.effects.pressure.is_some() {
+            "eos (neighbour records with the pressure term p/rho^2".to_string()
         } else {
-            "eos (neighbour records, no pressure)".to_string()
-        });
+            "eos (neighbour records, no pressure".to_string()
+        };
+        if let Some(dd) = &self.effects.density_diffusion {
+            eos.push_str(if dd.hydrostatic {
+                "; rho - rho_H for density diffusion)"
+            } else {
+                "; rho for density diffusion)"
+            });
+        } else {
+            eos.push(')');
+        }
+        s.push(eos);
         let mut terms = vec!["continuity"];
         if self.effects.pressure.is_some() {
             terms.push("pressure");
@@ -365,6 +475,13 @@ impl Case {
         }
         if self.effects.viscosity.is_some() {
             terms.push("viscosity");
+        }
+        if let Some(dd) = &self.effects.density_diffusion {
+            terms.push(if dd.hydrostatic {
+                "density diffusion (delta-SPH, hydrostatic correction)"
+            } else {
+                "density diffusion (delta-SPH)"
+            });
         }
         if self.effects.particle_shifting.is_some() {
             terms.push("shifting gradients");
@@ -739,6 +856,25 @@ impl Validator<'_> {
             }
         };
 
+        let density_diffusion = match &e.density_diffusion {
+            None => None,
+            Some(dd) => {
+                if !(dd.delta.is_finite() && dd.delta > 0.0 && dd.delta <= 1.0) {
+                    return Err(self.err(
+                        "effects.density_diffusion.delta",
+                        format!("is {}; give 0 < delta <= 1 (0.1 is usual: Molteni & Colagrossi 2009)", dd.delta),
+                    ));
+                }
+                if pressure.is_none() {
+                    return Err(self.err(
+                        "effects.density_diffusion",
+                        "diffuses the density, which acts on the flow only through the pressure: add [effects.pressure] or remove it",
+                    ));
+                }
+                Some(DensityDiffusion { delta: dd.delta, hydrostatic: dd.hydrostatic })
+            }
+        };
+
         if dom.open_top && dom.periodic[d - 1] {
             return Err(self.err(
                 "domain.open_top",
@@ -890,6 +1026,7 @@ impl Validator<'_> {
                 particle_shifting,
                 buoyancy,
                 tracer,
+                density_diffusion,
             },
             source,
             open_top: dom.open_top,
@@ -899,7 +1036,7 @@ impl Validator<'_> {
         if let Some(dt) = t.dt {
             self.positive("time.dt", dt)?;
             let (u, a) = case.initial_scales();
-            let (limit, which) = case.stable_dt(u, a, case.rho0);
+            let (limit, which) = case.stable_dt(u, a, case.initial_max_density());
             if dt > limit {
                 return Err(self.err(
                     "time.dt",
@@ -930,7 +1067,7 @@ impl Validator<'_> {
         }
         {
             let (u, a) = case.initial_scales();
-            let (dt, which) = case.stable_dt(u, a, case.rho0);
+            let (dt, which) = case.stable_dt(u, a, case.initial_max_density());
             let dt = case.fixed_dt.unwrap_or(dt);
             let steps = case.t_end / dt;
             if !(steps <= 1e10) {

@@ -138,6 +138,7 @@ pub struct EffectsSpec {
     pub particle_shifting: Option<ShiftingSpec>,
     pub buoyancy: Option<BuoyancySpec>,
     pub tracer: Option<TracerSpec>,
+    pub density_diffusion: Option<DensityDiffusionSpec>,
 }
 
 /// A slot (2-D) or disc (3-D) in the base through which fluid enters at a constant rate: the base's
@@ -193,6 +194,29 @@ pub struct ShiftingSpec {
 
 fn default_shift_coefficient() -> f64 {
     2.0
+}
+
+/// Density diffusion (delta-SPH; Molteni & Colagrossi 2009, CPC 180, 861) in the continuity equation:
+/// Drho_i/Dt += delta h c0 sum_j psi_ij . grad_i W_ij V_j, between fluid particles. It damps the
+/// high-frequency density (pressure) noise of weakly compressible SPH (docs/stability.md).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DensityDiffusionSpec {
+    /// The dimensionless coefficient delta, 0 < delta <= 1 (0.1 is the usual value).
+    #[serde(default = "default_delta")]
+    pub delta: f64,
+    /// Diffuse rho - rho_H, the departure from the hydrostatic density of the body force (Fourtakas et
+    /// al. 2019), rather than rho itself: without it the term diffuses the hydrostatic profile and
+    /// drives a spurious flow in a column at rest [default: true].
+    #[serde(default = "default_true")]
+    pub hydrostatic: bool,
+}
+
+fn default_delta() -> f64 {
+    0.1
+}
+fn default_true() -> bool {
+    true
 }
 
 #[derive(Debug, Deserialize)]
