@@ -18,7 +18,7 @@ struct InjectParams {
     scalars: vec4<f32>,
     // x: slots (capacity), y: first inflow id, z: inflow particles, w: vertical axis
     counts: vec4<u32>,
-    // x: height of the open top
+    // x: height of the open top, y: 1 / the unit of the mass tallies
     top: vec4<f32>,
     // The ambient's density at rest, rho0 (1 + k (surface - z))^e, which the buffer carries (CPU twin:
     // init::AmbientDensity): x: k, y: surface, z: e, w: 1 where no power is needed (e = 1 or k = 0)
@@ -33,6 +33,11 @@ const REMOVED: u32 = 2u;
 const LIVE: u32 = 3u;
 // Slots a step needed when they exceeded the capacity (0: never).
 const NEEDED: u32 = 4u;
+// Mass injected and removed since t = 0, in units of 2^-20 of the largest initial particle mass, as
+// 64-bit integers (low word, then high word): exact sums whatever the order, to 2^-21 of a particle's
+// mass each (f32 has no atomic add).
+const INJECTED_MASS: u32 = 5u;
+const REMOVED_MASS: u32 = 7u;
 
 @group(0) @binding(0) var<uniform> params: InjectParams;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
@@ -53,6 +58,14 @@ fn ambient_density(z: f32) -> f32 {
         return params.inflow.w * (1.0 + x);
     }
     return params.inflow.w * pow(max(1.0 + x, 0.0), params.ambient.z);
+}
+
+fn tally_mass(at: u32, m: f32) {
+    let q = u32(round(m * params.top.y));
+    let old = atomicAdd(&counters[at], q);
+    if (old > 0xffffffffu - q) {
+        atomicAdd(&counters[at + 1u], 1u);
+    }
 }
 
 fn crossed(i: u32) -> bool {
@@ -107,6 +120,8 @@ fn inject(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
         return;
     }
     spawn(i, slot);
+    // The new inflow particle is the mass that enters (the one that crossed goes on as fluid).
+    tally_mass(INJECTED_MASS, pos[i].w);
     if (SCALARS) {
         scal[slot] = vec4<f32>(params.scalars.xy, params.scalars.xy);
     }
@@ -135,4 +150,5 @@ fn remove(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     }
     kind[i] = FREE;
     atomicAdd(&counters[REMOVED], 1u);
+    tally_mass(REMOVED_MASS, pos[i].w);
 }

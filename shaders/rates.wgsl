@@ -20,6 +20,9 @@ override SCALARS: u32 = 0u;
 // A height-dependent eddy viscosity nu0 phi(z) (`effects.viscosity.profile`; CPU twin: EddyFactor in
 // src/cpu/rates.rs): a pair uses (phi_i + phi_j)/2, and so do the diffusivities that follow nu.
 override EDDY: bool = false;
+// Density diffusion (delta-SPH with the hydrostatic correction; CPU twin and sources in
+// src/cpu/rates.rs) between fluid particles, of rho - rho_H from the eos stage.
+override DENSITY_DIFFUSION: bool = false;
 
 struct RatesParams {
     kernel: KernelParams,
@@ -32,6 +35,8 @@ struct RatesParams {
     column: vec4<f32>,
     // x: vertical axis, y: bit s set if scalar s's diffusivity follows the eddy profile
     axes: vec4<u32>,
+    // x: delta h c0 of density diffusion
+    diffusion: vec4<f32>,
 }
 
 fn eddy_factor(z: f32) -> f32 {
@@ -53,6 +58,7 @@ fn eddy_factor(z: f32) -> f32 {
 @group(0) @binding(8) var<storage, read_write> shift_grad: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read> scal: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read_write> dscal: array<vec2<f32>>;
+@group(0) @binding(11) var<storage, read> diffusion_density: array<f32>;
 
 // The neighbour cell at offset o along an axis: its index and the periodic image shift, or -1.
 fn neighbour_axis(c: u32, o: i32, axis: u32) -> vec2<f32> {
@@ -100,6 +106,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let eps_h2 = 0.01 * h * h;
     let c = cell_coords(grid, pos[i]);
     var drho = 0.0;
+    var dd = 0.0;
+    var rho_dd_i = 0.0;
+    if (DENSITY_DIFFUSION) {
+        rho_dd_i = diffusion_density[i];
+    }
     var a = vec3<f32>(0.0);
     var ds = vec2<f32>(0.0);
     var phi_i = vec2<f32>(0.0);
@@ -143,6 +154,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                     }
                     drho = drho + m_j * f * v_dot_r;
                     let rho_j = pred[j].w;
+                    if (DENSITY_DIFFUSION && kind[j] == FLUID) {
+                        dd = dd - 2.0 * (diffusion_density[j] - rho_dd_i) * f * r2 / (r2 + eps_h2) * m_j / rho_j;
+                    }
                     if (SHIFTING) {
                         let vf = m_j / rho_j * f;
                         let w = kernel_value(params.kernel, sqrt(r2)) * params.kernel.support.y;
@@ -198,6 +212,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // Inflow particles carry the ambient's density (the `inject` stage sets it): no density rate.
     if (kind[i] == INFLOW) {
         drho = 0.0;
+    }
+    if (DENSITY_DIFFUSION) {
+        drho = drho + params.diffusion.x * dd;
     }
     acc[i] = vec4<f32>(a, drho);
     if (SCALARS > 0u) {

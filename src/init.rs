@@ -4,7 +4,7 @@
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::{FIXED, FLUID, INFLOW, Particles, Scalars};
 use crate::real::Real;
-use crate::scene::{Case, EosKind, ProfileKind};
+use crate::scene::{Case, ProfileKind};
 use std::f64::consts::PI;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, reproducible generator for lattice perturbations.
@@ -59,14 +59,9 @@ impl AmbientDensity {
         let v = case.vertical();
         let g = case.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
         let rho0_g = if case.profile == ProfileKind::Hydrostatic { case.rho0 * g } else { 0.0 };
-        let c0_sq = case.c0 * case.c0;
-        let power_law = match &case.effects.pressure {
-            Some(p) if rho0_g != 0.0 => match p.kind {
-                EosKind::Tait => [p.gamma * g / c0_sq, case.fill_hi[v], 1.0 / p.gamma],
-                EosKind::Linear => [g / c0_sq, case.fill_hi[v], 1.0],
-            },
-            _ => [0.0, case.fill_hi[v], 1.0],
-        };
+        // The same profile as density diffusion's reference (Case::hydrostatic_profile), or uniform.
+        let hp = case.hydrostatic_profile();
+        let power_law = [if rho0_g != 0.0 { hp.k } else { 0.0 }, hp.surface, hp.exponent];
         AmbientDensity {
             power_law,
             eos: case.effects.pressure.as_ref().map(|p| EquationOfState::<f64>::new(p, case.rho0, case.c0)),
@@ -78,9 +73,7 @@ impl AmbientDensity {
     }
 
     /// The same density as rho0 (1 + k (surface - z))^e: (k, surface, e), the form the GPU's `inject`
-    /// evaluates in f32 (shaders/inject.wgsl). Tait: p - p_b = B ((rho/rho0)^gamma - 1), B = rho0
-    /// c0^2/gamma, so k = gamma g/c0^2 and e = 1/gamma; linear: k = g/c0^2, e = 1; no pressure or
-    /// no hydrostatic profile: k = 0.
+    /// evaluates in f32 (shaders/inject.wgsl); k = 0 without the hydrostatic initial profile.
     pub fn power_law(&self) -> [f64; 3] {
         self.power_law
     }

@@ -99,6 +99,17 @@ fn read_profiles(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (head, rows)
 }
 
+/// The synthetic 2-D flows fill a unit-wide box of the given height with the source at x = 0.5, whatever
+/// box the shipped scene has; dx the spacing.
+fn old_box(dx: f64, height: f64) -> Vec<(&'static str, toml::Value)> {
+    let floats = |v: &[f64]| toml::Value::Array(v.iter().map(|&x| toml::Value::Float(x)).collect());
+    vec![
+        ("particles.spacing", toml::Value::Float(dx)),
+        ("domain.max", floats(&[1.0, height])),
+        ("source.centre", floats(&[0.5])),
+    ]
+}
+
 fn column(head: &[String], name: &str) -> usize {
     head.iter().position(|h| h == name).unwrap()
 }
@@ -109,7 +120,7 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
     // A Gaussian w = w_c exp(-x^2/b_g^2) has Q = pi^(1/2) w_c b_g, M = (pi/2)^(1/2) w_c^2 b_g, so
     // Q^2/M = (2 pi)^(1/2) b_g, and b_1/2 = (ln 2)^(1/2) b_g. Outside 3 b_g a weak return flow.
     let dx = 0.005;
-    let scene = case_text("jet_2d_quick.toml", &[("particles.spacing", toml::Value::Float(dx))]);
+    let scene = case_text("jet_2d_quick.toml", &old_box(dx, 1.5));
     let (alpha, m0, xc) = (0.1, 0.05, 0.5);
     let pi = std::f64::consts::PI;
     let b_g = |z: f64| 4.0 * alpha * z / (2.0 * pi).sqrt();
@@ -171,7 +182,7 @@ fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
     // MTT line plume (REFERENCE.md): Q = (2 alpha)^(2/3) F^(1/3) z, M = (2 alpha)^(1/3) F^(2/3) z, F
     // constant; Gaussian w and b of the same width b_g: F = (pi/2)^(1/2) w_c g_c b_g.
     let dx = 0.005;
-    let scene = case_text("plume_2d_quick.toml", &[("particles.spacing", toml::Value::Float(dx))]);
+    let scene = case_text("plume_2d_quick.toml", &old_box(dx, 1.5));
     let (alpha, f0, xc): (f64, f64, f64) = (0.11, 0.0125, 0.5);
     let pi = std::f64::consts::PI;
     let q = |z: f64| (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt() * z;
@@ -264,7 +275,7 @@ fn stratified_rise_and_spreading_heights_of_a_synthetic_intrusion() {
     // ignores) and an intrusion with its centre at z = 0.35 reaching 0.4 from the axis: z_max = 0.5 to
     // within a lattice row, z_n = 0.35 to within half a band (dx), the lateral extent 0.4.
     let dx = 0.005;
-    let scene = case_text("stratified_plume_2d_quick.toml", &[("particles.spacing", toml::Value::Float(dx))]);
+    let scene = case_text("stratified_plume_2d_quick.toml", &old_box(dx, 1.0));
     let xc = 0.5;
     let field = |x: f64, z: f64| {
         let r = (x - xc).abs();

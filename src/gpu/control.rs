@@ -1,5 +1,5 @@
 //! Host of stage `control` (shaders/control.wgsl; CPU twin `Solver::control_dt`): the per-step
-//! reductions for the time step and the guard, read back with the run's counters as 44 bytes.
+//! reductions for the time step and the guard, read back with the run's counters as 60 bytes.
 
 use super::dispatch::Dispatch;
 use super::{GpuContext, dispatch_size};
@@ -87,7 +87,7 @@ impl GpuControl {
             .with_groups((1, 1));
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("control read-back"),
-            size: 48,
+            size: (24 + 4 * super::inject::COUNTERS as u64).next_multiple_of(8),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -119,7 +119,7 @@ impl GpuControl {
         encoder.copy_buffer_to_buffer(&self.counters, 0, &self.staging, 24, 4 * super::inject::COUNTERS as u64);
     }
 
-    /// Reads the 44 bytes of the result (waits for the step's commands).
+    /// Reads the 60 bytes of the result (waits for the step's commands).
     pub fn read(&self, ctx: &GpuContext) -> Result<ControlResult> {
         let bytes = ctx.map_read(&self.staging, 24 + 4 * super::inject::COUNTERS as u64)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes[..16]);

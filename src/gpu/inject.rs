@@ -24,7 +24,27 @@ pub const INJECTED: usize = 1;
 pub const REMOVED: usize = 2;
 pub const LIVE: usize = 3;
 pub const NEEDED: usize = 4;
-pub const COUNTERS: usize = 5;
+/// Mass injected and removed, each a 64-bit integer (low, high word) in units of [`mass_unit`].
+pub const INJECTED_MASS: usize = 5;
+pub const REMOVED_MASS: usize = 7;
+pub const COUNTERS: usize = 9;
+
+/// The unit of the GPU's mass tallies: 2^-20 of the largest initial particle mass, so that a
+/// particle's mass rounds to 2^-21 of itself and 2^44 particles' worth fit in 64 bits.
+pub fn mass_unit(largest_mass: f64) -> f64 {
+    largest_mass * (-20f64).exp2()
+}
+
+/// A mass tally from the counters (low word at `at`), in mass units.
+pub fn mass_tally(counters: &[u32], at: usize, unit: f64) -> f64 {
+    ((counters[at + 1] as u64) << 32 | counters[at] as u64) as f64 * unit
+}
+
+/// The counters' words for a mass (rounded to the unit).
+pub fn mass_words(mass: f64, unit: f64) -> [u32; 2] {
+    let q = (mass / unit).round() as u64;
+    [q as u32, (q >> 32) as u32]
+}
 
 /// The buffers the stages rewrite.
 pub struct InjectBuffers<'a> {
@@ -64,7 +84,7 @@ pub struct GpuRemove {
     _params: wgpu::Buffer,
 }
 
-fn uniform(slots: u32, vertical: u32, inflow: Option<&InflowSpec>, top: f32) -> InjectUniform {
+fn uniform(slots: u32, vertical: u32, inflow: Option<&InflowSpec>, top: f32, unit: f64) -> InjectUniform {
     let (inflow, scalars, first, count, ambient) = match inflow {
         Some(s) => {
             let [k, surface, e] = s.ambient;
@@ -82,7 +102,7 @@ fn uniform(slots: u32, vertical: u32, inflow: Option<&InflowSpec>, top: f32) -> 
         inflow,
         scalars,
         counts: UVec4::new(slots, first, count, vertical),
-        top: Vec4::new(top, 0.0, 0.0, 0.0),
+        top: Vec4::new(top, (1.0 / unit) as f32, 0.0, 0.0),
         ambient,
     }
 }
@@ -93,9 +113,10 @@ impl GpuInject {
         slots: u32,
         vertical: u32,
         spec: &InflowSpec,
+        unit: f64,
         b: &InjectBuffers<'_>,
     ) -> Result<GpuInject> {
-        let params = ctx.uniform("inject params", &uniform(slots, vertical, Some(spec), 0.0));
+        let params = ctx.uniform("inject params", &uniform(slots, vertical, Some(spec), 0.0, unit));
         let flags = ctx.storage_buffer("inflow flags", spec.particles as u64 * 4);
         let rank = ctx.storage_buffer("inflow ranks", (spec.particles as u64 + 1) * 4);
         let scan = GpuScan::new(ctx, &flags, &rank, spec.particles)?;
@@ -150,8 +171,15 @@ impl GpuInject {
 }
 
 impl GpuRemove {
-    pub fn new(ctx: &GpuContext, slots: u32, vertical: u32, top: f32, b: &InjectBuffers<'_>) -> Result<GpuRemove> {
-        let params = ctx.uniform("remove params", &uniform(slots, vertical, None, top));
+    pub fn new(
+        ctx: &GpuContext,
+        slots: u32,
+        vertical: u32,
+        top: f32,
+        unit: f64,
+        b: &InjectBuffers<'_>,
+    ) -> Result<GpuRemove> {
+        let params = ctx.uniform("remove params", &uniform(slots, vertical, None, top, unit));
         let remove = Dispatch::entry(
             ctx,
             "inject",

@@ -1,6 +1,6 @@
 //! The GPU solver: the particles stay in GPU buffers for the whole run; one step records the stages
 //! in the order of the CPU solver's `advance` (src/cpu/solver.rs) and reads back only the control
-//! reduction and the run's counters (44 bytes). Snapshots read the particle buffers back.
+//! reduction and the run's counters (60 bytes). Snapshots read the particle buffers back.
 //! The buffers hold a fixed number of slots (`Case::capacity`): injection fills free slots, removal
 //! frees them, and the sort keeps the particles in the first slots (shaders/common/particle.wgsl).
 
@@ -31,6 +31,8 @@ pub struct GpuSolver<'a, const D: usize> {
     /// The run's counters as last read back (next id, injected, removed, live particles, slots needed).
     counters: [u32; counter::COUNTERS],
     counters_buffer: wgpu::Buffer,
+    /// The unit of the mass tallies in the counters (`inject::mass_unit`).
+    mass_unit: f64,
     /// Scalars (vec4: state, predictions), their sorted copy and their rates (vec2), when carried.
     scalars: Option<[wgpu::Buffer; 3]>,
     inject: Option<GpuInject>,
@@ -174,6 +176,10 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         counters[counter::INJECTED] = cpu.injected as u32;
         counters[counter::REMOVED] = cpu.removed as u32;
         counters[counter::LIVE] = n as u32;
+        let mass_unit = counter::mass_unit(st.mass.iter().map(|m| *m as f64).fold(0.0, f64::max));
+        for (at, mass) in [(counter::INJECTED_MASS, cpu.injected_mass), (counter::REMOVED_MASS, cpu.removed_mass)] {
+            counters[at..at + 2].copy_from_slice(&counter::mass_words(mass, mass_unit));
+        }
         let counters_buffer = upload("counters", bytemuck::cast_slice(&counters));
         let step_u = StepUniform {
             dt: Vec4::ZERO,
@@ -225,12 +231,12 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                     first_id: first,
                     particles: inflow_ids.len() as u32,
                 };
-                Some(GpuInject::new(ctx, slots, vertical, &spec, &inject_buffers)?)
+                Some(GpuInject::new(ctx, slots, vertical, &spec, mass_unit, &inject_buffers)?)
             }
             None => None,
         };
         let remove = match case.open_top {
-            true => Some(GpuRemove::new(ctx, slots, vertical, case.hi[D - 1] as f32, &inject_buffers)?),
+            true => Some(GpuRemove::new(ctx, slots, vertical, case.hi[D - 1] as f32, mass_unit, &inject_buffers)?),
             false => None,
         };
         let bin = GpuBin::new(ctx, grid_u, &pos, &kind, &cell, &count)?;
@@ -311,6 +317,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             slots,
             counters,
             counters_buffer,
+            mass_unit,
             scalars,
             inject,
             remove,
@@ -459,6 +466,16 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
 
     pub fn removed(&self) -> u64 {
         self.counters[counter::REMOVED] as u64
+    }
+
+    /// Mass injected and removed since t = 0 (the GPU's integer tallies: each particle's mass to 2^-21
+    /// of the largest initial mass).
+    pub fn injected_mass(&self) -> f64 {
+        counter::mass_tally(&self.counters, counter::INJECTED_MASS, self.mass_unit)
+    }
+
+    pub fn removed_mass(&self) -> f64 {
+        counter::mass_tally(&self.counters, counter::REMOVED_MASS, self.mass_unit)
     }
 
     pub fn next_id(&self) -> u64 {
