@@ -222,7 +222,7 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
                 "stratified_plume_2d_quick",
                 &[("effects.buoyancy.stratification", f(10.0)), ("fluid.sound_speed", f(12.0))],
             )?;
-            ("plume in a strong stratification, N W/w0 = 2, c0 = 12", c, pick(600, 30_000), 0.4)
+            ("plume in a strong stratification, N W/w0 = 5, c0 = 12", c, pick(600, 30_000), 0.4)
         }
         "fast_jet" => {
             // w0 = 3 with c0 = 10: Mach 0.3 at the source, the limit of weak compressibility. Without
@@ -238,7 +238,7 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
         "strong_buoyancy" => {
             // b0 = 10: the plume velocity scale (F0/(2 alpha))^(1/3) is 0.86, Mach 0.14 against c0 = 6.
             let c = variant(cases, "plume_2d_quick", &[("source.buoyancy", f(10.0))])?;
-            ("plume with source buoyancy b0 = 10 (10x shipped)", c, pick(600, 12_000), 0.86)
+            ("plume with source buoyancy b0 = 10 (4x shipped)", c, pick(600, 12_000), 0.86)
         }
         "disordered" => {
             unforced = true;
