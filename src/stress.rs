@@ -572,8 +572,10 @@ fn drive(
     }
     let mass_tolerance = mass_tolerance(backend, solver.events(), n0);
     if !(r.mass_error <= mass_tolerance) {
-        r.failures
-            .push(format!("mass balance off by {:.3e} of the initial mass (allowed {mass_tolerance:.1e})", r.mass_error));
+        r.failures.push(format!(
+            "mass balance off by {:.3e} of the initial mass (allowed {mass_tolerance:.1e})",
+            r.mass_error
+        ));
     }
     Ok(r)
 }

@@ -276,7 +276,8 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 "> 0".into(),
                 pass_if(s.z_max > s.z_n),
             ));
-            let theory_alpha = format!("MTT, alpha = {:.3}, F0 = {:.4}, N = {}", s.alpha_theory, s.f0, s.stratification);
+            let theory_alpha =
+                format!("MTT, alpha = {:.3}, F0 = {:.4}, N = {}", s.alpha_theory, s.f0, s.stratification);
             c.push(check(
                 "z_max (highest rise)",
                 s.z_max,

@@ -6,7 +6,6 @@
 
 use super::GpuContext;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
-use super::sponge::{GpuSponge, SpongeBuffers};
 use super::control::{ControlBuffers, ControlResult, GpuControl};
 use super::inject::{self as counter, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
@@ -14,6 +13,7 @@ use super::rates::{GpuRates, RatesBuffers};
 use super::scan::GpuScan;
 use super::shift::{GpuShift, ShiftUniform};
 use super::sort::{GpuBin, GpuGather, GpuScatter, GridUniform};
+use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
 use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION};
