@@ -91,11 +91,7 @@ pub fn stratified_profile(dimension: usize, alpha: f64, f0: f64, n: f64, z: &[f6
     if !(alpha > 0.0 && f0 > 0.0 && n > 0.0) {
         return Vec::new();
     }
-    let rhs = |y: [f64; 3]| {
-        let [q, m, f] = y;
-        let dq = 2.0 * alpha * if dimension == 2 { m / q } else { m.sqrt() };
-        [dq, f * q / m, -n * n * q]
-    };
+    let rhs = |y: [f64; 3]| mtt_stratified_rates(dimension, alpha, n, y);
     let scale = stratified_z_max(dimension, alpha, f0, n);
     let mut zc = 1e-4 * scale;
     let mut y = [plume_q(dimension, alpha, f0, zc), plume_m(dimension, alpha, f0, zc), f0];
@@ -104,12 +100,7 @@ pub fn stratified_profile(dimension: usize, alpha: f64, f0: f64, n: f64, z: &[f6
     let z_start = zc;
     let mut next = z.iter().copied().filter(|&z| z > z_start).peekable();
     loop {
-        let add = |y: [f64; 3], k: [f64; 3], s: f64| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
-        let k1 = rhs(y);
-        let k2 = rhs(add(y, k1, 0.5 * h));
-        let k3 = rhs(add(y, k2, 0.5 * h));
-        let k4 = rhs(add(y, k3, h));
-        let y1: [f64; 3] = std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        let y1 = rk4_step(&rhs, y, h);
         if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
             // The last state before M reaches zero ends the curve at the rise height.
             if out.last().is_none_or(|r: &[f64; 4]| r[0] < zc) && z.last().is_some_and(|&z| z > zc) {
@@ -131,6 +122,24 @@ pub fn stratified_profile(dimension: usize, alpha: f64, f0: f64, n: f64, z: &[f6
     out
 }
 
+/// d(Q, M, F)/dz of the top-hat MTT equations in a linear stratification (no pi): dQ/dz = 2 alpha M/Q
+/// (planar) or 2 alpha M^(1/2) (round), dM/dz = F Q/M, dF/dz = -N^2 Q.
+fn mtt_stratified_rates(dimension: usize, alpha: f64, n: f64, y: [f64; 3]) -> [f64; 3] {
+    let [q, m, f] = y;
+    let dq = 2.0 * alpha * if dimension == 2 { m / q } else { m.sqrt() };
+    [dq, f * q / m, -n * n * q]
+}
+
+/// One classical Runge-Kutta step of length h.
+fn rk4_step(rhs: &impl Fn([f64; 3]) -> [f64; 3], y: [f64; 3], h: f64) -> [f64; 3] {
+    let add = |y: [f64; 3], k: [f64; 3], s: f64| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
+    let k1 = rhs(y);
+    let k2 = rhs(add(y, k1, 0.5 * h));
+    let k3 = rhs(add(y, k2, 0.5 * h));
+    let k4 = rhs(add(y, k3, h));
+    std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+}
+
 /// Rise and spreading heights above a real source of fluxes (q0, m0, f0) (top-hat, no pi) in a linear
 /// stratification: the same MTT equations as [`stratified_profile`] integrated from the source instead
 /// of a point source (RK4, 20000 steps to the rise height). z_n is where F changes sign, z_max where M
@@ -140,20 +149,11 @@ pub fn stratified_heights_from_source(dimension: usize, alpha: f64, q0: f64, m0:
     if !(alpha > 0.0 && q0 > 0.0 && m0 > 0.0 && f0 > 0.0 && n > 0.0) {
         return (f64::NAN, f64::NAN);
     }
-    let rhs = |y: [f64; 3]| {
-        let [q, m, f] = y;
-        let dq = 2.0 * alpha * if dimension == 2 { m / q } else { m.sqrt() };
-        [dq, f * q / m, -n * n * q]
-    };
+    let rhs = |y: [f64; 3]| mtt_stratified_rates(dimension, alpha, n, y);
     let h = stratified_z_max(dimension, alpha, f0, n) / 20000.0;
     let (mut y, mut z, mut z_n) = ([q0, m0, f0], 0.0, f64::NAN);
     for _ in 0..200_000 {
-        let add = |y: [f64; 3], k: [f64; 3], s: f64| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
-        let k1 = rhs(y);
-        let k2 = rhs(add(y, k1, 0.5 * h));
-        let k3 = rhs(add(y, k2, 0.5 * h));
-        let k4 = rhs(add(y, k3, h));
-        let y1: [f64; 3] = std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        let y1 = rk4_step(&rhs, y, h);
         if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
             return (z, z_n);
         }
