@@ -98,7 +98,7 @@ impl Row {
             format!("{:.3}", 1e3 * self.median_seconds),
             format!("{:.3}", self.m_particle_steps_per_second()),
             format!("{:.1}", self.bytes_per_particle),
-            self.gpu_over_cpu_f32.map_or(String::new(), |r| format!("{r:.2}")),
+            self.gpu_over_cpu_f32.map_or(String::new(), |r| crate::output::significant(r, 3)),
             self.timed_steps.to_string(),
         ]
     }

@@ -331,8 +331,9 @@ pub struct StressResult {
     pub kinetic_final: f64,
     /// Largest energy growth over the start, as a fraction of the largest kinetic energy (unforced).
     pub energy_growth: Option<f64>,
-    /// Lowest fluid particle above the top of the base, in dx.
+    /// Lowest fluid particle above the top of the base, in dx, and which particle it was, where and when.
     pub lowest_above_base: f64,
+    pub lowest_where: String,
     /// |sum m - (initial + injected - removed)| / initial.
     pub mass_error: f64,
     pub wall_seconds: f64,
@@ -372,6 +373,8 @@ struct Sample {
     energy_scale: f64,
     max_deviation: f64,
     lowest: f64,
+    /// The lowest fluid particle: its id and position.
+    lowest_particle: (u64, Vec<f64>),
     mass: f64,
     finite: bool,
 }
@@ -389,6 +392,7 @@ fn sample(case: &Case, snap: &Snapshot) -> Sample {
         energy_scale: 0.0,
         max_deviation: 0.0,
         lowest: f64::INFINITY,
+        lowest_particle: (0, Vec::new()),
         mass: 0.0,
         finite: true,
     };
@@ -411,9 +415,19 @@ fn sample(case: &Case, snap: &Snapshot) -> Sample {
         s.energy += 0.5 * m * u2 + m * potential;
         s.energy_scale += 0.5 * m * u2 + (m * potential).abs();
         s.max_deviation = s.max_deviation.max((rho[i] / case.rho0 - 1.0).abs());
-        s.lowest = s.lowest.min((pos[i * d + v] - case.lo[v]) / case.dx);
+        let height = (pos[i * d + v] - case.lo[v]) / case.dx;
+        if height < s.lowest {
+            s.lowest = height;
+            s.lowest_particle = (snap.id.get(i).copied().unwrap_or(0), pos[i * d..(i + 1) * d].to_vec());
+        }
     }
     s
+}
+
+/// "particle 12 at [0.5, -0.001], t = 3.2": which particle was lowest, for the report.
+fn lowest_where(s: &Sample, time: f64) -> String {
+    let at: Vec<String> = s.lowest_particle.1.iter().map(|x| format!("{x:.4}")).collect();
+    format!("particle {} at [{}], t = {time:.3}", s.lowest_particle.0, at.join(", "))
 }
 
 /// Mass injected and removed so far by a backend.
@@ -503,6 +517,7 @@ fn drive(
         kinetic_final: first.kinetic,
         energy_growth: None,
         lowest_above_base: first.lowest,
+        lowest_where: lowest_where(&first, solver.time()),
         mass_error: 0.0,
         wall_seconds: 0.0,
         stopped: None,
@@ -533,7 +548,10 @@ fn drive(
             }
             r.kinetic_max = r.kinetic_max.max(s.kinetic);
             r.kinetic_final = s.kinetic;
-            r.lowest_above_base = r.lowest_above_base.min(s.lowest);
+            if s.lowest < r.lowest_above_base {
+                r.lowest_above_base = s.lowest;
+                r.lowest_where = lowest_where(&s, solver.time());
+            }
             energy_max = energy_max.max(s.energy);
         }
     }
@@ -568,7 +586,10 @@ fn drive(
         }
     }
     if sc.case.base_layers > 0 && !(r.lowest_above_base >= 0.0) {
-        r.failures.push(format!("a fluid particle went below the top of the base ({:.3} dx)", r.lowest_above_base));
+        r.failures.push(format!(
+            "a fluid particle went below the top of the base ({:.3} dx: {})",
+            r.lowest_above_base, r.lowest_where
+        ));
     }
     let mass_tolerance = mass_tolerance(backend, solver.events(), n0);
     if !(r.mass_error <= mass_tolerance) {
@@ -612,6 +633,7 @@ fn run_unstable(
         kinetic_final: 0.0,
         energy_growth: None,
         lowest_above_base: f64::NAN,
+        lowest_where: String::new(),
         mass_error: 0.0,
         wall_seconds: wall.elapsed().as_secs_f64(),
         stopped: None,
@@ -650,6 +672,7 @@ fn run_unstable(
                 r.max_density_deviation = s.max_deviation;
                 r.kinetic_final = s.kinetic;
                 r.lowest_above_base = s.lowest;
+                r.lowest_where = lowest_where(&s, r.time);
                 if !s.finite || s.max_deviation > crate::cpu::solver::MAX_DENSITY_DEVIATION {
                     r.failures.push(format!("the kept snapshot is itself bad (deviation {:.3})", s.max_deviation));
                 }

@@ -4,6 +4,7 @@
 
 use crate::analyse::theory::{self, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE, PLANAR_JET_SPREADING};
 use crate::analyse::{AnalyseOptions, Summary, analyse};
+use crate::output::significant;
 use crate::output::snapshot::read_snapshot;
 use crate::output::xdmf::scan_series;
 use crate::run::{RunOptions, run};
@@ -89,7 +90,7 @@ impl Report {
                 "| {} | {} | {} | {} | {} | {} |",
                 c.scene,
                 c.quantity,
-                significant(c.measured),
+                significant(c.measured, 4),
                 c.reference,
                 c.tolerance,
                 result
@@ -97,15 +98,6 @@ impl Report {
         }
         t
     }
-}
-
-/// Four significant digits.
-fn significant(v: f64) -> String {
-    if !v.is_finite() {
-        return "n/a".into();
-    }
-    let digits = if v == 0.0 { 0 } else { (3 - v.abs().log10().floor() as i32).max(0) as usize };
-    format!("{v:.digits$}")
 }
 
 /// Runs (or reuses) and analyses every scene, and checks the results.
@@ -187,6 +179,10 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
         outcome,
     };
     let pct = |t: f64| format!("±{:.0} %", 100.0 * t);
+    // The alpha of the Gaussian definition's fluxes: the core without the co-flow of the box's
+    // circulation (docs/validation.md), reported beside the integral one.
+    let gaussian_alpha =
+        || check("alpha (Gaussian core, co-flow left out)", s.alpha_gauss, "-".into(), "-".into(), Outcome::Info);
     let (eq, em, ew) = theory::exponents(s.dimension, s.kind != crate::analyse::FlowKind::Jet);
     let mut c = Vec::new();
     match s.kind {
@@ -240,6 +236,7 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 "-".into(),
                 Outcome::Info,
             ));
+            c.push(gaussian_alpha());
         }
         crate::analyse::FlowKind::Plume => {
             c.push(check(
@@ -266,6 +263,7 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 pct(LINE_PLUME_ALPHA_TOLERANCE),
                 within(s.alpha, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE),
             ));
+            c.push(gaussian_alpha());
             c.push(check("spreading rate d b_1/2/dz", s.spreading_half, "-".into(), "-".into(), Outcome::Info));
         }
         crate::analyse::FlowKind::StratifiedPlume => {
@@ -342,7 +340,7 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
         c.push(check(
             "front reaches the fit range's top at t",
             s.front_arrival,
-            format!("before the window, t = {}", significant(s.window.0)),
+            format!("before the window, t = {}", significant(s.window.0, 4)),
             "-".into(),
             Outcome::Info,
         ));

@@ -145,6 +145,7 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
     assert!(rel(s.fit_range.0, 0.25) < 1e-12 && rel(s.fit_range.1, 1.2) < 1e-12);
     assert!(s.fit_points >= 30, "{} bands in the fit range", s.fit_points);
     assert!(rel(s.alpha, alpha) < 0.01, "alpha {}", s.alpha);
+    assert!(rel(s.alpha_gauss, alpha) < 0.02, "Gaussian alpha {}", s.alpha_gauss);
     assert!(rel(s.m_mean, m0) < 0.005, "M {}", s.m_mean);
     assert!(s.m_deviation < 0.005, "M varies by {}", s.m_deviation);
     assert!((s.exponent_q - 0.5).abs() < 0.01, "Q ~ z^{}", s.exponent_q);
@@ -169,6 +170,9 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
         assert!(rel(r[iw], w_c(z)) < 0.005, "w_c({z}) = {} against {}", r[iw], w_c(z));
         let bh = b_g(z) * std::f64::consts::LN_2.sqrt();
         assert!(rel(r[ib], bh) < 0.01, "b_1/2({z}) = {} against {bh}", r[ib]);
+        // The Gaussian definition: b_1/2 within 1 %, so Q_g within 1.5 %.
+        let iqg = column(&head, "Q_gauss");
+        assert!(rel(r[iqg], q(z)) < 0.015, "Q_gauss({z}) = {} against {}", r[iqg], q(z));
     }
     for f in ["summary.csv", "timeseries.csv", "analysis.h5", "profile_Q.png", "profile_M.png", "profile_b.png"] {
         assert!(out.join(f).is_file(), "no {f}");
@@ -177,10 +181,11 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
-    // MTT line plume (REFERENCE.md): Q = (2 alpha)^(2/3) F^(1/3) z, M = (2 alpha)^(1/3) F^(2/3) z, F
-    // constant; Gaussian w and b of the same width b_g: F = (pi/2)^(1/2) w_c g_c b_g.
+/// The MTT line plume (REFERENCE.md) with Gaussian profiles, alpha 0.11 and F0 = 0.0125: Q = (2 alpha)^(2/3)
+/// F^(1/3) z, M = (2 alpha)^(1/3) F^(2/3) z, F constant; w and b of the same width b_g: F = (pi/2)^(1/2)
+/// w_c g_c b_g. Around it, out to r = 0.35, a uniform upward co-flow `coflow` (a box's circulation),
+/// and a weak return flow beyond. Returns its analysis.
+fn analyse_line_plume(name: &str, coflow: f64) -> Summary {
     let dx = 0.005;
     let scene = case_text("plume_2d_quick.toml", &old_box(dx, 1.5));
     let (alpha, f0, xc): (f64, f64, f64) = (0.11, 0.0125, 0.5);
@@ -192,18 +197,28 @@ fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
     let g_c = |z: f64| f0 / ((0.5 * pi).sqrt() * w_c(z) * b_g(z));
     let plume = |x: f64, z: f64| {
         let r = (x - xc).abs();
+        let e = (-(r / b_g(z)).powi(2)).exp();
         if r < 3.0 * b_g(z) {
-            let e = (-(r / b_g(z)).powi(2)).exp();
-            (w_c(z) * e, g_c(z) * e, e)
+            (w_c(z) * e + coflow, g_c(z) * e, e)
+        } else if r < 0.35 && coflow > 0.0 {
+            (w_c(z) * e + coflow, 0.0, 0.0)
         } else {
             (-0.005, 0.0, 0.0)
         }
     };
-    let dir = test_dir("plume2d");
+    let dir = test_dir(name);
     let lattice = lattice_2d(1.0, 1.5, dx, plume);
     write(&dir, 10, 1.0, &scene, dx, &lattice);
     let opts = AnalyseOptions { plots: false, ..Default::default() };
     let s = analyse(&dir, &opts).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    s
+}
+
+#[test]
+fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
+    let (alpha, f0) = (0.11, 0.0125);
+    let s = analyse_line_plume("plume2d", 0.0);
     assert_eq!(s.kind, FlowKind::Plume);
     assert!(rel(s.f0, f0) < 1e-12, "the scene's F0 = A w0 b0 = 0.05 x 0.25 x 1");
     assert!(rel(s.f_mean, f0) < 0.005, "F {}", s.f_mean);
@@ -212,8 +227,26 @@ fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
     assert!((s.exponent_q - 1.0).abs() < 0.01, "Q ~ z^{}", s.exponent_q);
     assert!(s.exponent_wc.abs() < 0.02, "w_c ~ z^{}", s.exponent_wc);
     assert!(rel(s.alpha, alpha) < 0.01, "alpha {}", s.alpha);
+    // The Gaussian definition's fluxes come from w_c and the interpolated half-width (1 % above).
+    assert!(rel(s.alpha_gauss, alpha) < 0.02, "Gaussian alpha {}", s.alpha_gauss);
     assert!(rel(s.spreading_top_hat, 2.0 * alpha) < 0.01, "db/dz {}", s.spreading_top_hat);
-    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_co_flow_inflates_the_integral_alpha_but_not_the_gaussian_one() {
+    // A co-flow of 0.02, 3.7 % of the plume's w_c = 0.543, adds 0.014 to every integral Q. The Gaussian fit sees w_c 3.7 % and b_1/2 2.7 % higher (the half-velocity point
+    // moves out), which scales Q_g and M_g by constant factors: alpha_g = alpha (1.065)^2/1.104 = 1.027
+    // alpha (worked out for this profile); 4 % allows the interpolation's 1 %.
+    let alpha = 0.11;
+    let s = analyse_line_plume("plume2d_coflow", 0.02);
+    assert!(rel(s.alpha_gauss, alpha) < 0.04, "Gaussian alpha {}", s.alpha_gauss);
+    // The integral takes the co-flow in (Q gains 0.02 x 0.7 at every height): several times further off.
+    assert!(
+        rel(s.alpha, alpha) > 3.0 * rel(s.alpha_gauss, alpha),
+        "integral alpha {}, Gaussian {}",
+        s.alpha,
+        s.alpha_gauss
+    );
 }
 
 #[test]

@@ -7,6 +7,8 @@ use super::Profiles;
 pub(crate) struct Fit {
     pub points: usize,
     pub alpha: f64,
+    /// The same fit to the Gaussian definition's fluxes (Profiles::q_gauss, m_gauss).
+    pub alpha_gauss: f64,
     pub spreading_top_hat: f64,
     pub spreading_half: f64,
     pub virtual_origin: f64,
@@ -39,11 +41,16 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
     let (zw, wc) = pick(&p.w_c);
     let (zf, f) = pick(&p.f);
     let (_, c) = pick(&p.c);
+    // The Gaussian fluxes exist where the half-width does.
+    let gauss: Vec<usize> = idx.iter().copied().filter(|&j| p.q_gauss[j] > 0.0 && p.m_gauss[j] > 0.0).collect();
+    let at = |v: &[f64]| -> Vec<f64> { gauss.iter().map(|&j| v[j]).collect() };
+    let (zg, qg, mg) = (at(&p.z), at(&p.q_gauss), at(&p.m_gauss));
     let top_hat_line = linear(&zb, &b);
     let ratio = |v: &[f64]| if v.len() >= 2 { v[v.len() - 1] / v[0] } else { f64::NAN };
     Fit {
         points: z.len(),
         alpha: entrainment(&z, &q, &m, dimension),
+        alpha_gauss: entrainment(&zg, &qg, &mg, dimension),
         spreading_top_hat: top_hat_line.map_or(f64::NAN, |(_, s)| s),
         spreading_half: linear(&zh, &bh).map_or(f64::NAN, |(_, s)| s),
         virtual_origin: top_hat_line.map_or(f64::NAN, |(a, s)| -a / s),

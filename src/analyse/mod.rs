@@ -125,6 +125,8 @@ pub struct Summary {
     pub fit_points: usize,
     /// Top-hat entrainment coefficient: round dQ/dz = 2 alpha M^(1/2), planar dQ/dz = 2 alpha M/Q.
     pub alpha: f64,
+    /// The same from the Gaussian definition's fluxes (the core, without a co-flow around it).
+    pub alpha_gauss: f64,
     /// d b/dz of the top-hat width (round b = Q/M^(1/2), planar b = Q^2/M).
     pub spreading_top_hat: f64,
     /// d b_1/2/dz of the velocity half-width.
@@ -196,6 +198,7 @@ impl Summary {
             row("fit_z1", self.fit_range.1, length, "top of the fit range"),
             row("fit_points", self.fit_points as f64, "", "height bands in the fit range"),
             row("alpha", self.alpha, "", "top-hat entrainment coefficient fitted over the range"),
+            row("alpha_gauss", self.alpha_gauss, "", "the same from the Gaussian profile's fluxes (core only)"),
             row("db_dz", self.spreading_top_hat, "", "spreading rate of the top-hat width"),
             row("db_half_dz", self.spreading_half, "", "spreading rate of the velocity half-width"),
             row("virtual_origin", self.virtual_origin, length, "height where the fitted top-hat width is 0"),
@@ -407,6 +410,7 @@ fn summarise(
         fit_range,
         fit_points: fit.points,
         alpha: fit.alpha,
+        alpha_gauss: fit.alpha_gauss,
         spreading_top_hat: fit.spreading_top_hat,
         spreading_half: fit.spreading_half,
         virtual_origin: fit.virtual_origin,

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 16] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 19] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -25,6 +25,9 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 16] {
         ("b_top_hat", &p.b_top_hat),
         ("w_top_hat", &p.w_top_hat),
         ("edge", &p.edge),
+        ("b_gauss", &p.b_gauss),
+        ("Q_gauss", &p.q_gauss),
+        ("M_gauss", &p.m_gauss),
         ("b_c", &p.b_c),
         ("c_c", &p.c_c),
         ("Q_net", &p.q_net),

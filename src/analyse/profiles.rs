@@ -192,6 +192,13 @@ pub struct Profiles {
     pub w_top_hat: Vec<f64>,
     /// Outer edge of the integration (where the mean w first drops to zero).
     pub edge: Vec<f64>,
+    /// Gaussian definition: the profile w_c exp(-(r/b_g)^2) with the measured w_c and half-width,
+    /// b_g = b_1/2/(ln 2)^(1/2), and its fluxes (planar full width: Q_g = pi^(1/2) w_c b_g, M_g =
+    /// (pi/2)^(1/2) w_c^2 b_g; round, no pi: Q_g = w_c b_g^2, M_g = w_c^2 b_g^2/2). They see the jet's
+    /// core only, not a slow co-flow around it (a box's circulation), which the integrals include.
+    pub b_gauss: Vec<f64>,
+    pub q_gauss: Vec<f64>,
+    pub m_gauss: Vec<f64>,
     /// Centreline buoyancy and tracer.
     pub b_c: Vec<f64>,
     pub c_c: Vec<f64>,
@@ -299,6 +306,15 @@ impl Bins {
             p.b_top_hat.push(b_top_hat);
             p.w_top_hat.push(m / q);
             p.edge.push(if w_c > 0.0 { edge as f64 * self.dr } else { f64::NAN });
+            let b_g = b_half / std::f64::consts::LN_2.sqrt();
+            let (q_g, m_g) = if self.dimension == 2 {
+                (std::f64::consts::PI.sqrt() * w_c * b_g, std::f64::consts::FRAC_PI_2.sqrt() * w_c * w_c * b_g)
+            } else {
+                (w_c * b_g * b_g, 0.5 * w_c * w_c * b_g * b_g)
+            };
+            p.b_gauss.push(b_g);
+            p.q_gauss.push(q_g);
+            p.m_gauss.push(m_g);
             p.b_c.push(mean(0, 4));
             p.c_c.push(mean(0, 5));
             let total = |q: usize| row.iter().map(|s| s[q]).sum::<f64>() * per_area;

@@ -4,6 +4,15 @@
 pub mod snapshot;
 pub mod xdmf;
 
+/// `v` to `digits` significant digits (no exponent), for tables a reader compares by eye.
+pub fn significant(v: f64, digits: i32) -> String {
+    if !v.is_finite() {
+        return "n/a".into();
+    }
+    let decimals = if v == 0.0 { 0 } else { (digits - 1 - v.abs().log10().floor() as i32).max(0) as usize };
+    format!("{v:.decimals$}")
+}
+
 /// A named per-particle field of `components` values per particle, stored row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Field {
