@@ -33,6 +33,23 @@ fn assert_close(name: &str, d: &Differences) {
     }
 }
 
+/// CPU and GPU solvers from the same particles, advanced `steps` steps with the CPU's time step.
+fn run_both<'g>(
+    g: &'g GpuContext,
+    case: &Case,
+    particles: plumesph::cpu::Particles<f32, 2>,
+    steps: usize,
+) -> (Solver<f32, 2>, GpuSolver<'g, 2>) {
+    let mut cpu = Solver::<f32, 2>::new(case, particles).unwrap();
+    let mut gpu = GpuSolver::<2>::from_cpu(g, &cpu).unwrap();
+    for _ in 0..steps {
+        let dt = cpu.dt;
+        cpu.advance(dt).unwrap();
+        gpu.advance(dt).unwrap().unwrap();
+    }
+    (cpu, gpu)
+}
+
 #[test]
 fn jet_and_stratified_plume_match_cpu_f32() {
     let Some(g) = gpu() else { return };
@@ -68,14 +85,8 @@ fn removal_at_the_open_top_matches_cpu_f32() {
             lifted += 1;
         }
     }
-    let mut cpu = Solver::<f32, 2>::new(&case, particles).unwrap();
-    let mut gpu = GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
     let steps = 100;
-    for _ in 0..steps {
-        let dt = cpu.dt;
-        cpu.advance(dt).unwrap();
-        gpu.advance(dt).unwrap().unwrap();
-    }
+    let (cpu, gpu) = run_both(&g, &case, particles, steps);
     assert_eq!(cpu.removed, lifted, "the CPU removed the lifted rows");
     assert_eq!(gpu.len(), cpu.len());
     assert_close("jet with lifted rows", &differences::<2>(&case, &gpu.snapshot().unwrap(), &cpu.snapshot(), steps));
@@ -146,14 +157,8 @@ fn sponge_and_height_dependent_eddy_viscosity_match_cpu_f32() {
             particles.scalars[i * ns + b] = 0.3;
         }
     }
-    let mut cpu = Solver::<f32, 2>::new(&case, particles).unwrap();
-    let mut gpu = GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
     let steps = 100;
-    for _ in 0..steps {
-        let dt = cpu.dt;
-        cpu.advance(dt).unwrap();
-        gpu.advance(dt).unwrap().unwrap();
-    }
+    let (cpu, gpu) = run_both(&g, &case, particles, steps);
     let snap = gpu.snapshot().unwrap();
     assert_close("plume with a sponge and nu_T(z)", &differences::<2>(&case, &snap, &cpu.snapshot(), steps));
     // The sponge acted on the GPU: in its top half the fluid rises slower than below the layer (without
