@@ -99,6 +99,36 @@ fn fluid_through_the_base_stops_the_run_on_both_backends() {
     let cpu = plumesph::cpu::Solver::<f32, 2>::new(&case, p).unwrap();
     let mut gpu = plumesph::gpu::solver::GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
     let b = gpu.advance(2e-4).unwrap().expect_err("the GPU guard must stop it");
-    assert_eq!(b.quantity, "position", "{b}");
+    assert_eq!((b.quantity, b.particle_id), ("position", id), "{b}");
     assert!(b.detail.contains("outside the domain"), "{b}");
+}
+
+#[test]
+fn the_gpu_density_guard_names_the_most_compressed_particle() {
+    // The reduction finds only the largest deviation; the id comes from one read-back at the stop. The
+    // state the GPU stopped in must hold that particle as its most compressed (or expanded) fluid one.
+    let Ok(g) = plumesph::gpu::GpuContext::new(None) else {
+        eprintln!("GPU TEST DID NOT RUN: no adapter");
+        return;
+    };
+    let case = too_low_sound_speed();
+    let cpu = plumesph::cpu::Solver::<f32, 2>::new(&case, plumesph::init::initial_particles(&case)).unwrap();
+    let mut gpu = plumesph::gpu::solver::GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
+    let mut steps = 0;
+    let b = loop {
+        let dt = gpu.dt;
+        if let Err(b) = gpu.advance(dt).unwrap() {
+            break b;
+        }
+        steps += 1;
+        assert!(steps < 100_000, "the guard never stopped the collapse");
+    };
+    assert_eq!(b.quantity, "density", "{b}");
+    let snap = gpu.snapshot().unwrap();
+    let rho = &snap.field("density").unwrap().data;
+    let worst = (0..snap.len())
+        .filter(|&i| snap.kind[i] == plumesph::cpu::FLUID)
+        .max_by(|&i, &j| (rho[i] / case.rho0 - 1.0).abs().total_cmp(&(rho[j] / case.rho0 - 1.0).abs()))
+        .unwrap();
+    assert_eq!(b.particle_id, snap.id[worst], "{b}");
 }

@@ -17,7 +17,7 @@ use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
 use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION};
-use crate::cpu::{FREE_SLOT, INFLOW, Scalars, Solver};
+use crate::cpu::{FLUID, FREE_SLOT, INFLOW, Scalars, Solver};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use anyhow::{Result, ensure};
@@ -391,7 +391,40 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         self.time += dt;
         self.step += 1;
         let c = self.control.read(ctx)?;
-        Ok(self.apply_control(c))
+        match self.apply_control(c) {
+            Err(mut b) => {
+                self.name_the_particle(&mut b)?;
+                Ok(Err(b))
+            }
+            ok => Ok(ok),
+        }
+    }
+
+    /// On a stop only: the step's reduction names a slot index (position, non-finite value) or no
+    /// particle (density); one read-back of the id, kind and velocity buffers turns that into the
+    /// particle's id, as the CPU's guard names it. No step pays for it.
+    fn name_the_particle(&self, b: &mut BlowUp) -> Result<()> {
+        let slots = self.slots as u64;
+        let u32s = |buffer: &wgpu::Buffer| -> Result<Vec<u32>> {
+            Ok(bytemuck::cast_slice(&self.ctx.read_back(buffer, slots * 4)?).to_vec())
+        };
+        let ids = u32s(&self.id)?;
+        let slot = match b.quantity {
+            "position" | "a value" => Some(b.particle_id as usize),
+            "density" => {
+                let kind = u32s(&self.kind)?;
+                let vel: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.vel, slots * 16)?).to_vec();
+                let deviation = |i: usize| (vel[i][3] as f64 / self.case.rho0 - 1.0).abs();
+                (0..kind.len().min(vel.len()))
+                    .filter(|&i| kind[i] == FLUID as u32)
+                    .max_by(|&i, &j| deviation(i).total_cmp(&deviation(j)))
+            }
+            _ => None,
+        };
+        if let Some(id) = slot.and_then(|i| ids.get(i)) {
+            b.particle_id = *id as u64;
+        }
+        Ok(())
     }
 
     fn apply_control(&mut self, c: ControlResult) -> Result<(), BlowUp> {
@@ -413,16 +446,12 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 quantity: "position",
                 particle_id: i as u64,
                 detail: format!(
-                    "outside the domain and its base (index in GPU order; the guard box is {lo:?} to {hi:?}): it went through the base or a closed side; lower the time step (cfl) or raise the sound speed"
+                    "outside the domain and its base (the guard box is {lo:?} to {hi:?}): it went through the base or a closed side; lower the time step (cfl) or raise the sound speed"
                 ),
             });
         }
         if let Some(i) = c.non_finite {
-            return Err(BlowUp {
-                quantity: "a value",
-                particle_id: i as u64,
-                detail: "that is not finite (index in GPU order)".into(),
-            });
+            return Err(BlowUp { quantity: "a value", particle_id: i as u64, detail: "that is not finite".into() });
         }
         if c.max_density_deviation as f64 > MAX_DENSITY_DEVIATION {
             return Err(BlowUp {
