@@ -823,17 +823,22 @@ fn plot(path: &Path, sweep: &Sweep, outcomes: &[Outcome], points: &[(f64, f64)],
         .configure_mesh()
         .x_desc("wall time [s]")
         .y_desc("error")
+        // Log-axis ticks are sums of floats (0.30000000000000004): print them as a reader would.
+        .x_label_formatter(&|v| crate::output::significant(*v, 3))
+        .y_label_formatter(&|v| crate::output::significant(*v, 3))
         .label_style((font, 15))
         .axis_desc_style((font, 17))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| err(&e))?;
     let colours = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
-    let backends: Vec<&str> = {
-        let mut b: Vec<&str> = outcomes.iter().map(|o| o.backend.as_str()).collect();
-        b.dedup();
-        b
-    };
+    // Each backend once, in order of first appearance (variants interleave them).
+    let mut backends: Vec<&str> = Vec::new();
+    for o in outcomes {
+        if !backends.contains(&o.backend.as_str()) {
+            backends.push(&o.backend);
+        }
+    }
     for (bi, b) in backends.iter().enumerate() {
         let colour = colours[bi % colours.len()];
         let pts: Vec<(f64, f64)> = outcomes
