@@ -7,6 +7,7 @@
 // and the CPU twin's ids agree whatever order the particles are stored in.
 //#include common/dispatch.wgsl
 //#include common/particle.wgsl
+//#include common/ambient.wgsl
 
 // Whether the particles carry scalars (buoyancy, tracer); without, `scal` is a placeholder.
 override SCALARS: bool = false;
@@ -20,8 +21,7 @@ struct InjectParams {
     counts: vec4<u32>,
     // x: height of the open top, y: 1 / the unit of the mass tallies
     top: vec4<f32>,
-    // The ambient's density at rest, rho0 (1 + k (surface - z))^e, which the buffer carries (CPU twin:
-    // init::AmbientDensity): x: k, y: surface, z: e, w: 1 where no power is needed (e = 1 or k = 0)
+    // The ambient's density at rest (common/ambient.wgsl), which the buffer carries with the base's excess
     ambient: vec4<f32>,
 }
 
@@ -38,6 +38,9 @@ const NEEDED: u32 = 4u;
 // mass each (f32 has no atomic add).
 const INJECTED_MASS: u32 = 5u;
 const REMOVED_MASS: u32 = 7u;
+// The base's excess density over the ambient's at rest (f32 bits), which the buffer adds: written by
+// stage `control` at the end of each step (CPU twin: cpu::inject::base_excess), read by the next step.
+const BASE_EXCESS: u32 = 9u;
 
 @group(0) @binding(0) var<uniform> params: InjectParams;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
@@ -52,12 +55,9 @@ const REMOVED_MASS: u32 = 7u;
 @group(0) @binding(8) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> scal: array<vec4<f32>>;
 
-fn ambient_density(z: f32) -> f32 {
-    let x = params.ambient.x * (params.ambient.y - z);
-    if (params.ambient.w != 0.0) {
-        return params.inflow.w * (1.0 + x);
-    }
-    return params.inflow.w * pow(max(1.0 + x, 0.0), params.ambient.z);
+// The buffer's density at height z: the ambient's at rest plus the base's excess.
+fn buffer_density(z: f32) -> f32 {
+    return ambient_density(z, params.inflow.w, params.ambient) + bitcast<f32>(atomicLoad(&counters[BASE_EXCESS]));
 }
 
 fn tally_mass(at: u32, m: f32) {
@@ -82,8 +82,8 @@ fn mark(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let c = crossed(i);
     flags[id[i] - params.counts.y] = select(0u, 1u, c);
     if (!c) {
-        // The buffer is a pipe at the ambient's pressure: its density is the ambient's at its height.
-        let rho = ambient_density(pos[i][params.counts.w]);
+        // The buffer is a pipe at the pressure of the base around it.
+        let rho = buffer_density(pos[i][params.counts.w]);
         vel[i].w = rho;
         pred[i].w = rho;
     }
@@ -95,7 +95,7 @@ fn spawn(i: u32, slot: u32) {
     var x = pos[i];
     x[v] = x[v] - params.inflow.y;
     pos[slot] = x;
-    var u = vec4<f32>(0.0, 0.0, 0.0, ambient_density(x[v]));
+    var u = vec4<f32>(0.0, 0.0, 0.0, buffer_density(x[v]));
     u[v] = params.inflow.z;
     vel[slot] = u;
     pred[slot] = u;

@@ -149,20 +149,23 @@ fn no_fluid_passes_below_the_base() {
 }
 
 /// Densities of the fixed base and the inflow buffer after `steps` steps of `dt`: the largest
-/// |rho/rho_ambient - 1| of each (the ambient's hydrostatic density at the particle's height).
+/// |rho/rho_ambient - 1| of the base (the ambient's hydrostatic density at the particle's height), and
+/// of the buffer against the ambient's raised by the base's excess that the last step used.
 fn base_and_buffer_deviation<const D: usize>(case: &Case, dt: f64, steps: usize) -> (f64, f64) {
     let mut s: Solver<f64, D> = solver(case);
+    let mut excess = 0.0;
     for _ in 0..steps {
+        excess = s.base_excess().unwrap();
         s.advance(dt).unwrap();
     }
     let ambient = plumesph::init::AmbientDensity::new(case);
     let (mut fixed, mut inflow) = (0.0f64, 0.0f64);
     for i in 0..s.len() {
-        let dev = (s.state.rho[i] / ambient.at(s.state.pos[i][D - 1]) - 1.0).abs();
+        let rho_a = ambient.at(s.state.pos[i][D - 1]);
         match s.state.kind[i] {
             FLUID => {}
-            INFLOW => inflow = inflow.max(dev),
-            _ => fixed = fixed.max(dev),
+            INFLOW => inflow = inflow.max(((s.state.rho[i] - excess) / rho_a - 1.0).abs()),
+            _ => fixed = fixed.max((s.state.rho[i] / rho_a - 1.0).abs()),
         }
     }
     (fixed, inflow)
@@ -173,10 +176,14 @@ fn base_beside_the_inflow_buffer_keeps_its_density() {
     // Counting the buffer's motion past the base in the base's continuity sum, where the base's floor
     // cuts the kernel, made the base beside the buffer's bottom expand at a constant rate: the 2-D quick
     // jet's base reached rho = -2.9 by t = 0.5 and the 3-D quick jet stopped at t = 0.35 (docs/validation.md).
-    // Now the base responds to the fluid only by a few per cent and the buffer carries the ambient's density.
+    // Now the base responds to the fluid only by a few per cent and the buffer carries the ambient's density,
+    // raised by the base's mean excess.
     let (fixed, inflow) = base_and_buffer_deviation::<2>(&jet(3e-4, &[]), 3e-4, 1500);
     assert!(fixed < 0.05, "2-D: a base particle's density is {:.1} % from the ambient's", 100.0 * fixed);
-    assert!(inflow < 1e-12, "2-D: an inflow particle's density is {inflow:e} from the ambient's");
+    assert!(
+        inflow < 1e-12,
+        "2-D: an inflow particle's density is {inflow:e} from the ambient's plus the base's excess"
+    );
     // A small 3-D jet with the quick scene's 3-layer base (2h deep), to t = 0.3.
     let case = variant(
         "jet_3d_quick.toml",
@@ -188,7 +195,10 @@ fn base_beside_the_inflow_buffer_keeps_its_density() {
     );
     let (fixed, inflow) = base_and_buffer_deviation::<3>(&case, 5e-4, 600);
     assert!(fixed < 0.05, "3-D: a base particle's density is {:.1} % from the ambient's", 100.0 * fixed);
-    assert!(inflow < 1e-12, "3-D: an inflow particle's density is {inflow:e} from the ambient's");
+    assert!(
+        inflow < 1e-12,
+        "3-D: an inflow particle's density is {inflow:e} from the ambient's plus the base's excess"
+    );
 }
 
 #[test]
@@ -356,4 +366,36 @@ fn sponge_relaxes_velocity_and_buoyancy_in_its_layer_only() {
     assert!(inside > 1000, "{inside} particles in the layer");
     // The time step resolves the relaxation.
     assert!(damped.stable_dt(0.0, 0.0, damped.rho0).0 <= 0.5 / rate);
+}
+
+/// The inflow buffer stands at the pressure of the base around it: a base loaded above the ambient at
+/// rest (its densities raised by 0.01 rho0, as a lifted stratified ambient loads it) raises the buffer's
+/// density by the top layer's mean excess, measured at the end of a step and used by the next one.
+#[test]
+fn the_inflow_buffer_follows_the_base_s_pressure() {
+    let dt = 2.5e-4;
+    let case = jet(dt, &[]);
+    let ambient = plumesph::init::AmbientDensity::new(&case);
+    let mut s: Solver<f64, 2> = solver(&case);
+    let raise = 0.01 * case.rho0;
+    for i in 0..s.len() {
+        if s.state.kind[i] == plumesph::cpu::FIXED {
+            s.state.rho[i] += raise;
+        }
+    }
+    s.advance(dt).unwrap();
+    let excess = s.base_excess().unwrap();
+    // One step's continuity moves the base's density by |drho/dt| dt, far below the raise.
+    assert!((excess - raise).abs() < 0.05 * raise, "excess {excess} after raising the base by {raise}");
+    s.advance(dt).unwrap();
+    let mut checked = 0;
+    for i in 0..s.len() {
+        if s.state.kind[i] == INFLOW {
+            let z = s.state.pos[i][1];
+            let got = s.state.rho[i] - ambient.at(z);
+            assert!((got - excess).abs() < 1e-12, "inflow particle at z = {z}: {got} over the ambient, not {excess}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 0);
 }

@@ -438,6 +438,15 @@ fn control_reduction_matches_cpu() {
         .collect();
     let acc: Vec<[f32; 4]> = (0..n).map(|_| vec(&mut rng, 50.0, 0.0)).collect();
     let kind: Vec<u32> = (0..n).map(|i| (i % 7 == 0) as u32).collect();
+    // The base's top layer: fixed particles from z = 0.3 up, 0.5 +- 0.25 denser than a linear ambient.
+    let base = plumesph::gpu::control::BaseLayer { bottom: 0.3, vertical: 2, ambient: [0.1, 0.5, 1.0] };
+    let ambient = |z: f64| rho0 as f64 * (1.0 + 0.1 * (0.5 - z));
+    let in_layer = |i: usize, pos: &[[f32; 4]]| kind[i] == 1 && pos[i][2] >= 0.3;
+    for i in 0..n {
+        if in_layer(i, &pos) {
+            vel[i][3] = (ambient(pos[i][2] as f64) + 0.5 + 0.5 * (rng.unit() as f64 - 0.5)) as f32;
+        }
+    }
     let run = |vel: &[[f32; 4]]| {
         let buffer = |label: &str, data: &[u8]| {
             let b = g.storage_buffer(label, data.len() as u64);
@@ -458,6 +467,7 @@ fn control_reduction_matches_cpu() {
             n as u32,
             rho0,
             &guard,
+            Some(&base),
             &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k, counters: &counters },
         )
         .unwrap();
@@ -477,6 +487,12 @@ fn control_reduction_matches_cpu() {
     let dev = max(&mut (0..n).filter(fluid).map(|i| (vel[i][3] * (1.0 / rho0) - 1.0).abs()));
     assert!((got.max_density_deviation - dev).abs() <= 1e-7, "{} vs {dev}", got.max_density_deviation);
     assert_eq!(got.non_finite, None);
+    // The layer's mean excess, summed in f32 on the GPU: each term carries at most 2 ulp of rho0
+    // (1.2e-4: the density and the ambient's value), so the mean is within that of the f64 sum.
+    let layer: Vec<usize> = (0..n).filter(|&i| in_layer(i, &pos)).collect();
+    let want = layer.iter().map(|&i| vel[i][3] as f64 - ambient(pos[i][2] as f64)).sum::<f64>() / layer.len() as f64;
+    let excess = f32::from_bits(got.counters[plumesph::gpu::inject::BASE_EXCESS]) as f64;
+    assert!(layer.len() > 5000 && (excess - want).abs() <= 1.5e-4, "base excess {excess} vs {want}");
     vel[123_457][1] = f32::NAN;
     vel[200_000][3] = f32::INFINITY;
     assert_eq!(run(&vel).non_finite, Some(123_457), "the lowest non-finite particle");

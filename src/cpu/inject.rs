@@ -5,15 +5,21 @@
 //! the base becomes fluid (carrying the source's buoyancy and tracer 1), and a new inflow particle takes
 //! its place one buffer depth lower, so the lattice stays regular and each lattice column injects one
 //! particle every dx/w0: the rate is exact by construction, and fluid never appears in occupied space.
-//! The buffer is a pipe at the ambient's pressure: every step each inflow particle gets the density of
-//! the ambient at rest at its height (`init::AmbientDensity`), so the jet leaves the base at the
-//! ambient's pressure, and the rates pass gives inflow particles no density rate. (Before, new inflow
-//! particles started at rho0, a pressure deficit of rho0 g H below the hydrostatic base beside them,
-//! and continuity with the base compressed the buffer's edge columns: in the quick 2-D jet the buffer
-//! held p = -1.1 at its centre and +15 at its edges against the ambient's 0.75, with rho0 w0^2 = 1.)
+//! The buffer is a pipe at the pressure of the base around it: every step each inflow particle gets the
+//! density of the ambient at rest at its height (`init::AmbientDensity`) plus the base's excess, the
+//! mean of rho - rho_ambient(z) over the base's top layer of fixed particles ([`base_excess`]), and the
+//! rates pass gives inflow particles no density rate. (Before, new inflow particles started at rho0, a
+//! pressure deficit of rho0 g H below the hydrostatic base beside them, and continuity with the base
+//! compressed the buffer's edge columns: in the quick 2-D jet the buffer held p = -1.1 at its centre and
+//! +15 at its edges against the ambient's 0.75, with rho0 w0^2 = 1.) The excess matters where the load on
+//! the base grows: a source lifts a stratified ambient, so the fluid at a given height grows heavier
+//! than the initial profile, and a buffer held at that profile falls short of the pressure on the slot;
+//! in the long strong-stratification stress case (N W/w0 = 5) fluid was pushed 0.09 dx back into the
+//! buffer at t = 8 (docs/stability.md). The excess is measured at the end of each step, with the time
+//! step's reduction, and used by the next step's injection (the GPU twin reads it at the same point).
 //! Particles that cross the top of the domain (an open top) are removed.
 
-use super::particles::{FLUID, INFLOW, Particles};
+use super::particles::{FIXED, FLUID, INFLOW, Particles};
 use crate::real::{Real, Vector};
 use crate::scene::Case;
 
@@ -37,6 +43,10 @@ pub struct Inflow<T, const D: usize> {
     pub ambient: crate::init::AmbientDensity,
     /// Scalar record of injected fluid (buoyancy b0, tracer 1).
     pub scalars: Vec<T>,
+    /// The base's excess density over the ambient's at rest ([`base_excess`]), which the buffer adds.
+    pub excess: T,
+    /// The lowest height of the base's top layer, one particle spacing below its top.
+    pub layer_bottom: T,
 }
 
 impl<T: Real, const D: usize> Inflow<T, D> {
@@ -56,12 +66,34 @@ impl<T: Real, const D: usize> Inflow<T, D> {
             velocity: std::array::from_fn(|k| if k == v { T::from_f64(src.velocity) } else { T::ZERO }),
             ambient: crate::init::AmbientDensity::new(case),
             scalars: record,
+            excess: T::ZERO,
+            layer_bottom: T::from_f64(case.lo[v] - case.dx),
         })
+    }
+
+    /// The buffer's density at height z.
+    fn density(&self, z: T) -> T {
+        T::from_f64(self.ambient.at(z.to_f64())) + self.excess
     }
 }
 
+/// The mean of rho - rho_ambient(z) over the fixed particles of the base's top layer (0 if it has none),
+/// summed in f64 in storage order: the pressure the base stands at, above the ambient's at rest.
+pub fn base_excess<T: Real, const D: usize>(s: &Particles<T, D>, inflow: &Inflow<T, D>) -> T {
+    let v = D - 1;
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for i in 0..s.len() {
+        let z = s.pos[i][v];
+        if s.kind[i] == FIXED && z >= inflow.layer_bottom {
+            sum += s.rho[i].to_f64() - inflow.ambient.at(z.to_f64());
+            count += 1;
+        }
+    }
+    T::from_f64(if count > 0 { sum / count as f64 } else { 0.0 })
+}
+
 /// Converts the inflow particles above the base into fluid, refills the buffer below and gives every
-/// other inflow particle the ambient's density at its height; returns how many became fluid. An inflow
+/// other inflow particle the buffer's density at its height (`Inflow::density`); returns how many became fluid. An inflow
 /// particle keeps its id for the whole run (the replacement takes it), and the particle that becomes
 /// fluid gets a new id, from `next_id` on in the order of the inflow ids: the ids do not depend on the
 /// order the particles are stored in, so the GPU twin (shaders/inject.wgsl) gives every particle the
@@ -82,7 +114,7 @@ pub fn inject<T: Real, const D: usize>(
         if s.pos[i][v] >= inflow.top {
             crossing.push((s.id[i], i));
         } else {
-            let rho = T::from_f64(inflow.ambient.at(s.pos[i][v].to_f64()));
+            let rho = inflow.density(s.pos[i][v]);
             s.rho[i] = rho;
             pred.rho[i] = rho;
         }
@@ -94,7 +126,7 @@ pub fn inject<T: Real, const D: usize>(
         let mut x = s.pos[i];
         x[v] -= inflow.depth;
         let mass = s.mass[i];
-        let rho = T::from_f64(inflow.ambient.at(x[v].to_f64()));
+        let rho = inflow.density(x[v]);
         s.push_with_id(x, inflow.velocity, rho, mass, INFLOW, inflow_id);
         let first = s.scalars.len() - s.scalar_count;
         s.scalars[first..].copy_from_slice(&inflow.scalars);

@@ -5,7 +5,7 @@ use super::bin::bin;
 use super::buoyancy::{BuoyancyInput, buoyancy};
 use super::eos::{DiffusionReference, EquationOfState, diffusion_density, eos};
 use super::grid::Grid;
-use super::inject::{Inflow, Predicted, inject, remove};
+use super::inject::{Inflow, Predicted, base_excess, inject, remove};
 use super::integrate::{Wrap, drift, kick, predict};
 use super::particles::{FIXED, FLUID, Neighbour, Particles, Rates, Scalars};
 use super::rates::{EddyFactor, RatesInput, RatesParams, Terms, rates};
@@ -247,6 +247,11 @@ impl<T: Real, const D: usize> Solver<T, D> {
         }
     }
 
+    /// The base's excess density that the inflow buffer adds (`inject::base_excess`), in a scene with a source.
+    pub fn base_excess(&self) -> Option<T> {
+        self.inflow.as_ref().map(|i| i.excess)
+    }
+
     pub fn len(&self) -> usize {
         self.state.len()
     }
@@ -461,6 +466,9 @@ impl<T: Real, const D: usize> Solver<T, D> {
                     self.case.c0
                 ),
             });
+        }
+        if let Some(inflow) = &mut self.inflow {
+            inflow.excess = base_excess(&self.state, inflow);
         }
         let (dt, limit) = match self.case.fixed_dt {
             Some(dt) => (dt, DtLimit::Fixed),

@@ -27,6 +27,17 @@ struct ControlUniform {
     counts: UVec4,
     box_lo: Vec4,
     box_hi: Vec4,
+    layer: Vec4,
+    ambient: Vec4,
+}
+
+/// Where the base's excess density is measured (scenes with a source; `cpu::inject::base_excess`).
+pub struct BaseLayer {
+    /// The lowest height of the base's top layer.
+    pub bottom: f32,
+    pub vertical: u32,
+    /// The ambient's density law (`init::AmbientDensity::power_law`).
+    pub ambient: [f64; 3],
 }
 
 pub struct GpuControl {
@@ -51,12 +62,14 @@ pub struct ControlBuffers<'a> {
 }
 
 impl GpuControl {
-    /// `guard_box`: the box fluid must stay in (`Case::guard_box`).
+    /// `guard_box`: the box fluid must stay in (`Case::guard_box`); `base`: where the base's excess is
+    /// measured, for the inflow buffer (written into the counters).
     pub fn new(
         ctx: &GpuContext,
         n: u32,
         rho0: f32,
         guard_box: &(Vec<f64>, Vec<f64>),
+        base: Option<&BaseLayer>,
         b: &ControlBuffers<'_>,
     ) -> Result<GpuControl> {
         let (lo, hi) = guard_box;
@@ -66,12 +79,14 @@ impl GpuControl {
         let blocks = n.div_ceil(256).max(1);
         let uniform = ControlUniform {
             rho0: Vec4::new(1.0 / rho0, 0.0, 0.0, 0.0),
-            counts: UVec4::new(n, blocks, 0, 0),
+            counts: UVec4::new(n, blocks, base.map_or(0, |l| l.vertical), base.is_some() as u32),
             box_lo: corner(lo, -1e30),
             box_hi: corner(hi, 1e30),
+            layer: Vec4::new(base.map_or(0.0, |l| l.bottom), rho0, 0.0, 0.0),
+            ambient: base.map_or(Vec4::ZERO, |l| super::inject::ambient_law(l.ambient)),
         };
         let params = ctx.uniform("control params", &uniform);
-        let partial = ctx.storage_buffer("control partials", blocks as u64 * 16);
+        let partial = ctx.storage_buffer("control partials", blocks as u64 * 32);
         let bad = ctx.storage_buffer("control guard indices", 8);
         let result = ctx.storage_buffer("control result", 16);
         let partials = Dispatch::entry(
@@ -83,8 +98,15 @@ impl GpuControl {
             &[],
         )?
         .with_groups(groups);
-        let finish = Dispatch::entry(ctx, "control", "finish", &[(0, &params), (5, &partial), (7, &result)], 1, &[])?
-            .with_groups((1, 1));
+        let finish = Dispatch::entry(
+            ctx,
+            "control",
+            "finish",
+            &[(0, &params), (5, &partial), (7, &result), (8, b.counters)],
+            1,
+            &[],
+        )?
+        .with_groups((1, 1));
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("control read-back"),
             size: (24 + 4 * super::inject::COUNTERS as u64).next_multiple_of(8),

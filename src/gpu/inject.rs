@@ -27,7 +27,9 @@ pub const NEEDED: usize = 4;
 /// Mass injected and removed, each a 64-bit integer (low, high word) in units of [`mass_unit`].
 pub const INJECTED_MASS: usize = 5;
 pub const REMOVED_MASS: usize = 7;
-pub const COUNTERS: usize = 9;
+/// The base's excess density over the ambient's (f32 bits), which the buffer adds (`cpu::inject::base_excess`).
+pub const BASE_EXCESS: usize = 9;
+pub const COUNTERS: usize = 10;
 
 /// The unit of the GPU's mass tallies: 2^-20 of the largest initial particle mass, so that a
 /// particle's mass rounds to 2^-21 of itself and 2^44 particles' worth fit in 64 bits.
@@ -44,6 +46,11 @@ pub fn mass_tally(counters: &[u32], at: usize, unit: f64) -> f64 {
 pub fn mass_words(mass: f64, unit: f64) -> [u32; 2] {
     let q = (mass / unit).round() as u64;
     [q as u32, (q >> 32) as u32]
+}
+
+/// The ambient's law as common/ambient.wgsl takes it, from `init::AmbientDensity::power_law`.
+pub fn ambient_law([k, surface, e]: [f64; 3]) -> Vec4 {
+    Vec4::new(k as f32, surface as f32, e as f32, (e == 1.0 || k == 0.0) as u32 as f32)
 }
 
 /// The buffers the stages rewrite.
@@ -86,16 +93,13 @@ pub struct GpuRemove {
 
 fn uniform(slots: u32, vertical: u32, inflow: Option<&InflowSpec>, top: f32, unit: f64) -> InjectUniform {
     let (inflow, scalars, first, count, ambient) = match inflow {
-        Some(s) => {
-            let [k, surface, e] = s.ambient;
-            (
-                Vec4::new(s.base_top, s.depth, s.speed, s.rho0),
-                Vec4::new(s.scalars[0], s.scalars[1], 0.0, 0.0),
-                s.first_id,
-                s.particles,
-                Vec4::new(k as f32, surface as f32, e as f32, (e == 1.0 || k == 0.0) as u32 as f32),
-            )
-        }
+        Some(s) => (
+            Vec4::new(s.base_top, s.depth, s.speed, s.rho0),
+            Vec4::new(s.scalars[0], s.scalars[1], 0.0, 0.0),
+            s.first_id,
+            s.particles,
+            ambient_law(s.ambient),
+        ),
         None => (Vec4::ZERO, Vec4::ZERO, 0, 0, Vec4::ZERO),
     };
     InjectUniform {
@@ -126,7 +130,7 @@ impl GpuInject {
             ctx,
             "inject",
             "mark",
-            &[(0, &params), (1, b.pos), (2, b.vel), (3, b.pred), (4, b.kind), (5, b.id), (6, &flags)],
+            &[(0, &params), (1, b.pos), (2, b.vel), (3, b.pred), (4, b.kind), (5, b.id), (6, &flags), (8, b.counters)],
             slots,
             &[],
         )?;

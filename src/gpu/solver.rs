@@ -6,7 +6,7 @@
 
 use super::GpuContext;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
-use super::control::{ControlBuffers, ControlResult, GpuControl};
+use super::control::{BaseLayer, ControlBuffers, ControlResult, GpuControl};
 use super::inject::{self as counter, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
 use super::rates::{GpuRates, RatesBuffers};
@@ -180,6 +180,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         for (at, mass) in [(counter::INJECTED_MASS, cpu.injected_mass), (counter::REMOVED_MASS, cpu.removed_mass)] {
             counters[at..at + 2].copy_from_slice(&counter::mass_words(mass, mass_unit));
         }
+        if let Some(excess) = cpu.base_excess() {
+            counters[counter::BASE_EXCESS] = excess.to_bits();
+        }
         let counters_buffer = upload("counters", bytemuck::cast_slice(&counters));
         let step_u = StepUniform {
             dt: Vec4::ZERO,
@@ -305,11 +308,17 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
             None => None,
         };
+        let base = case.source.as_ref().map(|_| BaseLayer {
+            bottom: (case.lo[D - 1] - case.dx) as f32,
+            vertical,
+            ambient: crate::init::AmbientDensity::new(&case).power_law(),
+        });
         let control = GpuControl::new(
             ctx,
             slots,
             case.rho0 as f32,
             &case.guard_box(),
+            base.as_ref(),
             &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind, counters: &counters_buffer },
         )?;
         Ok(GpuSolver {
