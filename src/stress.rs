@@ -236,9 +236,10 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
             ("jet at Mach 0.3 (w0 = 3, c0 = 10), density diffusion delta = 0.1", c, pick(500, 10_000), 3.0)
         }
         "strong_buoyancy" => {
-            // b0 = 10: the plume velocity scale (F0/(2 alpha))^(1/3) is 0.86, Mach 0.14 against c0 = 6.
-            let c = variant(cases, "plume_2d_quick", &[("source.buoyancy", f(10.0))])?;
-            ("plume with source buoyancy b0 = 10 (4x shipped)", c, pick(600, 12_000), 0.86)
+            // A lazy source, w0 = 0.1, b0 = 10: the plume velocity scale (F0/(2 alpha))^(1/3) is 0.86,
+            // Mach 0.14 against c0 = 6 (14x the shipped pure source's g'0 = 0.7).
+            let c = variant(cases, "plume_2d_quick", &[("source.velocity", f(0.1)), ("source.buoyancy", f(10.0))])?;
+            ("lazy plume with source buoyancy b0 = 10 (w0 = 0.1)", c, pick(600, 12_000), 0.86)
         }
         "disordered" => {
             unforced = true;
@@ -253,7 +254,7 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
         "intrusion" => {
             // A dense release (b0 = -1) through the source: it falls back at once and spreads over the
             // base as a gravity current.
-            let c = variant(cases, "plume_2d_quick", &[("source.buoyancy", f(-1.0))])?;
+            let c = variant(cases, "plume_2d_quick", &[("source.velocity", f(0.1)), ("source.buoyancy", f(-1.0))])?;
             ("dense release (b0 = -1) spreading over the base", c, pick(600, 12_000), 0.4)
         }
         "near_inviscid" => {

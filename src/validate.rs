@@ -256,14 +256,17 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             ));
             c.push(check("exponent of Q", s.exponent_q, format!("{eq}"), "-".into(), Outcome::Info));
             c.push(check("exponent of w_c", s.exponent_wc, format!("{ew}"), "-".into(), Outcome::Info));
+            // Judged on the core's Gaussian fluxes: the literature's alpha is that of a plume in a quiescent
+            // ambient, while the integral fluxes of this periodic box also carry the co-flow of its
+            // circulation (the eddies under the sponge), which is not entrainment (docs/validation.md).
             c.push(check(
-                "alpha (top-hat)",
-                s.alpha,
+                "alpha (Gaussian core, top-hat convention)",
+                s.alpha_gauss,
                 format!("{LINE_PLUME_ALPHA} (line plume, Richardson & Hunt 2022)"),
                 pct(LINE_PLUME_ALPHA_TOLERANCE),
-                within(s.alpha, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE),
+                within(s.alpha_gauss, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE),
             ));
-            c.push(gaussian_alpha());
+            c.push(check("alpha (integral fluxes, co-flow included)", s.alpha, "-".into(), "-".into(), Outcome::Info));
             c.push(check("spreading rate d b_1/2/dz", s.spreading_half, "-".into(), "-".into(), Outcome::Info));
         }
         crate::analyse::FlowKind::StratifiedPlume => {

@@ -187,7 +187,10 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
 /// and a weak return flow beyond. Returns its analysis.
 fn analyse_line_plume(name: &str, coflow: f64) -> Summary {
     let dx = 0.005;
-    let scene = case_text("plume_2d_quick.toml", &old_box(dx, 1.5));
+    // A source of its own, whatever the shipped scene's: F0 = W w0 b0 = 0.05 x 0.1 x 2.5.
+    let mut keys = old_box(dx, 1.5);
+    keys.extend([("source.velocity", toml::Value::Float(0.1)), ("source.buoyancy", toml::Value::Float(2.5))]);
+    let scene = case_text("plume_2d_quick.toml", &keys);
     let (alpha, f0, xc): (f64, f64, f64) = (0.11, 0.0125, 0.5);
     let pi = std::f64::consts::PI;
     let q = |z: f64| (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt() * z;
@@ -220,7 +223,7 @@ fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
     let (alpha, f0) = (0.11, 0.0125);
     let s = analyse_line_plume("plume2d", 0.0);
     assert_eq!(s.kind, FlowKind::Plume);
-    assert!(rel(s.f0, f0) < 1e-12, "the scene's F0 = A w0 b0 = 0.05 x 0.25 x 1");
+    assert!(rel(s.f0, f0) < 1e-12, "the scene's F0 = A w0 b0 = 0.05 x 0.1 x 2.5");
     assert!(rel(s.f_mean, f0) < 0.005, "F {}", s.f_mean);
     assert!(s.f_deviation < 0.005, "F varies by {}", s.f_deviation);
     assert!((s.exponent_m - 1.0).abs() < 0.01, "M ~ z^{}", s.exponent_m);

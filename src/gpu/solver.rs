@@ -180,9 +180,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         for (at, mass) in [(counter::INJECTED_MASS, cpu.injected_mass), (counter::REMOVED_MASS, cpu.removed_mass)] {
             counters[at..at + 2].copy_from_slice(&counter::mass_words(mass, mass_unit));
         }
-        if let Some(excess) = cpu.base_excess() {
-            counters[counter::BASE_EXCESS] = excess.to_bits();
-        }
         let counters_buffer = upload("counters", bytemuck::cast_slice(&counters));
         let step_u = StepUniform {
             dt: Vec4::ZERO,
@@ -321,7 +318,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             base.as_ref(),
             &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind, counters: &counters_buffer },
         )?;
-        Ok(GpuSolver {
+        let solver = GpuSolver {
             ctx,
             slots,
             counters,
@@ -355,7 +352,15 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             dt: cpu.dt,
             dt_limit: cpu.dt_limit,
             case,
-        })
+        };
+        if solver.inject.is_some() {
+            // The first step's buffer density: the base's excess measured by the GPU's own reduction
+            // (not the CPU's f64 sum), so that a restart continues an uninterrupted run bit for bit.
+            let mut e = ctx.device.create_command_encoder(&Default::default());
+            solver.control.record(ctx, &mut e);
+            ctx.queue.submit([e.finish()]);
+        }
+        Ok(solver)
     }
 
     /// One kick-drift-kick step of length dt, as `Solver::advance`.
