@@ -1,10 +1,11 @@
 // Stage `control` (CPU twin: `Solver::control_dt` in src/cpu/solver.rs): the reductions the time step
-// and the step guard need, so that the host reads back 20 bytes per step, never the particles:
-// max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density, max |rho/rho0 - 1| over fluid, and the
-// lowest index of a particle holding a non-finite value, and of a fluid particle outside the guard box
-// (Case::guard_box: through the base or a closed side) (0xffffffff if none). In scenes with a source
-// it also sums rho - rho_ambient(z) over the base's top layer of fixed particles and leaves their mean
-// in the counters for the next step's inflow buffer (CPU twin: cpu::inject::base_excess).
+// and the step guard need, so that the host reads back 24 bytes per step (64 with the run's counters),
+// never the particles: max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density,
+// max |rho/rho0 - 1| over fluid, and the lowest index of a particle holding a non-finite value, and of a
+// fluid particle outside the guard box (Case::guard_box: through the base or a closed side)
+// (0xffffffff if none). In scenes with a source it also sums rho - rho_ambient(z) over the base's top
+// layer of fixed particles and leaves their mean in the counters for the next step's inflow buffer
+// (CPU twin: cpu::inject::base_excess).
 //#include common/dispatch.wgsl
 //#include common/particle.wgsl
 //#include common/ambient.wgsl

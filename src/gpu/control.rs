@@ -1,5 +1,5 @@
 //! Host of stage `control` (shaders/control.wgsl; CPU twin `Solver::control_dt`): the per-step
-//! reductions for the time step and the guard, read back with the run's counters as 60 bytes.
+//! reductions for the time step and the guard, read back with the run's counters as 64 bytes.
 
 use super::dispatch::Dispatch;
 use super::{GpuContext, dispatch_size};
@@ -45,7 +45,7 @@ pub struct GpuControl {
     finish: Dispatch,
     bad: wgpu::Buffer,
     result: wgpu::Buffer,
-    /// Mappable copy of result (16 bytes), bad (8) and the counters (20), filled by the step's own
+    /// Mappable copy of result (16 bytes), bad (8) and the counters (40), filled by the step's own
     /// commands, so a step reads back with one map and allocates nothing.
     staging: wgpu::Buffer,
     counters: wgpu::Buffer,
@@ -141,7 +141,7 @@ impl GpuControl {
         encoder.copy_buffer_to_buffer(&self.counters, 0, &self.staging, 24, 4 * super::inject::COUNTERS as u64);
     }
 
-    /// Reads the 60 bytes of the result (waits for the step's commands).
+    /// Reads the 64 bytes of the result (waits for the step's commands).
     pub fn read(&self, ctx: &GpuContext) -> Result<ControlResult> {
         let bytes = ctx.map_read(&self.staging, 24 + 4 * super::inject::COUNTERS as u64)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes[..16]);
