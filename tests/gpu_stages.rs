@@ -488,7 +488,8 @@ fn control_reduction_matches_cpu() {
     assert!((got.max_density_deviation - dev).abs() <= 1e-7, "{} vs {dev}", got.max_density_deviation);
     assert_eq!(got.non_finite, None);
     // The layer's mean excess, summed in f32 on the GPU: each term carries at most 2 ulp of rho0
-    // (1.2e-4: the density and the ambient's value), so the mean is within that of the f64 sum.
+    // (1.2e-4: the density and the ambient's value), and the mean of the terms no more; the tree sum
+    // of about 8,600 terms of size 10 adds at most a few 1e-6 to the mean: 1.5e-4 in all.
     let layer: Vec<usize> = (0..n).filter(|&i| in_layer(i, &pos)).collect();
     let want = layer.iter().map(|&i| vel[i][3] as f64 - ambient(pos[i][2] as f64)).sum::<f64>() / layer.len() as f64;
     let excess = f32::from_bits(got.counters[plumesph::gpu::inject::BASE_EXCESS]) as f64;
