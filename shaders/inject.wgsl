@@ -1,6 +1,6 @@
 // Stages `inject` and `remove` (CPU twin: src/cpu/inject.rs, where the inflow buffer is explained):
 // inflow particles that crossed the top of the base become fluid and a replacement appears one buffer
-// depth lower; fluid at or above the open top is removed. The particle buffers hold a fixed number of
+// depth lower; fluid (and outlet particles) at or above the open top is removed. The particle buffers hold a fixed number of
 // slots: after the last sort the particles fill slots [0, live) and the free slots follow, so the
 // k-th injection of a step takes slot live + k. k is the rank of the crossing particle's inflow id
 // among this step's crossings (`mark` flags by id, a scan ranks the flags), so the new ids, the slots
@@ -41,6 +41,9 @@ const REMOVED_MASS: u32 = 7u;
 // The base's excess density over the ambient's at rest (f32 bits), which the buffer adds: written by
 // stage `control` at the end of each step (CPU twin: cpu::inject::base_excess), read by the next step.
 const BASE_EXCESS: u32 = 9u;
+// This step's injections, for the outlet's replacements that take the slots after them
+// (shaders/outlet.wgsl, which keeps words 11 to 14: entered, entered mass, the step's crossings).
+const STEP_INJECTED: u32 = 10u;
 
 @group(0) @binding(0) var<uniform> params: InjectParams;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
@@ -137,15 +140,16 @@ fn tally() {
     if (live + total <= params.counts.x) {
         atomicAdd(&counters[NEXT_ID], total);
         atomicAdd(&counters[INJECTED], total);
+        atomicStore(&counters[STEP_INJECTED], total);
     }
 }
 
-// Fluid at or above the open top leaves: its slot becomes free.
+// Fluid and outlet particles at or above the open top leave: their slots become free.
 @compute @workgroup_size(64)
 fn remove(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
           @builtin(local_invocation_index) lid: u32) {
     let i = item_index(wid, nwg, lid);
-    if (i >= params.counts.x || kind[i] != FLUID || pos[i][params.counts.w] < params.top.x) {
+    if (i >= params.counts.x || (kind[i] != FLUID && kind[i] != OUTLET) || pos[i][params.counts.w] < params.top.x) {
         return;
     }
     kind[i] = FREE;

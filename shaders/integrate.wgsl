@@ -11,7 +11,7 @@ struct StepParams {
     dt: vec4<f32>,
     lo: vec4<f32>,
     length: vec4<f32>,
-    // x: particle count; y: bit k set when axis k is periodic
+    // x: particle count; y: bit k set when axis k is periodic; z: the vertical axis
     counts: vec4<u32>,
 }
 
@@ -71,12 +71,19 @@ fn predict_scalars(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
 }
 
 // x += dt u for fluid and inflow particles (fixed ones and free slots stay), wrapped into the box
-// on periodic axes.
+// on periodic axes; outlet particles move along the vertical only.
 @compute @workgroup_size(64)
 fn drift(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
     let i = item_index(wid, nwg, lid);
     if (i >= step.counts.x || kind[i] == FIXED || kind[i] == FREE) {
+        return;
+    }
+    if (kind[i] == OUTLET) {
+        let v = step.counts.z;
+        var y = pos[i];
+        y[v] = y[v] + step.dt.y * vel[i][v];
+        pos[i] = y;
         return;
     }
     var x = pos[i].xyz + step.dt.y * vel[i].xyz;

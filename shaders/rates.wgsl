@@ -2,7 +2,7 @@
 // per particle sums over the neighbours in the 5^D cells around it the density rate (continuity) and
 // the acceleration (pressure, artificial viscosity, viscosity, body force). The terms are override
 // constants fixed when the pipeline is built from the scene's effects, so the loop holds only those.
-// Free slots (kind FREE) get zero rates; inflow particles no density rate.
+// Free slots (kind FREE) get zero rates; inflow and outlet particles no density rate.
 //#include common/dispatch.wgsl
 //#include common/grid.wgsl
 //#include common/kernel.wgsl
@@ -60,26 +60,6 @@ fn eddy_factor(z: f32) -> f32 {
 @group(0) @binding(10) var<storage, read_write> dscal: array<vec2<f32>>;
 @group(0) @binding(11) var<storage, read> diffusion_density: array<f32>;
 
-// The neighbour cell at offset o along an axis: its index and the periodic image shift, or -1.
-fn neighbour_axis(c: u32, o: i32, axis: u32) -> vec2<f32> {
-    let n = i32(grid.cells[axis]);
-    var ck = i32(c) + o;
-    var shift = 0.0;
-    if (ck < 0 || ck >= n) {
-        if ((grid.counts.z & (1u << axis)) == 0u) {
-            return vec2<f32>(-1.0, 0.0);
-        }
-        if (ck < 0) {
-            shift = -grid.length[axis];
-            ck = ck + n;
-        } else {
-            shift = grid.length[axis];
-            ck = ck - n;
-        }
-    }
-    return vec2<f32>(f32(ck), shift);
-}
-
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
@@ -128,13 +108,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var grad_rho = vec3<f32>(0.0);
     var grad_u = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     for (var oz = -REACH; oz <= REACH; oz = oz + 1) {
-        let nz = neighbour_axis(c.z, oz, 2u);
+        let nz = neighbour_axis(grid, c.z, oz, 2u);
         if (nz.x < 0.0) { continue; }
         for (var oy = -REACH; oy <= REACH; oy = oy + 1) {
-            let ny = neighbour_axis(c.y, oy, 1u);
+            let ny = neighbour_axis(grid, c.y, oy, 1u);
             if (ny.x < 0.0) { continue; }
             for (var ox = -REACH; ox <= REACH; ox = ox + 1) {
-                let nx = neighbour_axis(c.x, ox, 0u);
+                let nx = neighbour_axis(grid, c.x, ox, 0u);
                 if (nx.x < 0.0) { continue; }
                 let cell = cell_linear(grid, vec3<u32>(u32(nx.x), u32(ny.x), u32(nz.x)));
                 let xs = xi - vec3<f32>(nx.y, ny.y, nz.y);
@@ -209,8 +189,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     } else {
         a = vec3<f32>(0.0);
     }
-    // Inflow particles carry the ambient's density (the `inject` stage sets it): no density rate.
-    if (kind[i] == INFLOW) {
+    // Inflow and outlet particles carry the ambient's density (the `inject` and `outlet` stages set
+    // it): no density rate.
+    if (kind[i] == INFLOW || kind[i] == OUTLET) {
         drho = 0.0;
     }
     if (DENSITY_DIFFUSION) {

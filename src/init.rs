@@ -2,7 +2,7 @@
 //! domain, and the named initial profile. Particle volume is dx^d, so mass = density * dx^d.
 
 use crate::cpu::eos::EquationOfState;
-use crate::cpu::{FIXED, FLUID, INFLOW, Particles, Scalars};
+use crate::cpu::{FIXED, FLUID, INFLOW, OUTLET, Particles, Scalars};
 use crate::real::Real;
 use crate::scene::{Case, ProfileKind};
 use std::f64::consts::PI;
@@ -96,6 +96,7 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
     let volume = case.dx.powi(D as i32);
     let v = case.vertical();
     let hydrostatic = |z: f64| ambient.at(z);
+    let outlet_bottom = case.effects.outlet.map(|o| case.hi[v] - o.depth);
 
     let scalars = Scalars::of(case);
     let mut particles = Particles { scalar_count: scalars.count(), ..Particles::default() };
@@ -118,7 +119,9 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
                 (std::array::from_fn(|k| if k < 2 { u[k] } else { 0.0 }), density_at(background + p))
             }
         };
-        particles.push(x.map(T::from_f64), vel.map(T::from_f64), T::from_f64(rho), T::from_f64(rho * volume), FLUID);
+        // The top of the fill is the outlet's buffer, where the scene has one (`cpu::outlet`).
+        let kind = if outlet_bottom.is_some_and(|b| x[v] >= b) { OUTLET } else { FLUID };
+        particles.push(x.map(T::from_f64), vel.map(T::from_f64), T::from_f64(rho), T::from_f64(rho * volume), kind);
     }
 
     if case.base_layers > 0 {

@@ -313,8 +313,16 @@ fn main_inner() -> Result<()> {
                 println!("  {name:<9} {diff:.3e} of its largest value");
             }
             println!(
-                "  particles {} on the GPU, {} on the CPU, {} ids on one side only; injected {} / {}, removed {} / {}",
-                d.particles.0, d.particles.1, d.unmatched, d.injected.0, d.injected.1, d.removed.0, d.removed.1
+                "  particles {} on the GPU, {} on the CPU, {} ids on one side only; injected {} / {}, removed {} / {}, entered {} / {}",
+                d.particles.0,
+                d.particles.1,
+                d.unmatched,
+                d.injected.0,
+                d.injected.1,
+                d.removed.0,
+                d.removed.1,
+                d.entered.0,
+                d.entered.1
             );
             Ok(())
         }

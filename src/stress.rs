@@ -440,22 +440,22 @@ trait MassFlux {
 
 impl<const D: usize> MassFlux for Solver<f64, D> {
     fn mass_flux(&self) -> (f64, f64) {
-        (self.injected_mass, self.removed_mass)
+        (self.injected_mass + self.entered_mass, self.removed_mass)
     }
 
     fn events(&self) -> u64 {
-        self.injected + self.removed
+        self.injected + self.entered + self.removed
     }
 }
 
 impl<const D: usize> MassFlux for GpuSolver<'_, D> {
     /// The GPU's integer tallies (shaders/inject.wgsl), each particle to 2^-21 of the largest mass.
     fn mass_flux(&self) -> (f64, f64) {
-        (self.injected_mass(), self.removed_mass())
+        (self.injected_mass() + self.entered_mass(), self.removed_mass())
     }
 
     fn events(&self) -> u64 {
-        self.injected() + self.removed()
+        self.injected() + self.entered() + self.removed()
     }
 }
 

@@ -17,8 +17,9 @@ use std::path::{Path, PathBuf};
 pub const SCENES: [&str; 3] = ["jet_2d_quick", "plume_2d_quick", "stratified_plume_2d_quick"];
 
 /// Tolerances of issue 4: fluxes theory holds constant within 10 %; rise and spreading heights within
-/// 20 % of MTT; the jet's spreading rate within 10 % of the literature band; exponents within 0.2 (a
-/// virtual origin z_v shifts the apparent exponent of z - z_v by about z_v/z, 0.1-0.2 here).
+/// 20 % of MTT; the jet's spreading rate within 10 % of the literature band; the plume's exponent of M
+/// within 0.2, fitted about its virtual origin z_v (about the source, z_v shifts the apparent exponent
+/// by about z_v/z: 0.3 for the quick plume, whose pure source puts z_v 4.6 slot widths below it).
 const FLUX_TOLERANCE: f64 = 0.10;
 const HEIGHT_TOLERANCE: f64 = 0.20;
 const SPREADING_TOLERANCE: f64 = 0.10;
@@ -247,18 +248,30 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 pass_if(s.f_deviation <= FLUX_TOLERANCE),
             ));
             c.push(check("mean F / F0", s.f_mean / s.f0, "1".into(), "-".into(), Outcome::Info));
+            // About the virtual origin: a finite source's plume is a point source's placed at z_v
+            // (for the quick plume's pure source 4.6 slot widths below it), whose M ~ (z - z_v)^n.
             c.push(check(
-                "M(z) grows as z^n: exponent n",
-                s.exponent_m,
+                "M(z) grows as (z - z_v)^n: exponent n",
+                s.exponent_m_virtual,
                 format!("{em}"),
                 format!("±{EXPONENT_TOLERANCE}"),
-                pass_if((s.exponent_m - em).abs() <= EXPONENT_TOLERANCE),
+                pass_if((s.exponent_m_virtual - em).abs() <= EXPONENT_TOLERANCE),
+            ));
+            c.push(check("virtual origin z_v", s.virtual_origin, "below the source".into(), "-".into(), Outcome::Info));
+            c.push(check("exponent of Q about z_v", s.exponent_q_virtual, format!("{eq}"), "-".into(), Outcome::Info));
+            c.push(check(
+                "exponent of M about the source (z^n)",
+                s.exponent_m,
+                format!("{em}"),
+                "-".into(),
+                Outcome::Info,
             ));
             c.push(check("exponent of Q", s.exponent_q, format!("{eq}"), "-".into(), Outcome::Info));
             c.push(check("exponent of w_c", s.exponent_wc, format!("{ew}"), "-".into(), Outcome::Info));
             // Judged on the core's Gaussian fluxes: the literature's alpha is that of a plume in a quiescent
             // ambient, while the integral fluxes of this periodic box also carry the co-flow of its
-            // circulation (the eddies under the sponge), which is not entrainment (docs/validation.md).
+            // circulation (a box with a sponge under its top fills with eddies), which is not entrainment
+            // (docs/validation.md).
             c.push(check(
                 "alpha (Gaussian core, top-hat convention)",
                 s.alpha_gauss,

@@ -141,8 +141,9 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
     let s: Summary = analyse(&dir, &AnalyseOptions::default()).unwrap();
     assert_eq!(s.kind, FlowKind::Jet);
     assert_eq!(s.window_snapshots, 2);
-    // Default fit range: 5 W = 0.25 to 0.8 x 1.5.
-    assert!(rel(s.fit_range.0, 0.25) < 1e-12 && rel(s.fit_range.1, 1.2) < 1e-12);
+    // Default fit range: 5 W = 0.25 to 0.8 x the height below the outlet's 4 layers.
+    let top = 0.8 * (1.5 - 4.0 * dx);
+    assert!(rel(s.fit_range.0, 0.25) < 1e-12 && rel(s.fit_range.1, top) < 1e-12, "{:?}", s.fit_range);
     assert!(s.fit_points >= 30, "{} bands in the fit range", s.fit_points);
     assert!(rel(s.alpha, alpha) < 0.01, "alpha {}", s.alpha);
     assert!(rel(s.alpha_gauss, alpha) < 0.02, "Gaussian alpha {}", s.alpha_gauss);
@@ -227,6 +228,8 @@ fn planar_gaussian_plume_gives_back_constant_buoyancy_flux_and_alpha() {
     assert!(rel(s.f_mean, f0) < 0.005, "F {}", s.f_mean);
     assert!(s.f_deviation < 0.005, "F varies by {}", s.f_deviation);
     assert!((s.exponent_m - 1.0).abs() < 0.01, "M ~ z^{}", s.exponent_m);
+    // Its virtual origin is the source, so the exponent about it is the same.
+    assert!((s.exponent_m_virtual - 1.0).abs() < 0.02, "M ~ (z - z_v)^{}", s.exponent_m_virtual);
     assert!((s.exponent_q - 1.0).abs() < 0.01, "Q ~ z^{}", s.exponent_q);
     assert!(s.exponent_wc.abs() < 0.02, "w_c ~ z^{}", s.exponent_wc);
     assert!(rel(s.alpha, alpha) < 0.01, "alpha {}", s.alpha);

@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use plumesph::cpu::{FLUID, INFLOW, Solver};
+use plumesph::cpu::{FLUID, INFLOW, OUTLET, Solver};
 use plumesph::init::initial_particles;
 use plumesph::scene::{Case, remove_key};
 use toml::Value;
@@ -35,7 +35,7 @@ fn injection_rate_is_exact_and_counts_balance() {
     let steps = 1001;
     for _ in 0..steps {
         s.advance(dt).unwrap();
-        assert_eq!(s.len() as i64 - n0 as i64, s.injected as i64 - s.removed as i64);
+        assert_eq!(s.len() as i64 - n0 as i64, s.injected as i64 + s.entered as i64 - s.removed as i64);
         assert_eq!(s.state.kind.iter().filter(|&&k| k == INFLOW).count(), buffer, "the buffer keeps its size");
     }
     let t = steps as f64 * dt;
@@ -251,6 +251,8 @@ fn height_dependent_viscosity_conserves_momentum_and_scales_the_viscous_force() 
         text = remove_key(&text, "initial").unwrap();
         text = remove_key(&text, "effects.body_force").unwrap();
         text = remove_key(&text, "effects.artificial_viscosity").unwrap();
+        // Nor any outlet particle (they take no forces, so the fluid's forces on them would go unpaired).
+        text = remove_key(&text, "effects.outlet").unwrap();
         text =
             plumesph::scene::override_key(&text, "effects.viscosity.profile", Value::String(profile.into())).unwrap();
         if profile == "constant" {
@@ -398,4 +400,151 @@ fn the_inflow_buffer_follows_the_base_s_pressure() {
         }
     }
     assert!(checked > 0);
+}
+
+/// The quick 2-D jet with an outlet of four layers under its open top.
+fn jet_with_outlet() -> Case {
+    variant("jet_2d_quick.toml", &[("effects.outlet.layers", Value::Integer(4))])
+}
+
+/// A divergence-free shear u = (u0, w0 sin kx) across the periodic box: up on one half, down on the other.
+fn shear(case: &Case, u0: f64, w0: f64) -> impl Fn(f64) -> [f64; 2] {
+    let k = 2.0 * std::f64::consts::PI / (case.hi[0] - case.lo[0]);
+    move |x| [u0, w0 * (k * x).sin()]
+}
+
+#[test]
+fn the_outlet_takes_the_fluid_velocity_below_it() {
+    let case = jet_with_outlet();
+    let (u0, w0) = (0.05, 0.2);
+    let field = shear(&case, u0, w0);
+    let mut p = initial_particles::<f64, 2>(&case);
+    for i in 0..p.len() {
+        if p.kind[i] == FLUID {
+            p.vel[i] = field(p.pos[i][0]);
+        }
+    }
+    let s = Solver::<f64, 2>::new(&case, p).unwrap();
+    let ambient = plumesph::init::AmbientDensity::new(&case);
+    // Shepard's sum reproduces a constant to round-off; for sin kx its error is w0 (1 - <cos k r_x>),
+    // below w0 k^2 (2h)^2 / 2 since no neighbour is further than the support 2h. Every particle on one
+    // vertical line of the outlet gets the same velocity (it samples the same point).
+    let k = 2.0 * std::f64::consts::PI / (case.hi[0] - case.lo[0]);
+    let bound = w0 * k * k * 4.0 * case.h * case.h / 2.0;
+    let mut checked = 0;
+    for i in (0..s.len()).filter(|&i| s.state.kind[i] == OUTLET) {
+        let (x, u) = (s.state.pos[i], s.state.vel[i]);
+        let want = field(x[0]);
+        assert!((u[0] - u0).abs() < 1e-12, "outlet particle at {x:?}: u = {} against {u0}", u[0]);
+        assert!(
+            (u[1] - want[1]).abs() < bound,
+            "outlet particle at {x:?}: w = {} against {} (bound {bound:e})",
+            u[1],
+            want[1]
+        );
+        assert!((s.state.rho[i] - ambient.at(x[1])).abs() < 1e-14, "outlet density is the ambient's");
+        checked += 1;
+    }
+    let columns = ((case.hi[0] - case.lo[0]) / case.dx).round() as usize;
+    assert_eq!(checked, 4 * columns, "four layers of outlet particles");
+    // One vertical line, one velocity: the lattice's outlet particles at one x agree bit for bit.
+    let mut by_line: std::collections::HashMap<u64, [f64; 2]> = Default::default();
+    for i in (0..s.len()).filter(|&i| s.state.kind[i] == OUTLET) {
+        let u = *by_line.entry(s.state.pos[i][0].to_bits()).or_insert(s.state.vel[i]);
+        assert_eq!(u, s.state.vel[i], "outlet particles on the line x = {} differ", s.state.pos[i][0]);
+    }
+    assert_eq!(by_line.len(), columns);
+}
+
+#[test]
+fn the_outlet_lets_flow_out_and_in_with_exact_balances() {
+    let case = jet_with_outlet();
+    let field = shear(&case, 0.0, 0.2);
+    let mut p = initial_particles::<f64, 2>(&case);
+    let (ns, c) = (p.scalar_count, plumesph::cpu::Scalars::of(&case).tracer.unwrap());
+    for i in 0..p.len() {
+        if p.kind[i] == FLUID || p.kind[i] == OUTLET {
+            p.vel[i] = field(p.pos[i][0]);
+            // Tracer 1 everywhere: the outlet must hand ambient fluid (tracer 0) to the box where it
+            // comes down, and let the box's fluid (tracer 1) out where it rises.
+            p.scalars[i * ns + c] = 1.0;
+        }
+    }
+    let mut s = Solver::<f64, 2>::new(&case, p).unwrap();
+    let (n0, m0) = (s.len() as i64, s.state.mass.iter().sum::<f64>());
+    let bottom = case.hi[1] - case.effects.outlet.unwrap().depth;
+    let mut seen_entering = false;
+    // 0.25 time units: the shear moves the columns by up to 0.05 = 4 dx through the outlet's bottom.
+    let mut frozen_checked = 0;
+    while s.time < 0.25 {
+        let before: Vec<u64> = s.state.id.clone();
+        // The tracer of each outlet particle before the step, by id.
+        let outlet_tracer: std::collections::HashMap<u64, f64> = (0..s.len())
+            .filter(|&i| s.state.kind[i] == OUTLET)
+            .map(|i| (s.state.id[i], s.state.scalars[i * ns + c]))
+            .collect();
+        s.advance(s.dt).unwrap();
+        // What the outlet passes out keeps its scalars: an outlet particle still in it and rising
+        // carries the tracer it had (the box's fluid leaves with tracer 1, not the ambient's 0).
+        for i in (0..s.len()).filter(|&i| s.state.kind[i] == OUTLET && s.state.vel[i][1] > 0.0) {
+            if let Some(&t) = outlet_tracer.get(&s.state.id[i]) {
+                assert_eq!(s.state.scalars[i * ns + c], t, "a rising outlet particle's tracer changed");
+                frozen_checked += (t == 1.0) as usize;
+            }
+        }
+        let counted = s.injected as i64 + s.entered as i64 - s.removed as i64;
+        assert_eq!(s.len() as i64 - n0, counted, "count balance at step {}", s.step);
+        for i in 0..s.len() {
+            let z = s.state.pos[i][1];
+            match s.state.kind[i] {
+                FLUID => assert!(z < bottom, "fluid at z = {z} inside the outlet (bottom {bottom})"),
+                OUTLET => {
+                    assert!(z >= bottom && z < case.hi[1], "outlet particle at z = {z} outside it");
+                    // Where the outlet passes fluid down into the box, it is ambient fluid: tracer 0.
+                    if s.state.vel[i][1] < 0.0 {
+                        assert_eq!(s.state.scalars[i * ns + c], 0.0, "a descending outlet particle carries tracer");
+                    }
+                }
+                _ => {}
+            }
+        }
+        // The particles that entered through the top carry the ambient's tracer, 0.
+        if s.entered > 0 && !seen_entering {
+            seen_entering = true;
+            let old: std::collections::HashSet<u64> = before.into_iter().collect();
+            for i in (0..s.len()).filter(|&i| s.state.kind[i] == OUTLET && !old.contains(&s.state.id[i])) {
+                assert_eq!(s.state.scalars[i * ns + c], 0.0, "a particle entering through the top has tracer 0");
+            }
+        }
+    }
+    assert!(s.entered > 50 && s.removed > 50, "flow through the outlet: {} in, {} out", s.entered, s.removed);
+    assert!(frozen_checked > 1000, "{frozen_checked} rising outlet particles with the box's tracer checked");
+
+    let m = s.state.mass.iter().sum::<f64>();
+    let balance = m0 + s.injected_mass + s.entered_mass - s.removed_mass;
+    assert!((m - balance).abs() <= 1e-12 * m, "mass {m} against the balance {balance}");
+    let mut ids = s.state.id.clone();
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids.len(), s.len(), "ids stay unique");
+}
+
+#[test]
+fn a_resting_ambient_under_the_outlet_stays_at_rest() {
+    // The outlet's hydrostatic density must hold the resting column as the free surface does: no motion
+    // beyond the column's acoustic settling, and nothing crosses the outlet (the lattice's rows sit dx/2
+    // from its bottom, far beyond the settling's displacements).
+    let path = case_path("stratified_plume_2d_quick.toml");
+    let text = resting_stratified(1.5).text.clone();
+    let text = remove_key(&text, "effects.sponge").unwrap();
+    let text = plumesph::scene::override_key(&text, "effects.outlet.layers", Value::Integer(4)).unwrap();
+    let case = Case::from_text(&path, &text).unwrap_or_else(|e| panic!("{e}"));
+    let mut s: Solver<f64, 2> = solver(&case);
+    let mut max_speed: f64 = 0.0;
+    for _ in 0..1500 {
+        s.advance(s.dt).unwrap();
+        max_speed = max_speed.max(max_fluid_speed(&s));
+    }
+    assert!(max_speed < 2e-3 * case.c0, "the ambient under the outlet moved: {max_speed:e} (c0 = {})", case.c0);
+    assert_eq!((s.entered, s.removed), (0, 0), "particles crossed the outlet of a resting ambient");
 }

@@ -26,6 +26,7 @@ fn assert_close(name: &str, d: &Differences) {
     assert_eq!(d.unmatched, 0, "{name}: ids on one side only");
     assert_eq!(d.injected.0, d.injected.1, "{name}: injected");
     assert_eq!(d.removed.0, d.removed.1, "{name}: removed");
+    assert_eq!(d.entered.0, d.entered.1, "{name}: entered through the outlet");
     assert!(d.position < 3e-4 && d.velocity < 3e-4 && d.density < 1e-5, "{name}: {d:?}");
     // Scalars move with the particles and diffuse slowly: the same round-off, on their own scale.
     for (scalar, diff) in &d.scalars {
@@ -95,7 +96,10 @@ fn removal_at_the_open_top_matches_cpu_f32() {
 #[test]
 fn gpu_stops_when_the_particles_outgrow_its_slots() {
     let Some(g) = gpu() else { return };
-    let case = load("jet_2d_quick.toml");
+    // Without its outlet, whose margin of slots (one buffer's worth) would last the whole test.
+    let path = case_path("jet_2d_quick.toml");
+    let text = plumesph::scene::remove_key(&std::fs::read_to_string(&path).unwrap(), "effects.outlet").unwrap();
+    let case = Case::from_text(&path, &text).unwrap();
     let cpu: Solver<f32, 2> = solver(&case);
     // Slots for 0.02 s of injection (3 rows of the slot's 4 columns); by t = 0.2 it needs 16 rows.
     let mut gpu = GpuSolver::<2>::from_cpu_until(&g, &cpu, 0.02).unwrap();
@@ -140,13 +144,24 @@ fn buoyancy_switched_on_but_zero_changes_nothing_on_the_gpu() {
     assert!(a.field("buoyancy").is_none());
 }
 
+/// A shipped scene with the sponge of session 6's plume (thickness 0.25, rate 10) under its top
+/// instead of its outlet.
+fn with_sponge(name: &str) -> Case {
+    let path = case_path(name);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let text = plumesph::scene::remove_key(&text, "effects.outlet").unwrap();
+    let text = plumesph::scene::override_key(&text, "effects.sponge.thickness", Value::Float(0.25)).unwrap();
+    let text = plumesph::scene::override_key(&text, "effects.sponge.rate", Value::Float(10.0)).unwrap();
+    Case::from_text(&path, &text).unwrap_or_else(|e| panic!("{e}"))
+}
+
 #[test]
 fn sponge_and_height_dependent_eddy_viscosity_match_cpu_f32() {
     let Some(g) = gpu() else { return };
-    // The quick plume has both (a self-similar nu_T(z) and a sponge under the top). The fluid starts
+    // The quick plume has a self-similar nu_T(z); here a sponge replaces its outlet. The fluid starts
     // rising at w = 0.1 with b = 0.3 everywhere, so the sponge has vertical motion and buoyancy to
     // damp from the first step, and the viscous and diffusive terms carry nu_T(z) everywhere.
-    let case = load("plume_2d_quick.toml");
+    let case = with_sponge("plume_2d_quick.toml");
     assert!(case.effects.sponge.is_some() && case.effects.eddy_profile.is_some());
     let record = plumesph::cpu::Scalars::of(&case);
     let (b, ns) = (record.buoyancy.unwrap(), record.count());
@@ -175,4 +190,49 @@ fn sponge_and_height_dependent_eddy_viscosity_match_cpu_f32() {
     };
     let (below, inside) = (mean_w(0.5, top - d), mean_w(top - d / 2.0, top));
     assert!(inside < 0.95 * below, "w in the sponge's top half {inside} against {below} below it");
+}
+
+#[test]
+fn outlet_matches_cpu_f32_with_flow_out_and_in() {
+    // The quick jet with an outlet, started with a shear w = 0.2 sin kx across the box: fluid leaves
+    // through the outlet on one half and ambient enters on the other within the first steps, so the
+    // transfers, the replacements' ids and slots and the buffer's velocity are all compared.
+    let Some(g) = gpu() else { return };
+    let case = variant("jet_2d_quick.toml", &[("effects.outlet.layers", Value::Integer(4))]);
+    let k = 2.0 * std::f32::consts::PI / (case.hi[0] - case.lo[0]) as f32;
+    let mut p = initial_particles::<f32, 2>(&case);
+    let (ns, c) = (p.scalar_count, plumesph::cpu::Scalars::of(&case).tracer.unwrap());
+    for i in 0..p.len() {
+        if p.kind[i] == FLUID || p.kind[i] == plumesph::cpu::OUTLET {
+            p.vel[i] = [0.0, 0.2 * (k * p.pos[i][0]).sin()];
+            // Tracer 1 in the box: the outlet's upwinding (ambient tracer 0 where it passes fluid
+            // down) would show as a difference of 1 if the GPU did it otherwise.
+            p.scalars[i * ns + c] = 1.0;
+        }
+    }
+    let (cpu, gpu) = run_both(&g, &case, p, 300);
+    assert!(cpu.entered > 20 && cpu.removed > 20, "flow through the outlet: {} in, {} out", cpu.entered, cpu.removed);
+    let d = differences::<2>(&case, &gpu.snapshot().unwrap(), &cpu.snapshot(), 300);
+    eprintln!("{d:?}");
+    assert_eq!((d.particles.0, d.unmatched), (d.particles.1, 0), "the same particles, by id");
+    assert_eq!(
+        (d.injected, d.removed, d.entered),
+        ((d.injected.1, d.injected.1), (d.removed.1, d.removed.1), (d.entered.1, d.entered.1))
+    );
+    // Looser than the closed scenes' bounds (assert_close): a particle within f32 round-off of the
+    // buffer's bottom can cross it one step apart on the two backends and take the buffer's velocity
+    // and density one step early or late, a difference of about |a| dt (measured: 3.6e-4 of the
+    // speed, 5.7e-4 dx, 4.7e-5 rho0, tracer 2.1e-5 after 300 steps). The bounds are 5-10 times that;
+    // a buffer sampled at another point, moved sideways or not upwinded differs by 1e-2 or more.
+    assert!(d.position < 3e-3 && d.velocity < 3e-3 && d.density < 3e-4, "{d:?}");
+    assert!(d.scalars.iter().all(|(_, x)| *x < 3e-4), "{d:?}");
+    let gpu_mass = gpu.injected_mass() + gpu.entered_mass() - gpu.removed_mass();
+    let cpu_mass = cpu.injected_mass + cpu.entered_mass - cpu.removed_mass;
+    // The GPU's integer tallies round each particle's mass to 2^-21 of the largest initial mass.
+    let events = (gpu.injected() + gpu.entered() + gpu.removed()) as f64;
+    let largest = cpu.state.mass.iter().fold(0.0f32, |m, &x| m.max(x)) as f64;
+    assert!(
+        (gpu_mass - cpu_mass).abs() <= events * largest * 2f64.powi(-21) + 1e-6 * largest,
+        "net mass through the boundaries: GPU {gpu_mass}, CPU {cpu_mass}"
+    );
 }

@@ -21,3 +21,23 @@ fn cell_coords(grid: Grid, x: vec4<f32>) -> vec3<u32> {
 fn cell_linear(grid: Grid, c: vec3<u32>) -> u32 {
     return c.x + grid.cells.x * (c.y + grid.cells.y * c.z);
 }
+
+// The neighbour cell at offset o along an axis: its index and the periodic image shift, or -1.
+fn neighbour_axis(grid: Grid, c: u32, o: i32, axis: u32) -> vec2<f32> {
+    let n = i32(grid.cells[axis]);
+    var ck = i32(c) + o;
+    var shift = 0.0;
+    if (ck < 0 || ck >= n) {
+        if ((grid.counts.z & (1u << axis)) == 0u) {
+            return vec2<f32>(-1.0, 0.0);
+        }
+        if (ck < 0) {
+            shift = -grid.length[axis];
+            ck = ck + n;
+        } else {
+            shift = grid.length[axis];
+            ck = ck - n;
+        }
+    }
+    return vec2<f32>(f32(ck), shift);
+}

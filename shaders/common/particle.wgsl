@@ -4,7 +4,8 @@
 //   vel:   xyz velocity, w density
 //   acc:   xyz acceleration (body force included), w density rate
 //   pred:  xyz predicted velocity, w predicted density (what the rates pass evaluates with)
-//   kind:  0 fluid, 1 fixed (base), 2 inflow (the source's buffer), 3 a free slot
+//   kind:  0 fluid, 1 fixed (base), 2 inflow (the source's buffer), 3 a free slot, 4 outlet (the
+//          buffer under an open top)
 //   scal:  (scenes with buoyancy or a tracer) xy the scalars in record order (buoyancy first),
 //          zw their predictions; dscal: xy their rates
 // The buffers hold a fixed number of slots (the capacity): removed particles become free slots,
@@ -13,3 +14,4 @@ const FLUID: u32 = 0u;
 const FIXED: u32 = 1u;
 const INFLOW: u32 = 2u;
 const FREE: u32 = 3u;
+const OUTLET: u32 = 4u;

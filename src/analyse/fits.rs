@@ -14,6 +14,9 @@ pub(crate) struct Fit {
     pub virtual_origin: f64,
     pub exponent_q: f64,
     pub exponent_m: f64,
+    /// The same about the virtual origin: n in Q, M ~ (z - z_v)^n (NaN where z_v is not below the range).
+    pub exponent_q_virtual: f64,
+    pub exponent_m_virtual: f64,
     pub exponent_f: f64,
     pub exponent_wc: f64,
     /// (mean, max |value/mean - 1|) over the range.
@@ -47,15 +50,22 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
     let (zg, qg, mg) = (at(&p.z), at(&p.q_gauss), at(&p.m_gauss));
     let top_hat_line = linear(&zb, &b);
     let ratio = |v: &[f64]| if v.len() >= 2 { v[v.len() - 1] / v[0] } else { f64::NAN };
+    let virtual_origin = top_hat_line.map_or(f64::NAN, |(a, s)| -a / s);
+    // Heights above the virtual origin: a finite source's plume grows like a point source's placed
+    // there (a pure line plume's origin lies Q0 / (2 alpha)^(2/3) F0^(1/3) below the source, 4.6 slot
+    // widths for the quick plume), so its power laws hold in z - z_v, not in z.
+    let above: Vec<f64> = z.iter().map(|z| z - virtual_origin).collect();
     Fit {
         points: z.len(),
         alpha: entrainment(&z, &q, &m, dimension),
         alpha_gauss: entrainment(&zg, &qg, &mg, dimension),
         spreading_top_hat: top_hat_line.map_or(f64::NAN, |(_, s)| s),
         spreading_half: linear(&zh, &bh).map_or(f64::NAN, |(_, s)| s),
-        virtual_origin: top_hat_line.map_or(f64::NAN, |(a, s)| -a / s),
+        virtual_origin,
         exponent_q: power_exponent(&z, &q),
         exponent_m: power_exponent(&z, &m),
+        exponent_q_virtual: power_exponent(&above, &q),
+        exponent_m_virtual: power_exponent(&above, &m),
         exponent_f: power_exponent(&zf, &f),
         exponent_wc: power_exponent(&zw, &wc),
         m: deviation(&m),

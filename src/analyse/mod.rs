@@ -136,6 +136,8 @@ pub struct Summary {
     /// Exponents of power laws z^n fitted to Q, M, F and w_c over the fit range (origin at the source).
     pub exponent_q: f64,
     pub exponent_m: f64,
+    pub exponent_q_virtual: f64,
+    pub exponent_m_virtual: f64,
     pub exponent_f: f64,
     pub exponent_wc: f64,
     /// Mean of M over the fit range and the largest |M/mean - 1| there; the same for F and for the
@@ -204,6 +206,18 @@ impl Summary {
             row("virtual_origin", self.virtual_origin, length, "height where the fitted top-hat width is 0"),
             row("exponent_Q", self.exponent_q, "", "fitted n in Q ~ z^n"),
             row("exponent_M", self.exponent_m, "", "fitted n in M ~ z^n"),
+            row(
+                "exponent_Q_virtual",
+                self.exponent_q_virtual,
+                "",
+                "fitted n in Q ~ (z - z_v)^n, z_v the virtual origin",
+            ),
+            row(
+                "exponent_M_virtual",
+                self.exponent_m_virtual,
+                "",
+                "fitted n in M ~ (z - z_v)^n, z_v the virtual origin",
+            ),
             row("exponent_F", self.exponent_f, "", "fitted n in F ~ z^n"),
             row("exponent_wc", self.exponent_wc, "", "fitted n in w_c ~ z^n"),
             row("M_mean", self.m_mean, "", "mean momentum flux over the fit range"),
@@ -367,8 +381,10 @@ fn summarise(
         Some(r) => r,
         None => {
             let rise = z_max.min(z_m);
-            // Below the sponge under the top, where there is one: it absorbs the flow.
-            let free = height - case.effects.sponge.map_or(0.0, |s| s.thickness);
+            // Below the sponge or the outlet under the top, where there is one.
+            let layer =
+                case.effects.sponge.map_or(0.0, |s| s.thickness).max(case.effects.outlet.map_or(0.0, |o| o.depth));
+            let free = height - layer;
             let top = if rise.is_finite() { rise.min(free) } else { free };
             (5.0 * src.width, 0.8 * top)
         }
@@ -416,6 +432,8 @@ fn summarise(
         virtual_origin: fit.virtual_origin,
         exponent_q: fit.exponent_q,
         exponent_m: fit.exponent_m,
+        exponent_q_virtual: fit.exponent_q_virtual,
+        exponent_m_virtual: fit.exponent_m_virtual,
         exponent_f: fit.exponent_f,
         exponent_wc: fit.exponent_wc,
         m_mean: fit.m.0,

@@ -19,7 +19,7 @@
 //! step's reduction, and used by the next step's injection (the GPU twin reads it at the same point).
 //! Particles that cross the top of the domain (an open top) are removed.
 
-use super::particles::{FIXED, FLUID, INFLOW, Particles};
+use super::particles::{FIXED, FLUID, INFLOW, OUTLET, Particles};
 use crate::real::{Real, Vector};
 use crate::scene::Case;
 
@@ -92,6 +92,12 @@ pub fn base_excess<T: Real, const D: usize>(s: &Particles<T, D>, inflow: &Inflow
     T::from_f64(if count > 0 { sum / count as f64 } else { 0.0 })
 }
 
+/// Whether a particle of this kind is removed when it reaches the open top.
+#[inline]
+pub fn leaves_at_top(kind: u8) -> bool {
+    kind == FLUID || kind == OUTLET
+}
+
 /// Converts the inflow particles above the base into fluid, refills the buffer below and gives every
 /// other inflow particle the buffer's density at its height (`Inflow::density`); returns how many became fluid. An inflow
 /// particle keeps its id for the whole run (the replacement takes it), and the particle that becomes
@@ -138,7 +144,7 @@ pub fn inject<T: Real, const D: usize>(
     crossing.len()
 }
 
-/// Removes the fluid particles at or above `top`; returns how many.
+/// Removes the fluid and outlet particles at or above `top`; returns how many.
 pub fn remove<T: Real, const D: usize>(
     s: &mut Particles<T, D>,
     pred: &mut Predicted<T, D>,
@@ -147,7 +153,7 @@ pub fn remove<T: Real, const D: usize>(
 ) -> usize {
     let v = D - 1;
     keep.clear();
-    keep.extend(s.pos.iter().zip(&s.kind).map(|(x, &k)| k != FLUID || x[v] < top));
+    keep.extend(s.pos.iter().zip(&s.kind).map(|(x, &k)| !leaves_at_top(k) || x[v] < top));
     let removed = keep.iter().filter(|&&k| !k).count();
     if removed > 0 {
         s.retain(keep);

@@ -10,11 +10,12 @@
 //! is far below the viscous damping of the resolved modes.
 //! Transported scalars (buoyancy, tracer) follow the density's scheme.
 //! Positions wrap into the domain on periodic axes. Fixed particles never move; inflow particles move
-//! at their prescribed velocity (their acceleration is zero). Fixed particles' density evolves like the
+//! at their prescribed velocity (their acceleration is zero); outlet particles move along the vertical
+//! only, with the vertical part of the velocity the `outlet` stage gives them. Fixed particles' density evolves like the
 //! fluid's; inflow particles' density rate is zero (the `inject` stage gives them the ambient's).
 
 use super::inject::Predicted;
-use super::particles::{FIXED, Particles, Rates};
+use super::particles::{FIXED, OUTLET, Particles, Rates};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
 
@@ -77,6 +78,10 @@ pub fn drift<T: Real, const D: usize>(s: &mut Particles<T, D>, dt: T, wrap: &Wra
     let any_periodic = wrap.periodic.iter().any(|&p| p);
     s.pos.par_iter_mut().zip(s.vel.par_iter()).zip(s.kind.par_iter()).with_min_len(4096).for_each(|((x, v), &kind)| {
         if kind == FIXED {
+            return;
+        }
+        if kind == OUTLET {
+            x[D - 1] += dt * v[D - 1];
             return;
         }
         for k in 0..D {

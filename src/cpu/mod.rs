@@ -7,6 +7,7 @@ pub mod eos;
 pub mod grid;
 pub mod inject;
 pub mod integrate;
+pub mod outlet;
 pub mod particles;
 pub mod rates;
 pub mod scan;
@@ -15,5 +16,5 @@ pub mod shift;
 pub mod solver;
 pub mod sponge;
 
-pub use particles::{FIXED, FLUID, FREE_SLOT, INFLOW, Particles, Rates, Scalars};
+pub use particles::{FIXED, FLUID, FREE_SLOT, INFLOW, OUTLET, Particles, Rates, Scalars};
 pub use solver::Solver;

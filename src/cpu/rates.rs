@@ -42,7 +42,7 @@
 //! Effects are const generic parameters: a scene without viscosity runs a loop with no viscous code.
 
 use super::grid::Grid;
-use super::particles::{FLUID, INFLOW, Neighbour, Rates, ShiftGradients};
+use super::particles::{FLUID, INFLOW, Neighbour, OUTLET, Rates, ShiftGradients};
 use crate::kernel::{CubicSpline, Kernel, KernelKind, Shape, WendlandC2};
 use crate::real::{Real, Vector, dot};
 use rayon::prelude::*;
@@ -206,8 +206,9 @@ fn run<
     let kind = input.kind;
     let body = input.params.body_force;
     let has_body_force = body.iter().any(|&g| g != T::ZERO);
-    // Inflow particles carry the ambient's density (the `inject` stage sets it): no density rate.
-    let density_rate = |i: usize, d: T| if kind[i] == INFLOW { T::ZERO } else { d };
+    // Inflow and outlet particles carry the ambient's density (the `inject` and `outlet` stages set
+    // it): no density rate.
+    let density_rate = |i: usize, d: T| if kind[i] == INFLOW || kind[i] == OUTLET { T::ZERO } else { d };
     let finish = |i: usize, acc: Vector<T, D>| -> Vector<T, D> {
         if kind[i] != FLUID {
             return [T::ZERO; D];

@@ -5,8 +5,9 @@ use super::bin::bin;
 use super::buoyancy::{BuoyancyInput, buoyancy};
 use super::eos::{DiffusionReference, EquationOfState, diffusion_density, eos};
 use super::grid::Grid;
-use super::inject::{Inflow, Predicted, base_excess, inject, remove};
+use super::inject::{Inflow, Predicted, base_excess, inject, leaves_at_top, remove};
 use super::integrate::{Wrap, drift, kick, predict};
+use super::outlet::{Outlet, OutletInput, outlet, outlet_transfer};
 use super::particles::{FIXED, FLUID, Neighbour, Particles, Rates, Scalars};
 use super::rates::{EddyFactor, RatesInput, RatesParams, Terms, rates};
 use super::scan::scan;
@@ -35,6 +36,8 @@ pub struct Solver<T: Real, const D: usize> {
     pred: Predicted<T, D>,
     pred_sorted: Predicted<T, D>,
     inflow: Option<Inflow<T, D>>,
+    outlet: Option<Outlet<T>>,
+    outlet_scratch: Vec<(usize, Vector<T, D>)>,
     /// Height of the open top (fluid at or above it is removed).
     open_top: Option<T>,
     keep: Vec<bool>,
@@ -49,6 +52,10 @@ pub struct Solver<T: Real, const D: usize> {
     /// is sum m = initial + injected - removed.
     pub injected_mass: f64,
     pub removed_mass: f64,
+    /// Particles that entered through the outlet (where the flow comes down through the top) since
+    /// t = 0, and their mass since this solver was built: they join the mass balance's injected side.
+    pub entered: u64,
+    pub entered_mass: f64,
     /// The density diffusion's reference profile rho_H, and rho - rho_H per particle (cell order).
     diffusion_reference: Option<DiffusionReference<T>>,
     diffusion_density: Vec<T>,
@@ -96,6 +103,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
         s.pred.rho.copy_from_slice(&s.state.rho);
         s.pred.scalars.copy_from_slice(&s.state.scalars);
         s.sort();
+        s.apply_outlet();
         s.compute_rates();
         s.control_dt()?;
         Ok(s)
@@ -153,6 +161,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
             |name: &str| snap.counter(name).ok_or_else(|| anyhow::anyhow!("the snapshot has no `{name}` counter"));
         s.injected = counter("injected")?;
         s.removed = counter("removed")?;
+        // Snapshots from before the outlet existed have no such counter.
+        s.entered = snap.counter("entered").unwrap_or(0);
         s.next_id = counter("next_id")?;
         s.control_dt().map_err(|b| {
             anyhow::anyhow!("the snapshot holds a non-finite {} (particle {})", b.quantity, b.particle_id)
@@ -217,6 +227,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
             pred: predicted(n),
             pred_sorted: predicted(n),
             inflow: Inflow::new(case, scalars),
+            outlet: Outlet::new(case),
+            outlet_scratch: Vec::new(),
             open_top: case.open_top.then(|| T::from_f64(case.hi[D - 1])),
             keep: Vec::new(),
             crossing: Vec::new(),
@@ -229,6 +241,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
             next_id: 0,
             injected_mass: 0.0,
             removed_mass: 0.0,
+            entered: 0,
+            entered_mass: 0.0,
             diffusion_reference: e.density_diffusion.map(|_| DiffusionReference::new(case)),
             diffusion_density: if e.density_diffusion.is_some() { vec![T::ZERO; n] } else { Vec::new() },
             neighbours: vec![Neighbour::default(); n],
@@ -304,6 +318,15 @@ impl<T: Real, const D: usize> Solver<T, D> {
         self.order.resize(n, 0);
     }
 
+    /// The outlet's buffer particles take the fluid's velocity mirrored below it and the ambient's
+    /// density (`cpu::outlet`), before the rates use them.
+    fn apply_outlet(&mut self) {
+        if let Some(o) = &self.outlet {
+            let input = OutletInput { outlet: o, kernel: &self.params.kernel, grid: &self.grid, start: &self.start };
+            outlet(&input, &mut self.state, &mut self.pred, &mut self.outlet_scratch);
+        }
+    }
+
     /// Equation of state and the rates pass, with the predicted velocity and density.
     fn compute_rates(&mut self) {
         eos(self.eos.as_ref(), &self.state, &self.pred.vel, &self.pred.rho, &mut self.neighbours);
@@ -363,12 +386,17 @@ impl<T: Real, const D: usize> Solver<T, D> {
             // Each injection appends one new inflow particle with the mass of the one that became fluid.
             self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
         }
+        if let Some(o) = &self.outlet {
+            let entered = outlet_transfer(&mut self.state, &mut self.pred, o, &mut self.next_id, &mut self.crossing);
+            self.entered += entered.count as u64;
+            self.entered_mass += entered.mass;
+        }
         if let Some(top) = self.open_top {
-            // The particles `remove` takes (fluid at or above the top), weighed before they go.
+            // The particles `remove` takes (fluid or outlet at or above the top), weighed before they go.
             let v = D - 1;
             let st = &self.state;
             let leaving: f64 = (0..st.len())
-                .filter(|&i| st.kind[i] == FLUID && st.pos[i][v] >= top)
+                .filter(|&i| leaves_at_top(st.kind[i]) && st.pos[i][v] >= top)
                 .map(|i| st.mass[i].to_f64())
                 .sum();
             let removed = remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
@@ -378,6 +406,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             }
         }
         self.sort();
+        self.apply_outlet();
         self.compute_rates();
         kick(&mut self.state, &self.rates, half);
         if let Some(a) = self.case.effects.particle_shifting {
@@ -517,6 +546,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             counters: vec![
                 ("injected".into(), self.injected),
                 ("removed".into(), self.removed),
+                ("entered".into(), self.entered),
                 ("next_id".into(), self.next_id),
             ],
         }

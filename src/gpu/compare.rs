@@ -27,9 +27,10 @@ pub struct Differences {
     /// Particles on the GPU and on the CPU, and ids found on one side only.
     pub particles: (usize, usize),
     pub unmatched: usize,
-    /// Injected and removed counts, GPU and CPU.
+    /// Injected, removed and entered (through an outlet) counts, GPU and CPU.
     pub injected: (u64, u64),
     pub removed: (u64, u64),
+    pub entered: (u64, u64),
 }
 
 /// Runs `steps` steps of the scene on both backends (the CPU's time step for both).
@@ -67,6 +68,7 @@ pub fn differences<const D: usize>(case: &Case, gpu: &Snapshot, cpu: &Snapshot, 
         unmatched: 0,
         injected: (counter(gpu, "injected"), counter(cpu, "injected")),
         removed: (counter(gpu, "removed"), counter(cpu, "removed")),
+        entered: (counter(gpu, "entered"), counter(cpu, "entered")),
     };
     let scalar_names: Vec<&str> = ["buoyancy", "tracer"].into_iter().filter(|n| cpu.field(n).is_some()).collect();
     let scalars: Vec<(Vec<f64>, Vec<f64>, f64)> = scalar_names

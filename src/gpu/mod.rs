@@ -8,6 +8,7 @@ pub mod control;
 pub mod dispatch;
 pub mod inject;
 pub mod integrate;
+pub mod outlet;
 pub mod rates;
 pub mod scan;
 pub mod shader;

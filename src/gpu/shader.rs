@@ -20,6 +20,7 @@ const SOURCES: &[(&str, &str)] = &[
     ("inject.wgsl", include_str!("../../shaders/inject.wgsl")),
     ("buoyancy.wgsl", include_str!("../../shaders/buoyancy.wgsl")),
     ("sponge.wgsl", include_str!("../../shaders/sponge.wgsl")),
+    ("outlet.wgsl", include_str!("../../shaders/outlet.wgsl")),
 ];
 
 /// The composed source of a stage; each module is included once.

@@ -9,6 +9,7 @@ use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
 use super::control::{BaseLayer, ControlBuffers, ControlResult, GpuControl};
 use super::inject::{self as counter, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
+use super::outlet::{GpuOutlet, OutletBuffers, OutletSpec};
 use super::rates::{GpuRates, RatesBuffers};
 use super::scan::GpuScan;
 use super::shift::{GpuShift, ShiftUniform};
@@ -17,7 +18,7 @@ use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
 use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION};
-use crate::cpu::{FLUID, FREE_SLOT, INFLOW, Scalars, Solver};
+use crate::cpu::{FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars, Solver};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use anyhow::{Result, ensure};
@@ -39,6 +40,7 @@ pub struct GpuSolver<'a, const D: usize> {
     remove: Option<GpuRemove>,
     buoyancy: Option<GpuBuoyancy>,
     sponge: Option<GpuSponge>,
+    outlet: Option<GpuOutlet>,
     /// Offset of start[cells] (the first free slot after the sort) in the cell-start buffer.
     live_offset: u64,
     // Primary particle buffers, and the sorted copies the gathers write.
@@ -177,7 +179,12 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         counters[counter::REMOVED] = cpu.removed as u32;
         counters[counter::LIVE] = n as u32;
         let mass_unit = counter::mass_unit(st.mass.iter().map(|m| *m as f64).fold(0.0, f64::max));
-        for (at, mass) in [(counter::INJECTED_MASS, cpu.injected_mass), (counter::REMOVED_MASS, cpu.removed_mass)] {
+        counters[counter::ENTERED] = cpu.entered as u32;
+        for (at, mass) in [
+            (counter::INJECTED_MASS, cpu.injected_mass),
+            (counter::REMOVED_MASS, cpu.removed_mass),
+            (counter::ENTERED_MASS, cpu.entered_mass),
+        ] {
             counters[at..at + 2].copy_from_slice(&counter::mass_words(mass, mass_unit));
         }
         let counters_buffer = upload("counters", bytemuck::cast_slice(&counters));
@@ -185,7 +192,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             dt: Vec4::ZERO,
             lo: grid_u.lo,
             length: grid_u.length,
-            counts: UVec4::new(slots, grid_u.counts[2], 0, 0),
+            counts: UVec4::new(slots, grid_u.counts[2], (D - 1) as u32, 0),
         };
         let scal_pair = scalars.as_ref().map(|[s, _, d]| (s, d));
         let integrate = GpuIntegrate::new(
@@ -293,6 +300,34 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             )?),
             None => None,
         };
+        let outlet = match (&case.effects.outlet, crate::cpu::outlet::Outlet::<f64>::new(&case)) {
+            (Some(_), Some(o)) => {
+                let rates_u = super::rates::RatesUniform::new(&case);
+                let spec = OutletSpec {
+                    bottom: o.bottom as f32,
+                    depth: o.depth as f32,
+                    sample_height: o.sample_height as f32,
+                    rho0: case.rho0 as f32,
+                    ambient: o.ambient.power_law(),
+                    kernel: rates_u.h,
+                    // Under the CFL limit a step moves a particle by far less than the buffer's depth,
+                    // so a step's crossings are a small part of the buffer.
+                    list: st.kind.iter().filter(|&&k| k == OUTLET).count() as u32 + 64,
+                };
+                let buffers = OutletBuffers {
+                    pos: &pos,
+                    vel: &vel,
+                    pred: &pred,
+                    kind: &kind,
+                    id: &id,
+                    scal: scalars.as_ref().map(|[s, _, _]| s),
+                    counters: &counters_buffer,
+                    start: &start,
+                };
+                Some(GpuOutlet::new(ctx, slots, vertical, grid_u, &spec, mass_unit, &buffers)?)
+            }
+            _ => None,
+        };
         let shift = match shift_grad {
             Some(grad) => {
                 let base = ShiftUniform {
@@ -329,6 +364,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             remove,
             buoyancy,
             sponge,
+            outlet,
             live_offset: cells as u64 * 4,
             pos,
             vel,
@@ -372,6 +408,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         if let Some(inject) = &self.inject {
             inject.record(&mut e);
         }
+        if let Some(outlet) = &self.outlet {
+            outlet.record_transfer(&mut e);
+        }
         if let Some(remove) = &self.remove {
             remove.record(&mut e);
         }
@@ -387,6 +426,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let scal = self.scalars.as_ref().map(|[s, _, _]| s);
         for (src, dst) in self.sorted.iter().zip(primary.into_iter().chain(scal)) {
             e.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
+        }
+        if let Some(outlet) = &self.outlet {
+            outlet.record(&mut e);
         }
         self.rates.record(&mut e);
         if let Some(b) = &self.buoyancy {
@@ -521,6 +563,15 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         counter::mass_tally(&self.counters, counter::REMOVED_MASS, self.mass_unit)
     }
 
+    /// Particles that entered through the outlet since t = 0, and their mass (as `Solver::entered`).
+    pub fn entered(&self) -> u64 {
+        self.counters[counter::ENTERED] as u64
+    }
+
+    pub fn entered_mass(&self) -> f64 {
+        counter::mass_tally(&self.counters, counter::ENTERED_MASS, self.mass_unit)
+    }
+
     pub fn next_id(&self) -> u64 {
         self.counters[counter::NEXT_ID] as u64
     }
@@ -539,6 +590,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             + self.remove.as_ref().map_or(0, GpuRemove::bytes)
             + self.buoyancy.as_ref().map_or(0, GpuBuoyancy::bytes)
             + self.sponge.as_ref().map_or(0, GpuSponge::bytes)
+            + self.outlet.as_ref().map_or(0, GpuOutlet::bytes)
             + self.integrate.bytes()
             + self.bin.bytes()
             + self.scan.bytes()
@@ -588,6 +640,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             counters: vec![
                 ("injected".into(), self.injected()),
                 ("removed".into(), self.removed()),
+                ("entered".into(), self.entered()),
                 ("next_id".into(), self.next_id()),
             ],
             id: p.id.iter().map(|&i| i as u64).collect(),

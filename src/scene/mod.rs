@@ -62,6 +62,14 @@ pub struct Effects {
     pub tracer: Option<Tracer>,
     pub density_diffusion: Option<DensityDiffusion>,
     pub sponge: Option<Sponge>,
+    pub outlet: Option<Outlet>,
+}
+
+/// The open outlet under the top: a buffer `depth` = layers dx thick (`cpu::outlet`).
+#[derive(Clone, Copy, Debug)]
+pub struct Outlet {
+    pub layers: usize,
+    pub depth: f64,
 }
 
 /// The absorbing layer under the open top: thickness d and the relaxation rate at the top.
@@ -447,11 +455,18 @@ impl Case {
     /// Particle slots the GPU path allocates for a run of `duration` from `particles` particles. Without
     /// an inflow the count never grows. With one, each inflow column injects one particle per dx/w0
     /// (src/cpu/inject.rs), and in the worst case (nothing leaves through the top) all of them stay.
+    /// An outlet lets ambient in where the flow comes down, about as much as leaves elsewhere (the
+    /// volume under its fixed pressure stays), so it adds one buffer's worth of slots for the swings.
     pub fn capacity(&self, particles: usize, duration: f64) -> usize {
-        let Some(src) = &self.source else { return particles };
+        let outlet = self.effects.outlet.map_or(0, |o| {
+            let v = self.vertical();
+            let across: usize = (0..v).map(|k| ((self.hi[k] - self.lo[k]) / self.dx + 1e-9).floor() as usize).product();
+            across * o.layers
+        });
+        let Some(src) = &self.source else { return particles + outlet };
         let columns = self.inflow_count() / self.base_layers.max(1);
         let per_column = (src.velocity * duration.max(0.0) / self.dx).ceil() as usize + 1;
-        particles + columns * per_column
+        particles + columns * per_column + outlet
     }
 
     /// Cells of the neighbour grid (each holds three u32: count, start, next).
@@ -484,7 +499,10 @@ impl Case {
         if self.source.is_some() {
             s.push("inject (inflow buffer: particles crossing the base top become fluid)".into());
         }
-        if self.open_top {
+        if self.effects.outlet.is_some() {
+            s.push("outlet transfer (fluid rising into the outlet joins it; outlet particles descending out of it become fluid and are replaced at its top)".into());
+            s.push("remove (outlet particles above the open top)".into());
+        } else if self.open_top {
             s.push("remove (fluid above the open top)".into());
         }
         s.push("bin (cell index and count)".into());
@@ -503,6 +521,9 @@ impl Case {
             });
         } else {
             eos.push(')');
+        }
+        if self.effects.outlet.is_some() {
+            s.push("outlet (buffer particles take the fluid's velocity mirrored below the buffer and the ambient's density)".into());
         }
         s.push(eos);
         let mut terms = vec!["continuity"];
@@ -1052,6 +1073,38 @@ impl Validator<'_> {
                 Some(Sponge { thickness: sp.thickness, rate: sp.rate })
             }
         };
+        let outlet = match &e.outlet {
+            None => None,
+            Some(o) => {
+                if !dom.open_top {
+                    return Err(self.err(
+                        "effects.outlet",
+                        "lets the flow out through the open top, but the scene has none: set domain.open_top = true or remove it",
+                    ));
+                }
+                let height = dom.max[d - 1] - dom.min[d - 1];
+                let need = (2.0 * h / dx - 1e-9).ceil() as usize;
+                let depth = o.layers as f64 * dx;
+                if o.layers < need || depth > 0.5 * height {
+                    return Err(self.err(
+                        "effects.outlet.layers",
+                        format!(
+                            "is {}; the outlet must be at least the kernel support thick (2h = {:.4} = {need} layers) and at most half the domain's height ({})",
+                            o.layers,
+                            2.0 * h,
+                            0.5 * height
+                        ),
+                    ));
+                }
+                if fill_hi[d - 1] < dom.max[d - 1] - 1e-12 {
+                    return Err(self.err(
+                        "effects.outlet",
+                        "needs fluid up to the top, where its buffer starts full: remove particles.fill.max's vertical limit",
+                    ));
+                }
+                Some(Outlet { layers: o.layers, depth })
+            }
+        };
         if let Some(src) = &source {
             if src.buoyancy != 0.0 && buoyancy.is_none() {
                 return Err(self.err(
@@ -1142,6 +1195,7 @@ impl Validator<'_> {
                 buoyancy,
                 tracer,
                 sponge,
+                outlet,
                 density_diffusion,
             },
             source,

@@ -140,6 +140,18 @@ pub struct EffectsSpec {
     pub tracer: Option<TracerSpec>,
     pub density_diffusion: Option<DensityDiffusionSpec>,
     pub sponge: Option<SpongeSpec>,
+    pub outlet: Option<OutletSpec>,
+}
+
+/// An open outlet under the top (needs `domain.open_top`): the top `layers` particle layers of the domain
+/// are a buffer whose particles move with the velocity of the fluid mirrored below it and carry the
+/// ambient's density at rest, so fluid leaves at its own velocity where it rises and ambient fluid
+/// enters where the flow comes down (docs/physics.md).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutletSpec {
+    /// Thickness of the buffer in particle layers: at least the kernel support 2h/dx.
+    pub layers: usize,
 }
 
 /// An absorbing layer under the open top (needs `domain.open_top`): the vertical velocity and buoyancy
