@@ -1,6 +1,6 @@
 // Stage `control` (CPU twin: `Solver::control_dt` in src/cpu/solver.rs): the reductions the time step
-// and the step guard need, so that the host reads back 24 bytes per step (64 with the run's counters),
-// never the particles: max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density,
+// and the step guard need, so that the host reads back 24 bytes per step (and 4 per counter with the
+// run's counters), never the particles: max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density,
 // max |rho/rho0 - 1| over fluid, and the lowest index of a particle holding a non-finite value, and of a
 // fluid particle outside the guard box (Case::guard_box: through the base or a closed side)
 // (0xffffffff if none). In scenes with a source it also sums rho - rho_ambient(z) over the base's top
@@ -9,9 +9,8 @@
 //#include common/dispatch.wgsl
 //#include common/particle.wgsl
 //#include common/ambient.wgsl
+//#include common/counters.wgsl
 
-// The counters' word for the base's excess (shaders/inject.wgsl, which reads it).
-const BASE_EXCESS: u32 = 9u;
 
 struct ControlParams {
     // x: 1 / rho0
@@ -39,7 +38,7 @@ struct ControlParams {
 // atomicMin; the host resets both to 0xffffffff.
 @group(0) @binding(6) var<storage, read_write> bad: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read_write> result: array<vec4<f32>>;
-@group(0) @binding(8) var<storage, read_write> counters: array<u32>;
+@group(0) @binding(8) var<storage, read_write> counters: array<atomic<u32>>;
 
 var<workgroup> maxima: array<vec4<f32>, 256>;
 var<workgroup> sums: array<vec2<f32>, 256>;
@@ -114,7 +113,7 @@ fn finish(@builtin(local_invocation_index) lid: u32) {
     if (lid == 0u) {
         result[0] = maxima[0];
         if (params.counts.w != 0u) {
-            counters[BASE_EXCESS] = bitcast<u32>(sums[0].x / max(sums[0].y, 1.0));
+            atomicStore(&counters[BASE_EXCESS], bitcast<u32>(sums[0].x / max(sums[0].y, 1.0)));
         }
     }
 }

@@ -8,6 +8,7 @@
 //#include common/dispatch.wgsl
 //#include common/particle.wgsl
 //#include common/ambient.wgsl
+//#include common/counters.wgsl
 
 // Whether the particles carry scalars (buoyancy, tracer); without, `scal` is a placeholder.
 override SCALARS: bool = false;
@@ -25,26 +26,6 @@ struct InjectParams {
     ambient: vec4<f32>,
 }
 
-// The run's counters, kept on the GPU and read back with the step's control reduction.
-const NEXT_ID: u32 = 0u;
-const INJECTED: u32 = 1u;
-const REMOVED: u32 = 2u;
-// Particles (the slots before the first free one) after the last sort.
-const LIVE: u32 = 3u;
-// Slots a step needed when they exceeded the capacity (0: never).
-const NEEDED: u32 = 4u;
-// Mass injected and removed since t = 0, in units of 2^-20 of the largest initial particle mass, as
-// 64-bit integers (low word, then high word): exact sums whatever the order, to 2^-21 of a particle's
-// mass each (f32 has no atomic add).
-const INJECTED_MASS: u32 = 5u;
-const REMOVED_MASS: u32 = 7u;
-// The base's excess density over the ambient's at rest (f32 bits), which the buffer adds: written by
-// stage `control` at the end of each step (CPU twin: cpu::inject::base_excess), read by the next step.
-const BASE_EXCESS: u32 = 9u;
-// This step's injections, for the outlet's replacements that take the slots after them
-// (shaders/outlet.wgsl, which keeps words 11 to 14: entered, entered mass, the step's crossings).
-const STEP_INJECTED: u32 = 10u;
-
 @group(0) @binding(0) var<uniform> params: InjectParams;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;
@@ -61,14 +42,6 @@ const STEP_INJECTED: u32 = 10u;
 // The buffer's density at height z: the ambient's at rest plus the base's excess.
 fn buffer_density(z: f32) -> f32 {
     return ambient_density(z, params.inflow.w, params.ambient) + bitcast<f32>(atomicLoad(&counters[BASE_EXCESS]));
-}
-
-fn tally_mass(at: u32, m: f32) {
-    let q = u32(round(m * params.top.y));
-    let old = atomicAdd(&counters[at], q);
-    if (old > 0xffffffffu - q) {
-        atomicAdd(&counters[at + 1u], 1u);
-    }
 }
 
 fn crossed(i: u32) -> bool {
@@ -124,7 +97,7 @@ fn inject(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     }
     spawn(i, slot);
     // The new inflow particle is the mass that enters (the one that crossed goes on as fluid).
-    tally_mass(INJECTED_MASS, pos[i].w);
+    tally_mass(INJECTED_MASS, pos[i].w, params.top.y);
     if (SCALARS) {
         scal[slot] = vec4<f32>(params.scalars.xy, params.scalars.xy);
     }
@@ -154,5 +127,5 @@ fn remove(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     }
     kind[i] = FREE;
     atomicAdd(&counters[REMOVED], 1u);
-    tally_mass(REMOVED_MASS, pos[i].w);
+    tally_mass(REMOVED_MASS, pos[i].w, params.top.y);
 }

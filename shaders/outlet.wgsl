@@ -12,6 +12,7 @@
 //#include common/kernel.wgsl
 //#include common/particle.wgsl
 //#include common/ambient.wgsl
+//#include common/counters.wgsl
 
 // Whether the particles carry scalars (buoyancy, tracer); without, `scal` is a placeholder.
 override SCALARS: bool = false;
@@ -28,15 +29,6 @@ struct OutletParams {
     tally: vec4<f32>,
 }
 
-// The run's counters (the places are listed in shaders/inject.wgsl and src/gpu/inject.rs).
-const NEXT_ID: u32 = 0u;
-const LIVE: u32 = 3u;
-const NEEDED: u32 = 4u;
-const STEP_INJECTED: u32 = 10u;
-const ENTERED: u32 = 11u;
-const ENTERED_MASS: u32 = 12u;
-const CROSSINGS: u32 = 14u;
-
 @group(0) @binding(0) var<uniform> params: OutletParams;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;
@@ -49,14 +41,6 @@ const CROSSINGS: u32 = 14u;
 @group(0) @binding(8) var<storage, read_write> scal: array<vec4<f32>>;
 @group(0) @binding(9) var<uniform> grid: Grid;
 @group(0) @binding(10) var<storage, read> start: array<u32>;
-
-fn tally_mass(at: u32, m: f32) {
-    let q = u32(round(m * params.tally.x));
-    let old = atomicAdd(&counters[at], q);
-    if (old > 0xffffffffu - q) {
-        atomicAdd(&counters[at + 1u], 1u);
-    }
-}
 
 @compute @workgroup_size(64)
 fn transfer(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -111,7 +95,7 @@ fn spawn(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         scal[slot] = vec4<f32>(0.0);
     }
     kind[i] = FLUID;
-    tally_mass(ENTERED_MASS, x.w);
+    tally_mass(ENTERED_MASS, x.w, params.tally.x);
 }
 
 // One invocation, after `spawn`: the step's entries added to the counters, the list emptied.

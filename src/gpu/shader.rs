@@ -8,6 +8,7 @@ const SOURCES: &[(&str, &str)] = &[
     ("common/particle.wgsl", include_str!("../../shaders/common/particle.wgsl")),
     ("common/kernel.wgsl", include_str!("../../shaders/common/kernel.wgsl")),
     ("common/ambient.wgsl", include_str!("../../shaders/common/ambient.wgsl")),
+    ("common/counters.wgsl", include_str!("../../shaders/common/counters.wgsl")),
     ("eos.wgsl", include_str!("../../shaders/eos.wgsl")),
     ("rates.wgsl", include_str!("../../shaders/rates.wgsl")),
     ("bin.wgsl", include_str!("../../shaders/bin.wgsl")),
