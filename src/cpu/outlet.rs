@@ -95,7 +95,6 @@ pub fn outlet_transfer<T: Real, const D: usize>(
     }
     crossing.sort_unstable();
     let mut mass = 0.0;
-    let ambient_scalars = vec![T::ZERO; s.scalar_count];
     for (rank, &(_, i)) in crossing.iter().enumerate() {
         s.kind[i] = FLUID;
         let mut x = s.pos[i];
@@ -105,7 +104,8 @@ pub fn outlet_transfer<T: Real, const D: usize>(
         s.push_with_id(x, vel, rho, m, OUTLET, *next_id + rank as u64);
         pred.vel.push(vel);
         pred.rho.push(rho);
-        pred.scalars.extend_from_slice(&ambient_scalars);
+        // The ambient's scalars (0), as `push_with_id` gave the state.
+        pred.scalars.extend(std::iter::repeat_n(T::ZERO, s.scalar_count));
         mass += m.to_f64();
     }
     *next_id += crossing.len() as u64;
