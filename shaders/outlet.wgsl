@@ -132,12 +132,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         for (var oy = -REACH; oy <= REACH; oy = oy + 1) {
             let ny = neighbour_axis(grid, c.y, oy, 1u);
             if (ny.x < 0.0) { continue; }
-            for (var ox = -REACH; ox <= REACH; ox = ox + 1) {
-                let nx = neighbour_axis(grid, c.x, ox, 0u);
-                if (nx.x < 0.0) { continue; }
-                let cell = cell_linear(grid, vec3<u32>(u32(nx.x), u32(ny.x), u32(nz.x)));
-                let x = xs.xyz - vec3<f32>(nx.y, ny.y, nz.y);
-                for (var j = start[cell]; j < start[cell + 1u]; j = j + 1u) {
+            let row = cell_linear(grid, vec3<u32>(0u, u32(ny.x), u32(nz.x)));
+            for (var part = 0u; part < 3u; part = part + 1u) {
+                let run = row_run(grid, c.x, row, part);
+                if (!run.valid) { continue; }
+                let x = xs.xyz - vec3<f32>(run.shift, ny.y, nz.y);
+                for (var j = start[run.first]; j < start[run.last + 1u]; j = j + 1u) {
                     if (kind[j] != FLUID) { continue; }
                     let r = x - pos[j].xyz;
                     let r2 = dot(r, r);

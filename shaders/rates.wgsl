@@ -1,7 +1,8 @@
 // Stage `rates` (CPU twin: src/cpu/rates.rs, where the equations and their sources are): one thread
-// per particle sums over the neighbours in the 5^D cells around it the density rate (continuity) and
-// the acceleration (pressure, artificial viscosity, viscosity, body force). The terms are override
-// constants fixed when the pipeline is built from the scene's effects, so the loop holds only those.
+// per particle sums over the neighbours in the 5^D cells around it, a row of cells at a time
+// (`row_run`), the density rate (continuity) and the acceleration (pressure, artificial viscosity,
+// viscosity, body force). The terms are override constants fixed when the pipeline is built from the
+// scene's effects, so the loop holds only those.
 // Free slots (kind FREE) get zero rates; inflow and outlet particles no density rate.
 //#include common/dispatch.wgsl
 //#include common/grid.wgsl
@@ -113,12 +114,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         for (var oy = -REACH; oy <= REACH; oy = oy + 1) {
             let ny = neighbour_axis(grid, c.y, oy, 1u);
             if (ny.x < 0.0) { continue; }
-            for (var ox = -REACH; ox <= REACH; ox = ox + 1) {
-                let nx = neighbour_axis(grid, c.x, ox, 0u);
-                if (nx.x < 0.0) { continue; }
-                let cell = cell_linear(grid, vec3<u32>(u32(nx.x), u32(ny.x), u32(nz.x)));
-                let xs = xi - vec3<f32>(nx.y, ny.y, nz.y);
-                for (var j = start[cell]; j < start[cell + 1u]; j = j + 1u) {
+            let row = cell_linear(grid, vec3<u32>(0u, u32(ny.x), u32(nz.x)));
+            for (var part = 0u; part < 3u; part = part + 1u) {
+                let run = row_run(grid, c.x, row, part);
+                if (!run.valid) { continue; }
+                let xs = xi - vec3<f32>(run.shift, ny.y, nz.y);
+                for (var j = start[run.first]; j < start[run.last + 1u]; j = j + 1u) {
                     let r = xs - pos[j].xyz;
                     let r2 = dot(r, r);
                     if (r2 >= params.kernel.support.x || j == i) { continue; }

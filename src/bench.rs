@@ -10,6 +10,7 @@ use crate::init::initial_particles;
 use crate::real::Real;
 use crate::run::{Precision, Stepper, available_memory};
 use crate::scene::Case;
+use crate::stage_clock::StageClock;
 use anyhow::{Context, Result, ensure};
 use std::io::Write;
 use std::path::Path;
@@ -48,6 +49,8 @@ pub struct BenchOptions {
     /// Timed steps: at least this many, and as many more as `min_seconds` takes.
     pub steps: usize,
     pub min_seconds: f64,
+    /// Also time each stage over `steps` further steps (`--stages`), after the timed ones.
+    pub stages: bool,
 }
 
 impl BenchOptions {
@@ -66,6 +69,7 @@ impl BenchOptions {
             adapter: None,
             steps: 5,
             min_seconds: 1.0,
+            stages: false,
         }
     }
 }
@@ -83,6 +87,8 @@ pub struct Row {
     pub bytes_per_particle: f64,
     /// Throughput of this GPU row over the CPU f32 row of the same scene (above 1: the GPU is faster).
     pub gpu_over_cpu_f32: Option<f64>,
+    /// Mean seconds per step of each stage, over the profiled steps (`--stages`; empty without).
+    pub stages: Vec<(&'static str, f64)>,
 }
 
 impl Row {
@@ -287,6 +293,7 @@ pub(crate) fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOpti
         // The estimate counts the grid's cells too, as the GPU figure does.
         bytes_per_particle: need as f64 / solver.len() as f64,
         gpu_over_cpu_f32: None,
+        stages: profile(&mut solver, |s| &mut s.clock, opts)?,
     })
 }
 
@@ -307,6 +314,7 @@ pub(crate) fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &
         timed_steps,
         bytes_per_particle: solver.buffer_bytes() as f64 / solver.len() as f64,
         gpu_over_cpu_f32: None,
+        stages: profile(&mut solver, |s| &mut s.clock, opts)?,
     })
 }
 
@@ -328,6 +336,45 @@ fn time_steps(solver: &mut impl Stepper, opts: &BenchOptions) -> Result<(f64, us
     let mid = times.len() / 2;
     let median = if times.len() % 2 == 1 { times[mid] } else { 0.5 * (times[mid - 1] + times[mid]) };
     Ok((median, times.len()))
+}
+
+/// With `--stages`: `opts.steps` more steps with the solver's stage clock on; their mean time per stage.
+fn profile<S: Stepper>(
+    solver: &mut S,
+    clock: impl Fn(&mut S) -> &mut StageClock,
+    opts: &BenchOptions,
+) -> Result<Vec<(&'static str, f64)>> {
+    if !opts.stages {
+        return Ok(Vec::new());
+    }
+    clock(solver).start();
+    for _ in 0..opts.steps {
+        advance(solver)?;
+    }
+    let c = clock(solver);
+    let times = c.per_step();
+    *c = StageClock::default();
+    Ok(times)
+}
+
+/// Where each measured row's step time goes (`--stages`): one markdown table per row.
+pub fn write_stages(out: &mut dyn Write, rows: &[Row], steps: usize) -> Result<()> {
+    for row in rows.iter().filter(|r| !r.stages.is_empty()) {
+        let total: f64 = row.stages.iter().map(|s| s.1).sum();
+        writeln!(
+            out,
+            "\n{}-D, {} particles, {}: {:.3} ms per profiled step ({steps} steps)\n",
+            row.dimension,
+            row.particles,
+            row.backend,
+            1e3 * total
+        )?;
+        writeln!(out, "| stage | ms/step | share |\n|---|---|---|")?;
+        for (stage, seconds) in &row.stages {
+            writeln!(out, "| {stage} | {:.3} | {:.1} % |", 1e3 * seconds, 100.0 * seconds / total)?;
+        }
+    }
+    Ok(())
 }
 
 /// One step of the solver's own stable dt.

@@ -11,13 +11,15 @@ pub fn report(case: &Case) -> String {
     let dt = case.fixed_dt.unwrap_or(dt);
     let _ = writeln!(s, "scene {}: valid", case.path.display());
     let inflow = case.inflow_count();
+    let outlet = case.outlet_count();
     let _ = writeln!(
         s,
-        "particles: {} ({} fluid, {} fixed base{})",
+        "particles: {} ({} fluid, {} fixed base{}{})",
         case.particle_count(),
-        case.fluid_count(),
+        case.fluid_count() - outlet,
         case.base_count() - inflow,
-        if inflow > 0 { format!(", {inflow} in the inflow buffer") } else { String::new() }
+        if inflow > 0 { format!(", {inflow} in the inflow buffer") } else { String::new() },
+        if outlet > 0 { format!(", {outlet} in the outlet buffer") } else { String::new() }
     );
     let _ = writeln!(
         s,

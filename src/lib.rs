@@ -14,6 +14,7 @@ pub mod real;
 pub mod run;
 pub mod savings;
 pub mod scene;
+pub mod stage_clock;
 pub mod stress;
 pub mod sweep;
 pub mod validate;

@@ -106,6 +106,10 @@ enum Command {
         /// Worker threads of the CPU path [default: all cores].
         #[arg(long)]
         threads: Option<usize>,
+        /// Also time each stage of the step (further steps after the timed ones; on the GPU each stage
+        /// is submitted and waited for on its own) and print where the step's time goes.
+        #[arg(long)]
+        stages: bool,
         /// Instead of the throughput table: time this scene with only its effects and with every
         /// other effect switched on but zero (what the run plan saves), on the backends asked for.
         #[arg(long)]
@@ -278,10 +282,19 @@ fn main_inner() -> Result<()> {
             set_threads(threads)?;
             let text = std::fs::read_to_string(&case).with_context(|| format!("cannot read {}", case.display()))?;
             let base = Case::from_text(&case, &text)?;
+            anyhow::ensure!(
+                base.profile == plumesph::scene::ProfileKind::TaylorGreen,
+                "{}: verify-taylor-green needs a Taylor-Green scene (initial.profile = \"taylor_green\"), such as cases/taylor_green_2d.toml",
+                case.display()
+            );
             let dx = (base.hi[0] - base.lo[0]) / particles as f64;
             let text = plumesph::scene::override_key(&text, "particles.spacing", toml::Value::Float(dx))
                 .map_err(|e| anyhow::anyhow!("{}: {e}", case.display()))?;
-            let scene = Case::from_text(&case, &text)?;
+            // The overridden text is rewritten: its line numbers are not the file's.
+            let scene = Case::from_text(&case, &text).map_err(|mut e| {
+                e.line = None;
+                anyhow::anyhow!("--particles {particles} (dx = {dx:.4e}) makes an invalid scene: {e}")
+            })?;
             let steps = (scene.t_end / 0.1).round().max(1.0) as usize;
             let times: Vec<f64> = (1..=steps).map(|k| scene.t_end * k as f64 / steps as f64).collect();
             let rows = plumesph::verify::taylor_green_errors(&scene, &times)
@@ -294,6 +307,7 @@ fn main_inner() -> Result<()> {
             Ok(())
         }
         Command::Compare { case, steps, adapter } => {
+            anyhow::ensure!(steps >= 1, "--steps {steps}: give at least 1 step to compare");
             let scene = Case::load(&case)?;
             let ctx = plumesph::gpu::GpuContext::new(adapter.as_deref())?;
             let d = match scene.dimension {
@@ -326,7 +340,19 @@ fn main_inner() -> Result<()> {
             );
             Ok(())
         }
-        Command::Bench { sizes, dims, backend, adapter, precision, steps, min_seconds, csv, threads, savings } => {
+        Command::Bench {
+            sizes,
+            dims,
+            backend,
+            adapter,
+            precision,
+            steps,
+            min_seconds,
+            csv,
+            threads,
+            stages,
+            savings,
+        } => {
             set_threads(threads)?;
             let mut opts = BenchOptions::new(backend, precision);
             opts.sizes = sizes;
@@ -334,10 +360,12 @@ fn main_inner() -> Result<()> {
             opts.adapter = adapter;
             opts.steps = steps;
             opts.min_seconds = min_seconds;
+            opts.stages = stages;
             if let Some(scene) = savings {
                 return plumesph::savings::run(&Case::load(&scene)?, &opts, &mut std::io::stdout());
             }
             let rows = plumesph::bench::run(&opts, &mut std::io::stdout())?;
+            plumesph::bench::write_stages(&mut std::io::stdout(), &rows, opts.steps)?;
             if let Some(path) = csv {
                 plumesph::bench::write_csv(&path, &rows)?;
             }

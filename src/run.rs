@@ -222,6 +222,33 @@ impl Output {
     }
 }
 
+/// A run owns its output directory from its first step on: snapshots of an earlier run past that step
+/// (a longer run, or the future a restart replaces) and an earlier stop's report would be read as this
+/// run's by `analyse` and ParaView, so they go, with a note.
+fn remove_later_snapshots(dir: &Path, step: u64) -> Result<()> {
+    let mut removed = 0;
+    for item in std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))? {
+        let path = item?.path();
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let later = name
+            .strip_prefix("snap_")
+            .and_then(|n| n.strip_suffix(".h5"))
+            .and_then(|n| n.parse::<u64>().ok())
+            .is_some_and(|s| s > step);
+        if later || name == BLOW_UP_REPORT {
+            std::fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?;
+            removed += 1;
+        }
+    }
+    if removed > 0 {
+        eprintln!(
+            "note: removed {removed} files of an earlier run from {} (snapshots after step {step})",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
 /// Memory the system can give now (MemAvailable), where the system says.
 pub fn available_memory() -> Option<usize> {
     let info = std::fs::read_to_string("/proc/meminfo").ok()?;
@@ -259,10 +286,17 @@ fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> 
 fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<RunSummary> {
     let t_end = opts.until.unwrap_or(case.t_end);
     let interval = case.snapshot_interval;
+    anyhow::ensure!(
+        t_end >= solver.time() - 1e-12 * t_end.abs().max(1.0),
+        "{}: --until {t_end} is before the start, t = {} (the restart snapshot's time): nothing to run; give a later --until",
+        case.path.display(),
+        solver.time()
+    );
     let mut output = None;
     if opts.write_output {
         std::fs::create_dir_all(&opts.out_dir)
             .with_context(|| format!("cannot create the output directory {}", opts.out_dir.display()))?;
+        remove_later_snapshots(&opts.out_dir, solver.step())?;
         let series = scan_series(&opts.out_dir, Some(solver.step()))?;
         let mut out = Output { dir: opts.out_dir.clone(), series, last: None, last_step: None };
         if opts.restart.is_none() {

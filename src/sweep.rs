@@ -167,7 +167,8 @@ impl Sweep {
         let scene_path = dir.join(scene_rel);
         let scene_text = std::fs::read_to_string(&scene_path)
             .map_err(|e| fail(path, "scene", format!("= {scene_rel:?}: cannot read {}: {e}", scene_path.display())))?;
-        Case::from_text(&scene_path, &scene_text).map_err(|e| fail(path, "scene", format!("is not valid: {e}")))?;
+        let base =
+            Case::from_text(&scene_path, &scene_text).map_err(|e| fail(path, "scene", format!("is not valid: {e}")))?;
         let study_name = str_of("study")?.ok_or_else(|| fail(path, "study", "is missing"))?;
         let study = Study::parse(study_name).ok_or_else(|| {
             fail(
@@ -176,6 +177,21 @@ impl Sweep {
                 format!("is {study_name:?}; give taylor_green, kernel_interpolation, jet or stratified_plume"),
             )
         })?;
+        // The study's error must be measurable on the scene, or every variant would run for nothing.
+        let flow = crate::analyse::FlowKind::of(&base);
+        let mismatch = match study {
+            Study::TaylorGreen => (base.profile != crate::scene::ProfileKind::TaylorGreen)
+                .then_some("needs a Taylor-Green scene (initial.profile = \"taylor_green\")"),
+            Study::Jet => (flow != Some(crate::analyse::FlowKind::Jet))
+                .then_some("needs a jet scene: a [source] with buoyancy = 0"),
+            Study::StratifiedPlume => (flow != Some(crate::analyse::FlowKind::StratifiedPlume)).then_some(
+                "needs a stratified plume scene: a buoyant [source] and effects.buoyancy.stratification > 0",
+            ),
+            Study::KernelInterpolation => None,
+        };
+        if let Some(why) = mismatch {
+            return Err(fail(path, "study", format!("= {study_name:?} {why}, but the scene {scene_rel:?} is not one")));
+        }
         let until = num_of("until")?;
         if let Some(u) = until
             && !(u.is_finite() && u > 0.0)
@@ -227,8 +243,11 @@ impl Sweep {
             // Every value must give a valid scene on its own (errors name the sweep file and axis).
             for v in values {
                 let t = apply(&scene_text, key, v).map_err(|e| fail(path, &full, format!("value {v}: {e}")))?;
-                Case::from_text(&scene_path, &t)
-                    .map_err(|e| fail(path, &full, format!("value {v} makes an invalid scene: {e}")))?;
+                // The variant's text is rewritten: its line numbers are not the scene file's.
+                Case::from_text(&scene_path, &t).map_err(|mut e| {
+                    e.line = None;
+                    fail(path, &full, format!("value {v} makes an invalid scene: {e}"))
+                })?;
             }
             axes.push((key.clone(), values.clone()));
         }

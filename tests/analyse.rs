@@ -368,7 +368,30 @@ fn bad_run_directories_say_what_to_do() {
     let e = err(&mixed);
     assert!(e.contains("snap_00000007.h5") && e.contains("different scene"), "{e}");
 
-    for d in [empty, tg, mixed] {
+    // A snapshot holding a NaN velocity would turn every average it enters into NaN.
+    let nan = test_dir("nan");
+    let bad = vec![P { x: vec![0.5, 0.5], u: vec![0.0, f64::NAN], b: 0.0, c: 0.0, kind: 0 }];
+    write(&nan, 0, 0.0, &jet, 0.0125, &one);
+    write(&nan, 3, 0.5, &jet, 0.0125, &bad);
+    let e = err(&nan);
+    assert!(e.contains("snap_00000003.h5") && e.contains("`velocity` field holds NaN") && e.contains("--to"), "{e}");
+
+    // A fit range above the domain's top (the quick jet's box is 1.25 high).
+    let e = format!(
+        "{:#}",
+        analyse(&one_jet_snapshot(&jet, &one), &AnalyseOptions { fit_range: Some((0.1, 100.0)), ..Default::default() })
+            .unwrap_err()
+    );
+    assert!(e.contains("reaches outside the domain") && e.contains("--fit-range"), "{e}");
+
+    for d in [empty, tg, mixed, nan] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+/// A directory holding one jet snapshot of the given particles.
+fn one_jet_snapshot(scene: &str, particles: &[P]) -> PathBuf {
+    let dir = test_dir("fit-range");
+    write(&dir, 0, 0.0, scene, 0.0125, particles);
+    dir
 }

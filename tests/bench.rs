@@ -72,3 +72,49 @@ fn bench_refuses_a_bad_size_without_panicking() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("not a particle count") && !stderr.contains("panicked"));
 }
+
+/// The `--stages` tables: (backend line, [(stage, ms/step, share %)]) per measured row.
+fn stage_tables(stdout: &str) -> Vec<(String, Vec<(String, f64, f64)>)> {
+    let mut tables = Vec::new();
+    for block in stdout.split("ms per profiled step").skip(1) {
+        let header = stdout[..stdout.find(block).unwrap()].lines().last().unwrap_or("").to_string();
+        let stages = block
+            .lines()
+            .skip_while(|l| !l.starts_with("|---"))
+            .skip(1)
+            .take_while(|l| l.starts_with("| "))
+            .map(|l| {
+                let c: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+                (c[0].to_string(), c[1].parse().unwrap(), c[2].trim_end_matches(" %").parse().unwrap())
+            })
+            .collect();
+        tables.push((header, stages));
+    }
+    tables
+}
+
+#[test]
+fn stage_times_cover_the_step_and_both_backends_run_the_same_stages() {
+    let args = ["--sizes", "2k", "--dims", "2", "--precision", "f32", "--steps", "3", "--min-seconds", "0", "--stages"];
+    let (_, stdout) = bench(&args);
+    let tables = stage_tables(&stdout);
+    let gpu_measured = !stdout.contains("GPU adapter: not measured");
+    if !gpu_measured {
+        eprintln!("GPU TEST DID NOT RUN (the CPU half still ran): {stdout}");
+    }
+    assert_eq!(tables.len(), 1 + gpu_measured as usize, "{stdout}");
+    // The periodic Taylor-Green bench scene: no source, outlet, buoyancy or shifting.
+    let expected = ["kick, drift", "bin", "scan", "scatter", "gather", "eos", "rates", "kick", "control"];
+    for (header, stages) in &tables {
+        let names: Vec<&str> = stages.iter().map(|s| s.0.as_str()).collect();
+        assert_eq!(names, expected, "{header}: {stdout}");
+        assert!(stages.iter().all(|s| s.1 >= 0.0 && s.1.is_finite()), "{stdout}");
+        // The shares are each stage over the stages' sum: 100 % up to the table's rounding.
+        let shares: f64 = stages.iter().map(|s| s.2).sum();
+        assert!((shares - 100.0).abs() < 0.1 * stages.len() as f64, "{header}: shares sum to {shares}");
+    }
+    // On the CPU the neighbour pass is most of the step (78 % at 100 k particles; docs/performance.md).
+    let cpu = &tables[0].1;
+    let rates = cpu.iter().find(|s| s.0 == "rates").unwrap().1;
+    assert!(cpu.iter().all(|s| s.1 <= rates), "the rates pass is not the CPU's largest stage: {stdout}");
+}

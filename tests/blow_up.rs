@@ -67,31 +67,38 @@ fn too_low_sound_speed_stops_on_the_gpu_too() {
     stops_with_a_report_and_keeps_the_last_snapshot(Some(g));
 }
 
-/// The hydrostatic column with a fixed step and one fluid particle next to the base thrown down at
-/// 1000 m/s: one step carries it 0.2 m, through the 3-layer base (0.06 m) and out of the guard box.
-/// Without pressure and artificial viscosity nothing stops it in one step (the base would).
-fn thrown_through_the_base() -> (plumesph::scene::Case, plumesph::cpu::Particles<f32, 2>, u64) {
+/// The hydrostatic column with a fixed step and one fluid particle thrown at 1000 m/s: one step carries
+/// it 0.2 m, out of the guard box. Without pressure and artificial viscosity nothing stops it in one
+/// step. `down`: thrown down next to the base, through the 3-layer base (0.06 m); else thrown sideways
+/// from next to the left side, which the scene makes non-periodic.
+fn thrown_out(down: bool) -> (plumesph::scene::Case, plumesph::cpu::Particles<f32, 2>, u64) {
     let path = case_path("hydrostatic_2d.toml");
     let mut text = std::fs::read_to_string(&path).unwrap();
     for key in ["effects.pressure", "effects.artificial_viscosity"] {
         text = plumesph::scene::remove_key(&text, key).unwrap();
     }
-    let text = plumesph::scene::override_key(&text, "time.dt", toml::Value::Float(2e-4)).unwrap();
+    let mut text = plumesph::scene::override_key(&text, "time.dt", toml::Value::Float(2e-4)).unwrap();
+    if !down {
+        let closed = toml::Value::Array(vec![toml::Value::Boolean(false), toml::Value::Boolean(false)]);
+        text = plumesph::scene::override_key(&text, "domain.periodic", closed).unwrap();
+    }
     let case = plumesph::scene::Case::from_text(&path, &text).unwrap();
     let mut p = plumesph::init::initial_particles::<f32, 2>(&case);
-    let i = (0..p.len()).find(|&i| p.kind[i] == plumesph::cpu::FLUID && p.pos[i][1] < 0.02).unwrap();
-    p.vel[i][1] = -1000.0;
+    let near = |x: &[f32; 2]| if down { x[1] < 0.02 } else { x[0] < case.lo[0] as f32 + 0.02 && x[1] > 0.1 };
+    let i = (0..p.len()).find(|&i| p.kind[i] == plumesph::cpu::FLUID && near(&p.pos[i])).unwrap();
+    let axis = if down { 1 } else { 0 };
+    p.vel[i][axis] = -1000.0;
     let id = p.id[i];
     (case, p, id)
 }
 
-#[test]
-fn fluid_through_the_base_stops_the_run_on_both_backends() {
-    let (case, p, id) = thrown_through_the_base();
+/// The guard stops the run on both backends and names the particle, the way it left and the fix.
+fn thrown_out_stops_the_run_on_both_backends(down: bool, cause: &str) {
+    let (case, p, id) = thrown_out(down);
     let mut cpu = plumesph::cpu::Solver::<f32, 2>::new(&case, p.clone()).unwrap();
     let b = cpu.advance(2e-4).expect_err("the CPU guard must stop it");
     assert_eq!((b.quantity, b.particle_id), ("position", id), "{b}");
-    assert!(b.detail.contains("outside the domain"), "{b}");
+    assert!(b.detail.contains("outside the domain") && b.detail.contains(cause), "{b}");
     let Ok(g) = plumesph::gpu::GpuContext::new(None) else {
         eprintln!("GPU TEST DID NOT RUN: no adapter");
         return;
@@ -100,7 +107,17 @@ fn fluid_through_the_base_stops_the_run_on_both_backends() {
     let mut gpu = plumesph::gpu::solver::GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
     let b = gpu.advance(2e-4).unwrap().expect_err("the GPU guard must stop it");
     assert_eq!((b.quantity, b.particle_id), ("position", id), "{b}");
-    assert!(b.detail.contains("outside the domain"), "{b}");
+    assert!(b.detail.contains("outside the domain") && b.detail.contains(cause), "{b}");
+}
+
+#[test]
+fn fluid_through_the_base_stops_the_run_on_both_backends() {
+    thrown_out_stops_the_run_on_both_backends(true, "it went through the base; lower the time step");
+}
+
+#[test]
+fn fluid_out_of_a_side_that_is_not_periodic_names_that_side_on_both_backends() {
+    thrown_out_stops_the_run_on_both_backends(false, "set domain.periodic[0] = true");
 }
 
 #[test]

@@ -93,3 +93,65 @@ fn help_mentions_run_and_check() {
     assert!(out.status.success());
     assert!(stdout.contains("run") && stdout.contains("check"), "{stdout}");
 }
+
+fn snapshots_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("snap_") && n.ends_with(".h5"))
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn a_rerun_into_the_same_directory_leaves_no_snapshot_of_the_earlier_run() {
+    let dir = TempDir::new("rerun");
+    let out_dir = dir.0.to_str().unwrap();
+    let run = |steps: &str| {
+        let out =
+            plumesph(&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--steps", steps, "--out", out_dir]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        out
+    };
+    run("40");
+    let first = snapshots_in(&dir.0);
+    assert!(first.contains(&"snap_00000040.h5".to_string()), "{first:?}");
+    let out = run("10");
+    // analyse and ParaView read every snapshot in the directory: only the second run's may be there.
+    assert_eq!(snapshots_in(&dir.0), ["snap_00000000.h5", "snap_00000010.h5"]);
+    assert!(text(&out.stderr).contains("removed"), "the removal is said: {}", text(&out.stderr));
+}
+
+#[test]
+fn a_restart_to_a_time_before_its_snapshot_is_refused() {
+    let dir = TempDir::new("restart-early");
+    let out_dir = dir.0.to_str().unwrap();
+    let out = plumesph(&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--until", "0.02", "--out", out_dir]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let last = dir.0.join(snapshots_in(&dir.0).pop().unwrap());
+    let cont = dir.0.join("cont");
+    let args = ["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--until", "0.01", "--restart"];
+    let out = plumesph(&[&args[..], &[last.to_str().unwrap(), "--out", cont.to_str().unwrap()]].concat());
+    let stderr = text(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--until 0.01 is before the start"), "{stderr}");
+}
+
+#[test]
+fn commands_refuse_scenes_and_settings_they_cannot_use() {
+    let dir = TempDir::new("refusals");
+    let sweep = dir.0.join("jet_on_taylor_green.toml");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml");
+    std::fs::write(&sweep, format!("scene = {:?}\nstudy = \"jet\"\n", scene.to_str().unwrap())).unwrap();
+    let cases: [(&[&str], &str); 3] = [
+        (&["sweep", sweep.to_str().unwrap()], "`study` = \"jet\" needs a jet scene"),
+        (&["verify-taylor-green", "cases/plume_2d_quick.toml", "--particles", "16"], "needs a Taylor-Green scene"),
+        (&["compare", "cases/taylor_green_2d.toml", "--steps", "0"], "--steps 0: give at least 1"),
+    ];
+    for (args, expected) in cases {
+        let out = plumesph(args);
+        let stderr = text(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}

@@ -548,3 +548,16 @@ fn a_resting_ambient_under_the_outlet_stays_at_rest() {
     assert!(max_speed < 2e-3 * case.c0, "the ambient under the outlet moved: {max_speed:e} (c0 = {})", case.c0);
     assert_eq!((s.entered, s.removed), (0, 0), "particles crossed the outlet of a resting ambient");
 }
+
+#[test]
+fn the_outlet_count_that_check_prints_is_the_initial_states() {
+    for name in ["jet_2d_quick.toml", "plume_2d_quick.toml"] {
+        let case = plumesph::scene::Case::load(&case_path(name)).unwrap();
+        let p = plumesph::init::initial_particles::<f64, 2>(&case);
+        let outlet = p.kind.iter().filter(|&&k| k == plumesph::cpu::OUTLET).count();
+        assert!(outlet > 0, "{name}: the scene has an outlet");
+        assert_eq!(case.outlet_count(), outlet, "{name}");
+        let fluid = p.kind.iter().filter(|&&k| k == plumesph::cpu::FLUID).count();
+        assert_eq!(case.fluid_count() - case.outlet_count(), fluid, "{name}");
+    }
+}

@@ -50,3 +50,27 @@ fn restart_reproduces_a_jet_with_injection_and_removal_exactly() {
     // Injection, removal and the tracer all carry over: counters, ids and scalars.
     check_restart("jet_2d_quick.toml", 0.025, 0.06, 0.02, Precision::F64);
 }
+
+#[test]
+fn a_restart_snapshot_with_bad_masses_kinds_or_repeated_ids_is_refused() {
+    let case = plumesph::scene::Case::load(&case_path("taylor_green_2d.toml")).unwrap();
+    let solver =
+        plumesph::cpu::Solver::<f64, 2>::new(&case, plumesph::init::initial_particles::<f64, 2>(&case)).unwrap();
+    let good = solver.snapshot();
+    assert!(plumesph::cpu::Solver::<f64, 2>::from_snapshot(&case, &good).is_ok());
+    let refused = |bad: plumesph::output::Snapshot| -> String {
+        match plumesph::cpu::Solver::<f64, 2>::from_snapshot(&case, &bad) {
+            Ok(_) => panic!("a corrupt snapshot was accepted"),
+            Err(e) => format!("{e:#}"),
+        }
+    };
+    let mut negative_mass = good.clone();
+    negative_mass.fields.iter_mut().find(|f| f.name == "mass").unwrap().data[3] = -0.5;
+    assert!(refused(negative_mass).contains("has mass -0.5"));
+    let mut unknown_kind = good.clone();
+    unknown_kind.kind[7] = 9;
+    assert!(refused(unknown_kind).contains("has kind 9"));
+    let mut repeated_id = good.clone();
+    repeated_id.id[5] = repeated_id.id[4];
+    assert!(refused(repeated_id).contains("appears more than once"));
+}

@@ -321,6 +321,17 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let profiles = bins.profiles();
     let summary = summarise(case, kind, &run, &profiles, &bins, &frames, window, window_snapshots, options);
     let mut summary = summary?;
+    if summary.fit_points < 2 {
+        eprintln!(
+            "warning: {}: only {} height bands of the fit range z = {:.3}..{:.3} hold flow in the window t = {:.3}..{:.3}: no fit, so alpha, the spreading rates and the exponents are NaN; run longer, or lower --fit-range",
+            run_dir.display(),
+            summary.fit_points,
+            summary.fit_range.0,
+            summary.fit_range.1,
+            window.0,
+            window.1
+        );
+    }
     let has_tracer = frames.iter().any(|f| f.top.is_finite());
     if has_tracer && summary.front_arrival.is_nan() {
         eprintln!(
@@ -392,6 +403,14 @@ fn summarise(
     ensure!(
         fit_range.0 < fit_range.1,
         "{}: the fit range z = {}..{} is empty; give --fit-range z0,z1 with z0 < z1",
+        run.dir.display(),
+        fit_range.0,
+        fit_range.1
+    );
+    // Heights are above the source, which sits on the domain's floor.
+    ensure!(
+        fit_range.0 >= 0.0 && fit_range.1 <= height,
+        "{}: the fit range z = {}..{} reaches outside the domain (heights above the source run 0..{height}); give --fit-range z0,z1 within it",
         run.dir.display(),
         fit_range.0,
         fit_range.1

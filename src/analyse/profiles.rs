@@ -132,6 +132,15 @@ impl Geometry {
         let pressure = &field("pressure")?.data;
         let b = snap.field("buoyancy").map(|f| &f.data);
         let c = snap.field("tracer").map(|f| &f.data);
+        // A non-finite value would turn every average it enters into NaN without a word.
+        let fields = [("position", Some(pos)), ("velocity", Some(vel)), ("density", Some(rho)), ("mass", Some(mass))];
+        for (name, data) in fields.into_iter().chain([("pressure", Some(pressure)), ("buoyancy", b), ("tracer", c)]) {
+            if let Some(x) = data.and_then(|d| d.iter().find(|x| !x.is_finite())) {
+                anyhow::bail!(
+                    "its `{name}` field holds {x}: the snapshot is not usable; analyse a window before it (--to)"
+                );
+            }
+        }
         let mut samples = Vec::with_capacity(snap.len());
         for i in (0..snap.len()).filter(|&i| snap.kind[i] == FLUID) {
             let p = &pos[i * d..(i + 1) * d];

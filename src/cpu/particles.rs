@@ -11,7 +11,7 @@ pub const FIXED: u8 = 1;
 pub const INFLOW: u8 = 2;
 /// A particle slot that holds no particle (the GPU path's buffers have a fixed number of slots).
 pub const FREE_SLOT: u8 = 3;
-/// Outlet particles (the buffer under an open top) move with the fluid's velocity mirrored below the
+/// Outlet particles (the buffer under an open top) move with the fluid's velocity one h below the
 /// buffer, unaffected by forces, and carry the ambient's density (`cpu::outlet`).
 pub const OUTLET: u8 = 4;
 

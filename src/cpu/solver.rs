@@ -8,7 +8,7 @@ use super::grid::Grid;
 use super::inject::{Inflow, Predicted, base_excess, inject, leaves_at_top, remove};
 use super::integrate::{Wrap, drift, kick, predict};
 use super::outlet::{Outlet, OutletInput, outlet, outlet_transfer};
-use super::particles::{FIXED, FLUID, Neighbour, Particles, Rates, Scalars};
+use super::particles::{FIXED, FLUID, INFLOW, Neighbour, OUTLET, Particles, Rates, Scalars};
 use super::rates::{EddyFactor, RatesInput, RatesParams, Terms, rates};
 use super::scan::scan;
 use super::scatter::{gather, gather_one, gather_strided, scatter_order};
@@ -18,6 +18,7 @@ use crate::kernel::Kernel;
 use crate::output::{Field, Snapshot};
 use crate::real::{Real, Vector, dot};
 use crate::scene::{Case, DtLimit};
+use crate::stage_clock::StageClock;
 use rayon::prelude::*;
 
 pub struct Solver<T: Real, const D: usize> {
@@ -73,6 +74,8 @@ pub struct Solver<T: Real, const D: usize> {
     pub dt_limit: DtLimit,
     /// Largest fluid speed after the last step.
     pub max_speed: f64,
+    /// Wall time per stage, when `bench --stages` asks for it.
+    pub clock: StageClock,
 }
 
 /// What the step guard found: a non-finite value, or a density so far from rho0 that the flow is no
@@ -153,6 +156,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             scalars: interleave("")?,
             scalar_count: ns,
         };
+        check_restart_particles(&particles)?;
         let mut s = Self::assemble(case, particles, snap.time, snap.step);
         s.rates.acc = vec(get("acceleration", D)?);
         s.rates.drho = scalar(get("density_rate", 1)?);
@@ -165,7 +169,9 @@ impl<T: Real, const D: usize> Solver<T, D> {
         s.entered = snap.counter("entered").unwrap_or(0);
         s.next_id = counter("next_id")?;
         s.control_dt().map_err(|b| {
-            anyhow::anyhow!("the snapshot holds a non-finite {} (particle {})", b.quantity, b.particle_id)
+            anyhow::anyhow!(
+                "the snapshot's state fails this scene's step guard ({b}); was the snapshot written by this scene (same fluid, domain and sound speed)?"
+            )
         })?;
         Ok(s)
     }
@@ -243,6 +249,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             removed_mass: 0.0,
             entered: 0,
             entered_mass: 0.0,
+            clock: StageClock::default(),
             diffusion_reference: e.density_diffusion.map(|_| DiffusionReference::new(case)),
             diffusion_density: if e.density_diffusion.is_some() { vec![T::ZERO; n] } else { Vec::new() },
             neighbours: vec![Neighbour::default(); n],
@@ -278,8 +285,11 @@ impl<T: Real, const D: usize> Solver<T, D> {
     fn sort(&mut self) {
         self.resize_scratch();
         bin(&self.grid, &self.state.pos, &mut self.cell, &mut self.count);
+        self.clock.lap("bin");
         scan(&self.count, &mut self.start);
+        self.clock.lap("scan");
         scatter_order(&self.cell, &self.start, &mut self.next, &mut self.order);
+        self.clock.lap("scatter");
         gather(&self.state, &self.order, &mut self.sorted);
         std::mem::swap(&mut self.state, &mut self.sorted);
         let ns = self.scalars.count();
@@ -287,6 +297,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
         gather_one(&self.pred.rho, &self.order, &mut self.pred_sorted.rho);
         gather_strided(&self.pred.scalars, ns, &self.order, &mut self.pred_sorted.scalars);
         std::mem::swap(&mut self.pred, &mut self.pred_sorted);
+        self.clock.lap("gather");
     }
 
     /// Matches every per-particle scratch array to the particle count, which injection and removal
@@ -318,12 +329,13 @@ impl<T: Real, const D: usize> Solver<T, D> {
         self.order.resize(n, 0);
     }
 
-    /// The outlet's buffer particles take the fluid's velocity mirrored below it and the ambient's
+    /// The outlet's buffer particles take the fluid's velocity one h below it and the ambient's
     /// density (`cpu::outlet`), before the rates use them.
     fn apply_outlet(&mut self) {
         if let Some(o) = &self.outlet {
             let input = OutletInput { outlet: o, kernel: &self.params.kernel, grid: &self.grid, start: &self.start };
             outlet(&input, &mut self.state, &mut self.pred, &mut self.outlet_scratch);
+            self.clock.lap("outlet");
         }
     }
 
@@ -333,6 +345,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
         if let Some(reference) = &self.diffusion_reference {
             diffusion_density(reference, &self.state.pos, &self.pred.rho, &mut self.diffusion_density);
         }
+        self.clock.lap("eos");
         let input = RatesInput {
             params: &self.params,
             grid: &self.grid,
@@ -343,6 +356,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             diffusion_density: &self.diffusion_density,
         };
         rates(self.terms, &input, &mut self.rates);
+        self.clock.lap("rates");
         if let (Some(index), Some(b)) = (self.scalars.buoyancy, &self.case.effects.buoyancy) {
             let input = BuoyancyInput {
                 kind: &self.state.kind,
@@ -353,6 +367,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 n_squared: T::from_f64(b.stratification * b.stratification),
             };
             buoyancy(&input, &mut self.rates);
+            self.clock.lap("buoyancy");
         }
         if let Some(sp) = &self.case.effects.sponge {
             let top = self.case.hi[D - 1];
@@ -370,26 +385,31 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 buoyancy: self.scalars.buoyancy,
             };
             sponge(&input, &mut self.rates);
+            self.clock.lap("sponge");
         }
     }
 
     /// One kick-drift-kick step of length dt.
     pub fn advance(&mut self, dt: f64) -> Result<(), BlowUp> {
+        self.clock.begin_step();
         let half = T::from_f64(0.5 * dt);
         kick(&mut self.state, &self.rates, half);
         predict(&self.state, &self.rates, half, &mut self.pred);
         drift(&mut self.state, T::from_f64(dt), &self.wrap);
+        self.clock.lap("kick, drift");
         if let Some(inflow) = &self.inflow {
             let before = self.state.len();
             self.injected +=
                 inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing) as u64;
             // Each injection appends one new inflow particle with the mass of the one that became fluid.
             self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
+            self.clock.lap("inject");
         }
         if let Some(o) = &self.outlet {
             let entered = outlet_transfer(&mut self.state, &mut self.pred, o, &mut self.next_id, &mut self.crossing);
             self.entered += entered.count as u64;
             self.entered_mass += entered.mass;
+            self.clock.lap("outlet transfer");
         }
         if let Some(top) = self.open_top {
             // The particles `remove` takes (fluid or outlet at or above the top), weighed before they go.
@@ -404,18 +424,23 @@ impl<T: Real, const D: usize> Solver<T, D> {
             if removed > 0 {
                 self.removed_mass += leaving;
             }
+            self.clock.lap("remove");
         }
         self.sort();
         self.apply_outlet();
         self.compute_rates();
         kick(&mut self.state, &self.rates, half);
+        self.clock.lap("kick");
         if let Some(a) = self.case.effects.particle_shifting {
             let h = self.params.kernel.h;
             shift(&mut self.state, &self.rates.shift, T::from_f64(a * dt * self.max_speed) * h, h, &self.wrap);
+            self.clock.lap("shift");
         }
         self.time += dt;
         self.step += 1;
-        self.control_dt()
+        let control = self.control_dt();
+        self.clock.lap("control");
+        control
     }
 
     /// Advances to time t exactly (the last step shortened to land on it).
@@ -460,14 +485,16 @@ impl<T: Real, const D: usize> Solver<T, D> {
         if let Some(i) = bad {
             let x = &s.pos[i];
             if x.iter().all(|c| c.is_finite()) && (0..D).any(|k| x[k] < box_lo[k] || x[k] > box_hi[k]) {
+                let out = (0..D).find(|&k| x[k] < box_lo[k] || x[k] > box_hi[k]).unwrap_or(D - 1);
                 return Err(BlowUp {
                     quantity: "position",
                     particle_id: s.id[i],
                     detail: format!(
-                        "{:?} outside the domain and its base (the guard box is {:?} to {:?}): it went through the base or a closed side; lower the time step (cfl) or raise the sound speed",
+                        "{:?} outside the domain and its base (the guard box is {:?} to {:?}): {}",
                         x.map(|c| c.to_f64()),
                         box_lo.iter().map(|v| v.to_f64()).collect::<Vec<_>>(),
-                        box_hi.iter().map(|v| v.to_f64()).collect::<Vec<_>>()
+                        box_hi.iter().map(|v| v.to_f64()).collect::<Vec<_>>(),
+                        escape_cause(out, D, x[out] < box_lo[out])
                     ),
                 });
             }
@@ -550,5 +577,40 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 ("next_id".into(), self.next_id),
             ],
         }
+    }
+}
+
+/// What a restart snapshot must hold for the run to mean anything: positive finite masses, known
+/// particle kinds and one id per particle (ids name particles in diagnostics and the GPU's injection).
+fn check_restart_particles<T: Real, const D: usize>(p: &Particles<T, D>) -> anyhow::Result<()> {
+    if let Some(i) = (0..p.len()).find(|&i| !(p.mass[i].to_f64().is_finite() && p.mass[i].to_f64() > 0.0)) {
+        anyhow::bail!("particle {} has mass {}: every mass must be finite and > 0", p.id[i], p.mass[i].to_f64());
+    }
+    if let Some(i) = (0..p.len()).find(|&i| !matches!(p.kind[i], FLUID | FIXED | INFLOW | OUTLET)) {
+        anyhow::bail!(
+            "particle {} has kind {}, which no stage knows (0 fluid, 1 fixed, 2 inflow, 4 outlet)",
+            p.id[i],
+            p.kind[i]
+        );
+    }
+    let mut ids = p.id.clone();
+    ids.sort_unstable();
+    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+        anyhow::bail!("particle id {} appears more than once: each particle needs its own id", w[0]);
+    }
+    Ok(())
+}
+
+/// Why a particle left the guard box along `axis` (low side if `below`), and the fix.
+pub fn escape_cause(axis: usize, dimension: usize, below: bool) -> String {
+    if axis == dimension - 1 && below {
+        "it went through the base; lower the time step (cfl) or raise the sound speed".to_string()
+    } else if axis == dimension - 1 {
+        "it left through the top, which is closed to nothing: set domain.open_top = true or make the domain taller"
+            .to_string()
+    } else {
+        format!(
+            "it left through a side (axis {axis}) that is not periodic: this solver has no side walls, so fluid that reaches one leaves; set domain.periodic[{axis}] = true or widen the domain"
+        )
     }
 }

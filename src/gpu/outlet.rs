@@ -5,6 +5,7 @@
 
 use super::GpuContext;
 use super::dispatch::Dispatch;
+use super::inject::InjectBuffers;
 use super::sort::GridUniform;
 use anyhow::Result;
 use glam::{UVec4, Vec4};
@@ -34,15 +35,10 @@ pub struct OutletSpec {
     pub list: u32,
 }
 
-/// The buffers the stages read and rewrite.
+/// The particle buffers the stages read and rewrite (those injection uses), and the cell starts for
+/// the fluid's velocity below the buffer.
 pub struct OutletBuffers<'a> {
-    pub pos: &'a wgpu::Buffer,
-    pub vel: &'a wgpu::Buffer,
-    pub pred: &'a wgpu::Buffer,
-    pub kind: &'a wgpu::Buffer,
-    pub id: &'a wgpu::Buffer,
-    pub scal: Option<&'a wgpu::Buffer>,
-    pub counters: &'a wgpu::Buffer,
+    pub particles: &'a InjectBuffers<'a>,
     pub start: &'a wgpu::Buffer,
 }
 
@@ -62,8 +58,9 @@ impl GpuOutlet {
         grid: GridUniform,
         spec: &OutletSpec,
         unit: f64,
-        b: &OutletBuffers<'_>,
+        buffers: &OutletBuffers<'_>,
     ) -> Result<GpuOutlet> {
+        let (b, start) = (buffers.particles, buffers.start);
         let h = spec.kernel.x;
         let u = OutletUniform {
             h: spec.kernel,
@@ -111,7 +108,7 @@ impl GpuOutlet {
             ctx,
             "outlet",
             "main",
-            &[(0, &params), (1, b.pos), (2, b.vel), (3, b.pred), (4, b.kind), (8, scal), (9, &grid), (10, b.start)],
+            &[(0, &params), (1, b.pos), (2, b.vel), (3, b.pred), (4, b.kind), (8, scal), (9, &grid), (10, start)],
             slots,
             &constants,
         )?;

@@ -204,10 +204,17 @@ impl GpuRates {
         self._uniforms.iter().map(wgpu::Buffer::size).sum()
     }
 
+    /// Both stages, in order.
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
-        let mut pass = encoder
-            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("eos, rates"), timestamp_writes: None });
-        self.eos.record(&mut pass);
-        self.rates.record(&mut pass);
+        self.record_eos(encoder);
+        self.record_rates(encoder);
+    }
+
+    pub fn record_eos(&self, encoder: &mut wgpu::CommandEncoder) {
+        self.eos.record_pass(encoder, "eos");
+    }
+
+    pub fn record_rates(&self, encoder: &mut wgpu::CommandEncoder) {
+        self.rates.record_pass(encoder, "rates");
     }
 }

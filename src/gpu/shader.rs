@@ -37,11 +37,16 @@ fn append(name: &str, out: &mut String, included: &mut Vec<String>) {
         return;
     }
     included.push(name.to_string());
-    let source = SOURCES
+    let embedded = SOURCES
         .iter()
         .find(|(n, _)| *n == name)
         .unwrap_or_else(|| panic!("shader module {name} is not in shader::SOURCES"))
         .1;
+    // For shader development: PLUMESPH_SHADER_DIR names a directory whose files replace the embedded
+    // ones of the same name, so a shader can be changed and timed without rebuilding the binary.
+    let from_dir = std::env::var_os("PLUMESPH_SHADER_DIR")
+        .and_then(|dir| std::fs::read_to_string(std::path::Path::new(&dir).join(name)).ok());
+    let source = from_dir.as_deref().unwrap_or(embedded);
     for line in source.lines() {
         match line.trim().strip_prefix("//#include ") {
             Some(module) => append(module.trim(), out, included),

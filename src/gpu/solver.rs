@@ -17,11 +17,12 @@ use super::sort::{GpuBin, GpuGather, GpuScatter, GridUniform};
 use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
-use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION};
+use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION, escape_cause};
 use crate::cpu::{FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars, Solver};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
-use anyhow::{Result, ensure};
+use crate::stage_clock::StageClock;
+use anyhow::{Context, Result, ensure};
 use glam::{UVec4, Vec4};
 
 pub struct GpuSolver<'a, const D: usize> {
@@ -68,6 +69,8 @@ pub struct GpuSolver<'a, const D: usize> {
     pub step: u64,
     pub dt: f64,
     pub dt_limit: DtLimit,
+    /// Wall time per stage, when `bench --stages` asks for it.
+    pub clock: StageClock,
 }
 
 /// Snapshot fields of the particles in slot order, free slots left out.
@@ -314,16 +317,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                     // so a step's crossings are a small part of the buffer.
                     list: st.kind.iter().filter(|&&k| k == OUTLET).count() as u32 + 64,
                 };
-                let buffers = OutletBuffers {
-                    pos: &pos,
-                    vel: &vel,
-                    pred: &pred,
-                    kind: &kind,
-                    id: &id,
-                    scal: scalars.as_ref().map(|[s, _, _]| s),
-                    counters: &counters_buffer,
-                    start: &start,
-                };
+                let buffers = OutletBuffers { particles: &inject_buffers, start: &start };
                 Some(GpuOutlet::new(ctx, slots, vertical, grid_u, &spec, mass_unit, &buffers)?)
             }
             _ => None,
@@ -388,6 +382,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             dt: cpu.dt,
             dt_limit: cpu.dt_limit,
             case,
+            clock: StageClock::default(),
         };
         if solver.inject.is_some() {
             // The first step's buffer density: the base's excess measured by the GPU's own reduction
@@ -402,23 +397,31 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// One kick-drift-kick step of length dt, as `Solver::advance`.
     pub fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         let ctx = self.ctx;
+        self.clock.begin_step();
         self.integrate.set_dt(ctx, dt as f32);
         let mut e = ctx.device.create_command_encoder(&Default::default());
         self.integrate.record_first_half(&mut e);
+        self.lap(&mut e, "kick, drift")?;
         if let Some(inject) = &self.inject {
             inject.record(&mut e);
+            self.lap(&mut e, "inject")?;
         }
         if let Some(outlet) = &self.outlet {
             outlet.record_transfer(&mut e);
+            self.lap(&mut e, "outlet transfer")?;
         }
         if let Some(remove) = &self.remove {
             remove.record(&mut e);
+            self.lap(&mut e, "remove")?;
         }
         self.bin.record(&mut e);
+        self.lap(&mut e, "bin")?;
         self.scan.record(&mut e);
         // The first free slot after this sort: where the next step's injections go.
         e.copy_buffer_to_buffer(&self.work[2], self.live_offset, &self.counters_buffer, 4 * counter::LIVE as u64, 4);
+        self.lap(&mut e, "scan")?;
         self.scatter.record(&mut e);
+        self.lap(&mut e, "scatter")?;
         for g in &self.gathers {
             g.record(&mut e);
         }
@@ -427,26 +430,36 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         for (src, dst) in self.sorted.iter().zip(primary.into_iter().chain(scal)) {
             e.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
         }
+        self.lap(&mut e, "gather")?;
         if let Some(outlet) = &self.outlet {
             outlet.record(&mut e);
+            self.lap(&mut e, "outlet")?;
         }
-        self.rates.record(&mut e);
+        self.rates.record_eos(&mut e);
+        self.lap(&mut e, "eos")?;
+        self.rates.record_rates(&mut e);
+        self.lap(&mut e, "rates")?;
         if let Some(b) = &self.buoyancy {
             b.record(&mut e);
+            self.lap(&mut e, "buoyancy")?;
         }
         if let Some(s) = &self.sponge {
             s.record(&mut e);
+            self.lap(&mut e, "sponge")?;
         }
         self.integrate.record_kick(&mut e);
+        self.lap(&mut e, "kick")?;
         if let (Some((shift, _)), Some(a)) = (&self.shift, self.case.effects.particle_shifting) {
             shift.set_coefficient(ctx, (a * dt * self.max_speed * self.case.h) as f32);
             shift.record(&mut e);
+            self.lap(&mut e, "shift")?;
         }
         self.control.record(ctx, &mut e);
         ctx.queue.submit([e.finish()]);
         self.time += dt;
         self.step += 1;
         let c = self.control.read(ctx)?;
+        self.clock.lap("control");
         match self.apply_control(c) {
             Err(mut b) => {
                 self.name_the_particle(&mut b)?;
@@ -454,6 +467,17 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
             ok => Ok(ok),
         }
+    }
+
+    /// With the stage clock on: submits what `e` holds, waits for the device and ends the stage's lap.
+    fn lap(&mut self, e: &mut wgpu::CommandEncoder, stage: &'static str) -> Result<()> {
+        if self.clock.is_on() {
+            let done = std::mem::replace(e, self.ctx.device.create_command_encoder(&Default::default()));
+            self.ctx.queue.submit([done.finish()]);
+            self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
+            self.clock.lap(stage);
+        }
+        Ok(())
     }
 
     /// On a stop only: the step's reduction names a slot index (position, non-finite value) or no
@@ -477,6 +501,16 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
             _ => None,
         };
+        if b.quantity == "position" && b.detail.starts_with("outside") {
+            let pos: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.pos, slots * 16)?).to_vec();
+            if let Some(x) = slot.and_then(|i| pos.get(i)) {
+                let (lo, hi) = self.case.guard_box();
+                let x: Vec<f64> = (0..D).map(|k| x[k] as f64).collect();
+                if let Some(k) = (0..D).find(|&k| x[k] < lo[k] || x[k] > hi[k]) {
+                    b.detail = format!("{x:?} {}: {}", b.detail, escape_cause(k, D, x[k] < lo[k]));
+                }
+            }
+        }
         if let Some(id) = slot.and_then(|i| ids.get(i)) {
             b.particle_id = *id as u64;
         }
@@ -501,9 +535,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             return Err(BlowUp {
                 quantity: "position",
                 particle_id: i as u64,
-                detail: format!(
-                    "outside the domain and its base (the guard box is {lo:?} to {hi:?}): it went through the base or a closed side; lower the time step (cfl) or raise the sound speed"
-                ),
+                // `name_the_particle` adds the position and which side it left through.
+                detail: format!("outside the domain and its base (the guard box is {lo:?} to {hi:?})"),
             });
         }
         if let Some(i) = c.non_finite {

@@ -168,8 +168,10 @@ fn header(file: &hdf5::File) -> Result<Header> {
     let dimension = attr::<u64>(file, "dimension")?;
     ensure!((1..=3).contains(&dimension), "dimension {dimension} is not 1, 2 or 3");
     let count = attr::<u64>(file, "particle_count")?;
+    let time: f64 = attr(file, "time")?;
+    ensure!(time.is_finite() && time >= 0.0, "its `time` attribute is {time}, not a time >= 0");
     Ok(Header {
-        time: attr(file, "time")?,
+        time,
         step: attr(file, "step")?,
         dimension: dimension as usize,
         count: usize::try_from(count).map_err(|_| anyhow!("particle_count {count} is too large"))?,

@@ -181,6 +181,9 @@ pub struct Case {
 }
 
 /// Which limit sets the time step.
+/// More snapshots than this are a slip in time.snapshot_interval: each is a whole HDF5 file.
+const MAX_SNAPSHOTS: f64 = 1e4;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DtLimit {
     Acoustic,
@@ -237,7 +240,7 @@ impl Case {
                 file: path.to_path_buf(),
                 line,
                 key: line.and_then(|l| locate::key_on_line(text, l)).unwrap_or_default(),
-                message: e.message().trim().to_string(),
+                message: plain_type_message(e.message().trim()),
             }
         })?;
         Validator { path, text }.resolve(spec)
@@ -272,6 +275,17 @@ impl Case {
         let v = self.vertical();
         let across: usize = (0..v).map(|k| ((self.hi[k] - self.lo[k]) / self.dx + 1e-9).floor() as usize).product();
         across * self.base_layers
+    }
+
+    /// Particles of the initial fill that start in the outlet's buffer (the lattice's layers at or above
+    /// its bottom; perturbation aside), of `fluid_count`.
+    pub fn outlet_count(&self) -> usize {
+        let Some(o) = &self.effects.outlet else { return 0 };
+        let v = self.vertical();
+        let counts = self.fill_counts();
+        let bottom = self.hi[v] - o.depth;
+        let layers = (0..counts[v]).filter(|&k| self.fill_lo[v] + (k as f64 + 0.5) * self.dx >= bottom).count();
+        counts.iter().enumerate().filter(|&(k, _)| k != v).map(|(_, c)| c).product::<usize>() * layers
     }
 
     pub fn particle_count(&self) -> usize {
@@ -523,7 +537,7 @@ impl Case {
             eos.push(')');
         }
         if self.effects.outlet.is_some() {
-            s.push("outlet (buffer particles take the fluid's velocity mirrored below the buffer and the ambient's density)".into());
+            s.push("outlet (buffer particles take the fluid's velocity one h below the buffer, straight under them, and the ambient's density)".into());
         }
         s.push(eos);
         let mut terms = vec!["continuity"];
@@ -623,6 +637,16 @@ impl Validator<'_> {
         if base_layers == 0 {
             return Err(self.err("source", "sits in the base, but the scene has no [base]; add [base] with layers"));
         }
+        if src.centre.len() != d - 1 {
+            return Err(self.err(
+                "source.centre",
+                format!(
+                    "has {} components; in a {d}-D scene the source centre needs {} (its horizontal coordinates; the source sits on the base)",
+                    src.centre.len(),
+                    d - 1
+                ),
+            ));
+        }
         self.vector("source.centre", &src.centre, d - 1)?;
         self.positive("source.width", src.width)?;
         self.positive("source.velocity", src.velocity)?;
@@ -710,6 +734,15 @@ impl Validator<'_> {
                     ));
                 };
                 if v.profile == EddyProfileKind::SelfSimilar {
+                    if src.buoyancy < 0.0 {
+                        return Err(self.err(
+                            "source.buoyancy",
+                            format!(
+                                "is {}: a negatively buoyant source makes a fountain, which the \"self_similar\" plume profile (derived for F0 > 0) does not describe; give buoyancy >= 0 or a constant eddy viscosity",
+                                src.buoyancy
+                            ),
+                        ));
+                    }
                     let prandtl = buoyancy.and_then(|b| b.prandtl).unwrap_or(1.0);
                     return self_similar_eddy_viscosity(src, alpha, dom.min[d - 1], prandtl)
                         .map(|(nu, p)| (nu, Some(p)))
@@ -907,13 +940,17 @@ impl Validator<'_> {
         let pressure = match &e.pressure {
             None => None,
             Some(ps) => {
-                if ps.equation_of_state == EosKind::Tait
-                    && !(ps.gamma.is_finite() && ps.gamma >= 1.0 && ps.gamma <= 10.0)
-                {
+                if ps.equation_of_state == EosKind::Linear && ps.gamma.is_some() {
                     return Err(self.err(
                         "effects.pressure.gamma",
-                        format!("is {}; give 1 to 10 (7 for water-like Tait)", ps.gamma),
+                        "is the Tait equation's exponent, but equation_of_state is \"linear\": remove gamma or set equation_of_state = \"tait\"",
                     ));
+                }
+                let gamma = ps.gamma.unwrap_or(spec::DEFAULT_GAMMA);
+                if !(gamma.is_finite() && (1.0..=10.0).contains(&gamma)) {
+                    return Err(
+                        self.err("effects.pressure.gamma", format!("is {gamma}; give 1 to 10 (7 for water-like Tait)"))
+                    );
                 }
                 if !(ps.background_pressure.is_finite() && ps.background_pressure >= 0.0) {
                     return Err(self.err(
@@ -921,7 +958,19 @@ impl Validator<'_> {
                         format!("is {}; give a finite value >= 0", ps.background_pressure),
                     ));
                 }
-                Some(Eos { kind: ps.equation_of_state, gamma: ps.gamma, background_pressure: ps.background_pressure })
+                // A background pressure only offsets p, but rounding in p/rho^2 grows with it: beyond the
+                // stiffness rho0 c0^2 the pressure gradient drowns in the offset's round-off.
+                if ps.background_pressure > fl.density * c0 * c0 {
+                    return Err(self.err(
+                        "effects.pressure.background_pressure",
+                        format!(
+                            "is {}, more than the stiffness rho0 c0^2 = {:.4e}; a few per cent of it is usual (it only counters tensile instability)",
+                            ps.background_pressure,
+                            fl.density * c0 * c0
+                        ),
+                    ));
+                }
+                Some(Eos { kind: ps.equation_of_state, gamma, background_pressure: ps.background_pressure })
             }
         };
         let artificial_viscosity = match &e.artificial_viscosity {
@@ -992,6 +1041,19 @@ impl Validator<'_> {
             None => None,
             Some(src) => Some(self.source(src, d, dom, dx, base_layers)?),
         };
+        if let Some(src) = &source {
+            if src.velocity > 0.3 * c0 {
+                return Err(self.err(
+                    "source.velocity",
+                    format!(
+                        "is {}, Mach {:.3} against c0 = {c0}; weakly compressible SPH needs velocity <= 0.3 c0 (raise fluid.sound_speed to at least {:.4})",
+                        src.velocity,
+                        src.velocity / c0,
+                        src.velocity / 0.3
+                    ),
+                ));
+            }
+        }
         let (viscosity, eddy_profile) = match &e.viscosity {
             None => (None, None),
             Some(v) => {
@@ -1066,6 +1128,16 @@ impl Validator<'_> {
                             "is {}; give a layer 0 < d <= half the domain's height ({})",
                             sp.thickness,
                             0.5 * height
+                        ),
+                    ));
+                }
+                if sp.thickness < 2.0 * h {
+                    return Err(self.err(
+                        "effects.sponge.thickness",
+                        format!(
+                            "is {}, thinner than the kernel support 2h = {:.4}: no particle layer would feel it smoothly; give at least 2h",
+                            sp.thickness,
+                            2.0 * h
                         ),
                     ));
                 }
@@ -1156,6 +1228,18 @@ impl Validator<'_> {
         let t = &s.time;
         self.positive("time.end", t.end)?;
         self.positive("time.snapshot_interval", t.snapshot_interval)?;
+        if t.end.is_finite() && t.end / t.snapshot_interval > MAX_SNAPSHOTS {
+            return Err(self.err(
+                "time.snapshot_interval",
+                format!(
+                    "is {}: the run would write {:.3e} snapshots to t = {}, more than {MAX_SNAPSHOTS}; give at least {:.3e}",
+                    t.snapshot_interval,
+                    t.end / t.snapshot_interval,
+                    t.end,
+                    t.end / MAX_SNAPSHOTS
+                ),
+            ));
+        }
         if !(t.cfl.is_finite() && t.cfl > 0.0 && t.cfl <= 1.0) {
             return Err(
                 self.err("time.cfl", format!("is {}; leapfrog is stable for 0 < cfl <= 1 (0.25 is usual)", t.cfl))
@@ -1241,14 +1325,47 @@ impl Validator<'_> {
             let dt = case.fixed_dt.unwrap_or(dt);
             let steps = case.t_end / dt;
             if !(steps <= 1e10) {
+                // Name the setting that forces the tiny step where one does.
+                let (key, fix) = match which {
+                    DtLimit::Sponge => ("effects.sponge.rate", "lower the sponge rate"),
+                    DtLimit::Viscous => ("effects.viscosity.nu", "lower the viscosity or increase dx"),
+                    DtLimit::Buoyancy => ("effects.buoyancy.stratification", "lower the stratification N"),
+                    DtLimit::DensityDiffusion => ("effects.density_diffusion.delta", "lower delta"),
+                    DtLimit::Fixed => ("time.dt", "raise the fixed time step"),
+                    DtLimit::Acoustic | DtLimit::Force => ("time.end", "shorten time.end or increase dx"),
+                };
                 return Err(self.err(
-                    "time.end",
-                    format!("needs about {steps:.2e} steps of {dt:.3e} (set by {}); more than 1e10 cannot finish: shorten time.end or revisit the limit", which.name()),
+                    key,
+                    format!("makes the run need about {steps:.2e} steps of {dt:.3e} to t = {} (set by {}); more than 1e10 cannot finish: {fix}", case.t_end, which.name()),
                 ));
             }
         }
         Ok(case)
     }
+}
+
+/// Serde's type names in TOML errors ("expected usize"), said as a scene's author would: the kind of
+/// value the key takes.
+fn plain_type_message(message: &str) -> String {
+    const PLAIN: [(&str, &str); 8] = [
+        ("expected usize", "expected a whole number >= 0 (no decimal point, no quotes)"),
+        ("expected u64", "expected a whole number >= 0 (no decimal point, no quotes)"),
+        ("expected u32", "expected a whole number >= 0 (no decimal point, no quotes)"),
+        ("expected i64", "expected a whole number (no decimal point, no quotes)"),
+        ("expected f64", "expected a number"),
+        ("expected a boolean", "expected true or false"),
+        ("expected a sequence", "expected an array in brackets, e.g. [0.0, 1.0]"),
+        ("expected a string", "expected a text in quotes"),
+    ];
+    let mut m = message.to_string();
+    for (serde, plain) in PLAIN {
+        m = m.replace(serde, plain);
+    }
+    // Serde names the struct it wanted ("expected struct EffectsSpec"): a table in the file.
+    if let Some(i) = m.find("expected struct ") {
+        m.replace_range(i.., "expected a table of settings ([name] with keys under it)");
+    }
+    m
 }
 
 /// The scene text with one key set to a new value (e.g. "particles.spacing" = 0.01): how tests and

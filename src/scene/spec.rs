@@ -144,7 +144,7 @@ pub struct EffectsSpec {
 }
 
 /// An open outlet under the top (needs `domain.open_top`): the top `layers` particle layers of the domain
-/// are a buffer whose particles move with the velocity of the fluid mirrored below it and carry the
+/// are a buffer whose particles move with the velocity of the fluid one h below it and carry the
 /// ambient's density at rest, so fluid leaves at its own velocity where it rises and ambient fluid
 /// enters where the flow comes down (docs/physics.md).
 #[derive(Debug, Deserialize)]
@@ -250,17 +250,15 @@ fn default_true() -> bool {
 pub struct PressureSpec {
     #[serde(default)]
     pub equation_of_state: EosKind,
-    /// Tait exponent.
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
+    /// Tait exponent (7 when not given); the linear equation of state has none.
+    pub gamma: Option<f64>,
     /// Constant added to the pressure (counters tensile instability where p < 0).
     #[serde(default)]
     pub background_pressure: f64,
 }
 
-fn default_gamma() -> f64 {
-    7.0
-}
+/// Tait's exponent for water (Monaghan 1994, sec. 3; Batchelor 1967).
+pub const DEFAULT_GAMMA: f64 = 7.0;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
