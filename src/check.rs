@@ -59,6 +59,12 @@ pub fn report(case: &Case) -> String {
                         p.z_virtual,
                         nu * p.factor(top)
                     );
+                    if case.source.as_ref().is_some_and(|src| src.buoyancy < 0.0) {
+                        let _ = writeln!(
+                            s,
+                            "note: the source is dense (buoyancy < 0): the self-similar profile is the line plume's for |F0|, a scale for the falling fluid, not a fountain's similarity solution"
+                        );
+                    }
                 }
             },
             None => {

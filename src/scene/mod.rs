@@ -734,15 +734,6 @@ impl Validator<'_> {
                     ));
                 };
                 if v.profile == EddyProfileKind::SelfSimilar {
-                    if src.buoyancy < 0.0 {
-                        return Err(self.err(
-                            "source.buoyancy",
-                            format!(
-                                "is {}: a negatively buoyant source makes a fountain, which the \"self_similar\" plume profile (derived for F0 > 0) does not describe; give buoyancy >= 0 or a constant eddy viscosity",
-                                src.buoyancy
-                            ),
-                        ));
-                    }
                     let prandtl = buoyancy.and_then(|b| b.prandtl).unwrap_or(1.0);
                     return self_similar_eddy_viscosity(src, alpha, dom.min[d - 1], prandtl)
                         .map(|(nu, p)| (nu, Some(p)))
