@@ -68,14 +68,15 @@ mod tests {
         clock.start();
         for _ in 0..2 {
             clock.begin_step();
-            std::thread::sleep(std::time::Duration::from_millis(4));
+            std::thread::sleep(std::time::Duration::from_millis(20));
             clock.lap("slow");
             clock.lap("fast");
         }
         let times = clock.per_step();
         assert_eq!(times.iter().map(|t| t.0).collect::<Vec<_>>(), ["slow", "fast"]);
-        // The sleep is a lower bound on the stage's time; the empty stage takes far less.
-        assert!(times[0].1 >= 0.004, "{times:?}");
-        assert!(times[1].1 < 0.002, "{times:?}");
+        // The sleep is a lower bound on the stage's time; the empty stage takes far less (the bound
+        // leaves room for the thread being descheduled between two laps on a loaded machine).
+        assert!(times[0].1 >= 0.020, "{times:?}");
+        assert!(times[1].1 < 0.010, "{times:?}");
     }
 }

@@ -606,8 +606,7 @@ pub fn escape_cause(axis: usize, dimension: usize, below: bool) -> String {
     if axis == dimension - 1 && below {
         "it went through the base; lower the time step (cfl) or raise the sound speed".to_string()
     } else if axis == dimension - 1 {
-        "it left through the top, which is closed to nothing: set domain.open_top = true or make the domain taller"
-            .to_string()
+        "it left through the top, which is not open: set domain.open_top = true or make the domain taller".to_string()
     } else {
         format!(
             "it left through a side (axis {axis}) that is not periodic: this solver has no side walls, so fluid that reaches one leaves; set domain.periodic[{axis}] = true or widen the domain"

@@ -501,7 +501,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
             _ => None,
         };
-        if b.quantity == "position" && b.detail.starts_with("outside") {
+        // "position" is the guard box's stop here (a non-finite value is "a value").
+        if b.quantity == "position" {
             let pos: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.pos, slots * 16)?).to_vec();
             if let Some(x) = slot.and_then(|i| pos.get(i)) {
                 let (lo, hi) = self.case.guard_box();
