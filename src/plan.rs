@@ -38,8 +38,20 @@ pub fn cpu_arrays(case: &Case) -> Vec<Array> {
         Array::new("neighbour records: position, velocity, density, mass, p/rho^2", 2 * d + 3, 0),
         Array::new("sort: cell key, order (u32)", 0, 8),
     ];
+    // The rates pass evaluates each pair once and keeps per-chunk sums (src/cpu/rates.rs): at most
+    // twice the particles' records.
+    a.push(Array::new(
+        "rates pass: pair sums per chunk (density rate, acceleration, scalar rates; up to 2 per particle)",
+        2 * (1 + d + ns),
+        0,
+    ));
     if case.effects.particle_shifting.is_some() {
         a.push(Array::new("shifting gradients: grad C, grad rho, grad u", 2 * d + d * d, 0));
+        a.push(Array::new(
+            "rates pass: pair sums of the shift's gradients (up to 2 per particle)",
+            2 * (2 * d + d * d),
+            0,
+        ));
     }
     if case.effects.density_diffusion.is_some() {
         a.push(Array::new("density diffusion: rho - rho_H (cell order)", 1, 0));

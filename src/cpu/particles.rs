@@ -136,6 +136,8 @@ pub struct Rates<T, const D: usize> {
     pub shift: Vec<ShiftGradients<T, D>>,
     /// Rates of the transported scalars, interleaved like `Particles::scalars`.
     pub dscalar: Vec<T>,
+    /// The rates pass's per-chunk sums (`cpu::rates`), kept between steps.
+    pub pair_sums: Vec<super::rates::ChunkSums<T, D>>,
 }
 
 impl<T: Real, const D: usize> Rates<T, D> {
@@ -145,6 +147,7 @@ impl<T: Real, const D: usize> Rates<T, D> {
             drho: vec![T::ZERO; n],
             shift: if shifting { vec![ShiftGradients::default(); n] } else { Vec::new() },
             dscalar: Vec::new(),
+            pair_sums: Vec::new(),
         }
     }
 

@@ -40,8 +40,16 @@
 //! only 2h deep; docs/validation.md). The band changes nothing for a particle at least 2h above the
 //! floor. Inflow particles get neither rate: their density is the ambient's, set by the `inject` stage.
 //! Effects are const generic parameters: a scene without viscosity runs a loop with no viscous code.
+//!
+//! Each pair is evaluated once, by its lower (cell-order) index: every pair term above is symmetric or
+//! antisymmetric in i and j up to the other particle's mass (and volume), so one evaluation gives both
+//! particles' terms. Consecutive particles form chunks, one rayon task each; a chunk writes its pairs'
+//! terms into its own records for its particles and for those just beyond it (their neighbours of
+//! higher index), and each particle's rates are the sum of the records that hold it, in chunk order.
+//! The GPU twin (shaders/rates.wgsl) gathers over all neighbours instead, as a thread per particle
+//! must; the two agree to round-off (tests/gpu_stages.rs).
 
-use super::grid::Grid;
+use super::grid::{Grid, REACH};
 use super::particles::{FLUID, INFLOW, Neighbour, OUTLET, Rates, ShiftGradients};
 use crate::kernel::{CubicSpline, Kernel, KernelKind, Shape, WendlandC2};
 use crate::real::{Real, Vector, dot};
@@ -189,6 +197,60 @@ fn rates_for<T: Real, const D: usize, K: Shape>(terms: Terms, input: &RatesInput
     }
 }
 
+/// Particles a chunk holds at least; a chunk grows past it until the sums it writes beyond its own
+/// particles (its overhang) are no more than its own count.
+const MIN_CHUNK: usize = 2048;
+
+/// Consecutive particles (in cell order) whose pairs one task evaluates: each pair is evaluated by the
+/// chunk that holds its lower index, and the higher index lies in lo + 1..reach.
+#[derive(Clone, Copy, Debug)]
+struct Chunk {
+    lo: usize,
+    hi: usize,
+    reach: usize,
+}
+
+/// What one chunk's pairs add to the particles lo..reach: `1 + D + NS` values per particle (density
+/// rate, acceleration, scalar rates) and, when the scene shifts particles, the shifting gradients.
+/// Kept between steps so that the pass does not allocate.
+#[derive(Clone, Debug, Default)]
+pub struct ChunkSums<T, const D: usize> {
+    sums: Vec<T>,
+    shift: Vec<ShiftGradients<T, D>>,
+}
+
+/// Splits the particles into chunks. A particle's neighbours of higher index lie in its own layer of
+/// cells along the slowest axis (the last) or in the REACH layers above it, a wrap along any other
+/// periodic axis included; pairs across the periodic seam of the slowest axis are gathered by both
+/// particles (`pairs_of`). The chunk's overhang ends with the layer REACH above its last particle's.
+fn plan_chunks<T: Real, const D: usize>(grid: &Grid<T, D>, start: &[u32], n: usize) -> Vec<Chunk> {
+    let cells = grid.cell_count();
+    let layer: usize = grid.cells[..D - 1].iter().product();
+    let reach_of = |hi: usize| {
+        let last_cell = start.partition_point(|&s| s as usize <= hi - 1) - 1;
+        let end_cell = ((last_cell / layer + REACH + 1) * layer).min(cells);
+        (start[end_cell] as usize).max(hi)
+    };
+    let mut chunks = Vec::new();
+    let mut lo = 0;
+    debug_assert!(1 + D + 2 <= 6, "the record sum in `run` holds 6 values");
+    while lo < n {
+        let mut len = MIN_CHUNK;
+        let mut hi = (lo + len).min(n);
+        // Bounds the sums to twice the particle count, whatever the particle distribution.
+        while hi < n && reach_of(hi) - hi > hi - lo {
+            len *= 2;
+            hi = (lo + len).min(n);
+        }
+        chunks.push(Chunk { lo, hi, reach: reach_of(hi) });
+        lo = hi;
+    }
+    chunks
+}
+
+/// Evaluates every pair once (each pair term is antisymmetric or symmetric, so one evaluation gives both
+/// particles' terms: Newton's third law), then adds up each particle's sums over the chunks that wrote
+/// them, in chunk order, so the result does not depend on the thread count.
 fn run<
     T: Real,
     const D: usize,
@@ -203,66 +265,118 @@ fn run<
     input: &RatesInput<'_, T, D>,
     out: &mut Rates<T, D>,
 ) {
+    let n = input.neighbours.len();
+    let w = 1 + D + NS;
+    let chunks = plan_chunks(input.grid, input.start, n);
+    let scratch = &mut out.pair_sums;
+    scratch.resize_with(chunks.len(), Default::default);
+    scratch.par_iter_mut().zip(chunks.par_iter()).for_each(|(s, c)| {
+        s.sums.clear();
+        s.sums.resize((c.reach - c.lo) * w, T::ZERO);
+        s.shift.clear();
+        if SHIFT {
+            s.shift.resize(c.reach - c.lo, ShiftGradients::default());
+        }
+        for i in c.lo..c.hi {
+            pairs_of::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS>(i, input, c.lo, &mut s.sums, &mut s.shift);
+        }
+    });
+    let scratch = &out.pair_sums;
     let kind = input.kind;
     let body = input.params.body_force;
-    let has_body_force = body.iter().any(|&g| g != T::ZERO);
-    // Inflow and outlet particles carry the ambient's density (the `inject` and `outlet` stages set
-    // it): no density rate.
-    let density_rate = |i: usize, d: T| if kind[i] == INFLOW || kind[i] == OUTLET { T::ZERO } else { d };
-    let finish = |i: usize, acc: Vector<T, D>| -> Vector<T, D> {
-        if kind[i] != FLUID {
-            return [T::ZERO; D];
-        }
-        let mut a = acc;
-        if has_body_force {
-            for k in 0..D {
-                a[k] += body[k];
+    let parts = split_by(&mut out.acc, &chunks, 1)
+        .into_iter()
+        .zip(split_by(&mut out.drho, &chunks, 1))
+        .zip(split_by(&mut out.dscalar, &chunks, NS))
+        .zip(split_by(&mut out.shift, &chunks, SHIFT as usize));
+    parts.collect::<Vec<_>>().into_par_iter().enumerate().for_each(|(q, (((acc, drho), dscalar), shift))| {
+        let c = chunks[q];
+        // The chunks whose overhang reaches into this one (overhangs end in memory order).
+        let first = chunks[..q].partition_point(|o| o.reach <= c.lo);
+        let writers = &chunks[first..=q];
+        let sums = &scratch[first..=q];
+        for k in c.lo..c.hi {
+            let mut total = [T::ZERO; 6];
+            let mut grads = ShiftGradients::<T, D>::default();
+            for (wc, ws) in writers.iter().zip(sums) {
+                if k < wc.reach {
+                    let rec = &ws.sums[(k - wc.lo) * w..(k - wc.lo + 1) * w];
+                    for x in 0..w {
+                        total[x] += rec[x];
+                    }
+                    if SHIFT {
+                        add_gradients(&mut grads, &ws.shift[k - wc.lo]);
+                    }
+                }
+            }
+            let o = k - c.lo;
+            // Inflow and outlet particles carry the ambient's density (the `inject` and `outlet`
+            // stages set it): no density rate. Only fluid particles move or diffuse their scalars.
+            drho[o] = if kind[k] == INFLOW || kind[k] == OUTLET { T::ZERO } else { total[0] };
+            let fluid = kind[k] == FLUID;
+            acc[o] = std::array::from_fn(|d| if fluid { total[1 + d] + body[d] } else { T::ZERO });
+            for s in 0..NS {
+                dscalar[o * NS + s] = if fluid { total[1 + D + s] } else { T::ZERO };
+            }
+            if SHIFT {
+                shift[o] = if fluid { grads } else { ShiftGradients::default() };
             }
         }
-        a
-    };
-    // Scalar rates are written through a raw view so each branch below stays one zipped iterator.
-    let dscalar = SyncSlice(out.dscalar.as_mut_ptr(), out.dscalar.len());
-    let store = |i: usize, ds: [T; NS]| dscalar.store(i, &ds);
-    let pairs = out.acc.par_iter_mut().zip(out.drho.par_iter_mut());
-    if SHIFT {
-        pairs.zip(out.shift.par_iter_mut()).enumerate().with_min_len(256).for_each(|(i, ((acc, drho), shift))| {
-            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS>(i, input, Some(shift));
-            *drho = density_rate(i, d);
-            *acc = finish(i, a);
-            store(i, ds);
-        });
-    } else {
-        pairs.enumerate().with_min_len(256).for_each(|(i, (acc, drho))| {
-            let (d, a, ds) = particle_rates::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS>(i, input, None);
-            *drho = density_rate(i, d);
-            *acc = finish(i, a);
-            store(i, ds);
-        });
-    }
+    });
 }
 
-/// A raw mutable slice shared across the rayon workers, each writing its own particle's records.
-#[derive(Clone, Copy)]
-struct SyncSlice<T>(*mut T, usize);
-unsafe impl<T: Send> Send for SyncSlice<T> {}
-unsafe impl<T: Send> Sync for SyncSlice<T> {}
+/// `values` cut into the chunks' own ranges, `stride` values per particle.
+fn split_by<'a, X>(mut values: &'a mut [X], chunks: &[Chunk], stride: usize) -> Vec<&'a mut [X]> {
+    let mut parts = Vec::with_capacity(chunks.len());
+    for c in chunks {
+        let (part, rest) = std::mem::take(&mut values).split_at_mut((c.hi - c.lo) * stride);
+        parts.push(part);
+        values = rest;
+    }
+    parts
+}
 
-impl<T: Copy> SyncSlice<T> {
-    /// Writes record i (records.len() values) of the slice.
-    fn store(&self, i: usize, record: &[T]) {
-        let n = record.len();
-        if n == 0 {
-            return;
+fn add_gradients<T: Real, const D: usize>(to: &mut ShiftGradients<T, D>, from: &ShiftGradients<T, D>) {
+    for k in 0..D {
+        to.grad_c[k] += from.grad_c[k];
+        to.grad_rho[k] += from.grad_rho[k];
+        for l in 0..D {
+            to.grad_u[k][l] += from.grad_u[k][l];
         }
-        assert!(i * n + n <= self.1);
-        // SAFETY: in bounds (asserted); record i is written by the one worker that owns particle i.
-        unsafe { std::ptr::copy_nonoverlapping(record.as_ptr(), self.0.add(i * n), n) };
     }
 }
 
+/// Particle i's values that its pair terms use.
+struct Pivot<T, const D: usize, const NS: usize> {
+    pos: Vector<T, D>,
+    vel: Vector<T, D>,
+    rho: T,
+    p_term: T,
+    mass: T,
+    fluid: bool,
+    /// A fixed particle's continuity sum runs over the vertically symmetric part of its support (module
+    /// notes): neighbours no higher above it than it stands above the base's floor.
+    band: T,
+    phi: [T; NS],
+    eddy: Option<T>,
+    rho_dd: T,
+}
+
+/// Particle i's sums, kept in registers over its pairs.
+struct Own<T, const D: usize, const NS: usize> {
+    drho: T,
+    acc: Vector<T, D>,
+    ds: [T; NS],
+    shift: ShiftGradients<T, D>,
+}
+
+/// The pairs of particle i with its neighbours of higher index: i's terms are summed in registers and
+/// added to its record at the end, the neighbours' terms go straight into theirs. `sums` and `shifts`
+/// hold the records of the particles lo..reach of i's chunk. A run of cells across the periodic seam of
+/// the slowest axis holds neighbours far away in memory, beyond any chunk's overhang: those pairs are
+/// gathered instead, each particle adding only its own terms (both find the pair, each from its side).
 #[inline(always)]
-fn particle_rates<
+fn pairs_of<
     T: Real,
     const D: usize,
     K: Shape,
@@ -275,108 +389,219 @@ fn particle_rates<
 >(
     i: usize,
     input: &RatesInput<'_, T, D>,
-    shift_out: Option<&mut ShiftGradients<T, D>>,
-) -> (T, Vector<T, D>, [T; NS]) {
+    lo: usize,
+    sums: &mut [T],
+    shifts: &mut [ShiftGradients<T, D>],
+) {
     let RatesInput { params, grid, start, kind, neighbours, scalars, diffusion_density } = *input;
+    let w = 1 + D + NS;
+    let support_sq = params.kernel.support_sq;
+    let me = &neighbours[i];
+    let pivot = Pivot::<T, D, NS> {
+        pos: me.pos,
+        vel: me.vel,
+        rho: me.rho,
+        p_term: me.p_term,
+        mass: me.mass,
+        fluid: kind[i] == FLUID,
+        band: me.pos[D - 1] - params.base_floor,
+        phi: std::array::from_fn(|s| scalars[i * NS + s]),
+        eddy: params.eddy.map(|e| e.at(me.pos[D - 1])),
+        rho_dd: if DD { diffusion_density[i] } else { T::ZERO },
+    };
+    let mut own = Own { drho: T::ZERO, acc: [T::ZERO; D], ds: [T::ZERO; NS], shift: ShiftGradients::<T, D>::default() };
+    let cell = grid.coords(&pivot.pos);
+    for &(first, last, shift) in grid.neighbour_runs(&cell).as_slice() {
+        let across_seam = shift[D - 1] != T::ZERO;
+        let b = start[last + 1] as usize;
+        let a = if across_seam { start[first] as usize } else { (start[first] as usize).max(i + 1) };
+        if a >= b {
+            continue;
+        }
+        let xi: Vector<T, D> = std::array::from_fn(|k| pivot.pos[k] - shift[k]);
+        let separation = |nj: &Neighbour<T, D>| -> (Vector<T, D>, T) {
+            let r: Vector<T, D> = std::array::from_fn(|k| xi[k] - nj.pos[k]);
+            (r, dot(&r, &r))
+        };
+        if across_seam {
+            let (mut sink, mut sink_shift) = ([T::ZERO; 6], ShiftGradients::default());
+            for (o, nj) in neighbours[a..b].iter().enumerate() {
+                let (r, r2) = separation(nj);
+                if r2 < support_sq {
+                    pair::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS, false>(
+                        params,
+                        &pivot,
+                        &mut own,
+                        Other { j: a + o, n: nj, kind, scalars, diffusion_density },
+                        r,
+                        r2,
+                        &mut sink[..w],
+                        &mut sink_shift,
+                    );
+                }
+            }
+            continue;
+        }
+        let run_sums = sums[(a - lo) * w..(b - lo) * w].chunks_exact_mut(w);
+        let run_shifts = if SHIFT { &mut shifts[a - lo..b - lo] } else { &mut [] };
+        let mut sink_shift = ShiftGradients::default();
+        for (o, (nj, rec)) in neighbours[a..b].iter().zip(run_sums).enumerate() {
+            let (r, r2) = separation(nj);
+            if r2 < support_sq {
+                let sj = if SHIFT { &mut run_shifts[o] } else { &mut sink_shift };
+                pair::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS, true>(
+                    params,
+                    &pivot,
+                    &mut own,
+                    Other { j: a + o, n: nj, kind, scalars, diffusion_density },
+                    r,
+                    r2,
+                    rec,
+                    sj,
+                );
+            }
+        }
+    }
+    let rec = &mut sums[(i - lo) * w..(i - lo + 1) * w];
+    rec[0] += own.drho;
+    for k in 0..D {
+        rec[1 + k] += own.acc[k];
+    }
+    for s in 0..NS {
+        rec[1 + D + s] += own.ds[s];
+    }
+    if SHIFT {
+        add_gradients(&mut shifts[i - lo], &own.shift);
+    }
+}
+
+/// The other particle of a pair: its index, neighbour record and the arrays of its other values.
+struct Other<'a, T, const D: usize> {
+    j: usize,
+    n: &'a Neighbour<T, D>,
+    kind: &'a [u8],
+    scalars: &'a [T],
+    diffusion_density: &'a [T],
+}
+
+/// One pair's terms (module docs), with x_ij = r, added to i's sums and, when BOTH, j's to its record
+/// (`rec`: density rate, acceleration, scalar rates) and shifting gradients (`sj`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair<
+    T: Real,
+    const D: usize,
+    K: Shape,
+    const PRESSURE: bool,
+    const AV: bool,
+    const VISC: bool,
+    const SHIFT: bool,
+    const DD: bool,
+    const NS: usize,
+    const BOTH: bool,
+>(
+    params: &RatesParams<T, D>,
+    p: &Pivot<T, D, NS>,
+    own: &mut Own<T, D, NS>,
+    other: Other<'_, T, D>,
+    r: Vector<T, D>,
+    r2: T,
+    rec: &mut [T],
+    sj: &mut ShiftGradients<T, D>,
+) {
+    let Other { j, n: nj, kind, scalars, diffusion_density } = other;
     let kernel = &params.kernel;
     let h = kernel.h;
     let eps_h2 = T::from_f64(0.01) * h * h;
-    let me = &neighbours[i];
-    let (xi, vi, rho_i, p_term_i) = (me.pos, me.vel, me.rho, me.p_term);
-    let fluid_i = kind[i] == FLUID;
-    let mut drho = T::ZERO;
-    let mut acc = [T::ZERO; D];
-    let mut sh = ShiftGradients::<T, D>::default();
-    let mut ds = [T::ZERO; NS];
-    let phi_i: [T; NS] = std::array::from_fn(|s| scalars[i * NS + s]);
-    let eddy_i = params.eddy.map(|e| e.at(xi[D - 1]));
-    let rho_dd_i = if DD { diffusion_density[i] } else { T::ZERO };
-    let mut dd = T::ZERO;
-    let cell = grid.coords(&xi);
-    for &(first, last, shift) in grid.neighbour_runs(&cell).as_slice() {
-        let (a, b) = (start[first] as usize, start[last + 1] as usize);
-        let xi_shifted: Vector<T, D> = std::array::from_fn(|k| xi[k] - shift[k]);
-        for (o, nj) in neighbours[a..b].iter().enumerate() {
-            let mut r = [T::ZERO; D];
+    let f = kernel.gradient_factor_of::<K>(r2.sqrt());
+    let (m_i, m_j) = (p.mass, nj.mass);
+    let mut v = [T::ZERO; D];
+    for k in 0..D {
+        v[k] = p.vel[k] - nj.vel[k];
+    }
+    let v_dot_r = dot(&v, &r);
+    // Continuity: u_ij . grad_i W_ij is the same seen from either particle.
+    let continuity = f * v_dot_r;
+    let fluid_j = kind[j] == FLUID;
+    if p.fluid || -r[D - 1] <= p.band {
+        own.drho += m_j * continuity;
+    }
+    if BOTH && (fluid_j || r[D - 1] <= nj.pos[D - 1] - params.base_floor) {
+        rec[0] += m_i * continuity;
+    }
+    if !(p.fluid || BOTH && fluid_j) {
+        return;
+    }
+    // The rest of a fixed, inflow or outlet particle's terms is computed and dropped when the sums are
+    // added up (fewer branches here).
+    let (rho_i, rho_j) = (p.rho, nj.rho);
+    if DD && p.fluid && fluid_j {
+        // delta h c0 psi_ij . grad_i W_ij / (m_j / rho_j) (module docs); antisymmetric.
+        let q =
+            -T::from_f64(2.0) * params.density_diffusion * (diffusion_density[j] - p.rho_dd) * f * r2 / (r2 + eps_h2);
+        own.drho += q * m_j / rho_j;
+        if BOTH {
+            rec[0] -= q * m_i / rho_i;
+        }
+    }
+    if SHIFT {
+        // grad_i W_ij = f x_ij, weighted by the other particle's volume.
+        let w_ratio = kernel.value_of::<K>(r2.sqrt()) * params.inv_w_dx;
+        let w2 = w_ratio * w_ratio;
+        let tensile = T::ONE + T::from_f64(SHIFT_TENSILE_R) * w2 * w2;
+        let drho_ji = rho_j - rho_i;
+        let vf_i = m_j / rho_j * f;
+        let sh = &mut own.shift;
+        for k in 0..D {
+            sh.grad_c[k] += vf_i * tensile * r[k];
+            sh.grad_rho[k] += vf_i * drho_ji * r[k];
+            for l in 0..D {
+                sh.grad_u[k][l] -= vf_i * v[k] * r[l];
+            }
+        }
+        if BOTH {
+            let vf_j = m_i / rho_i * f;
             for k in 0..D {
-                r[k] = xi_shifted[k] - nj.pos[k];
-            }
-            let r2 = dot(&r, &r);
-            if r2 >= kernel.support_sq || a + o == i {
-                continue;
-            }
-            let f = kernel.gradient_factor_of::<K>(r2.sqrt());
-            let m_j = nj.mass;
-            let mut v = [T::ZERO; D];
-            for k in 0..D {
-                v[k] = vi[k] - nj.vel[k];
-            }
-            let v_dot_r = dot(&v, &r);
-            if !fluid_i {
-                // A fixed particle: the vertically symmetric part of its support (module notes).
-                if -r[D - 1] <= xi[D - 1] - params.base_floor {
-                    drho += m_j * f * v_dot_r;
-                }
-                continue;
-            }
-            drho += m_j * f * v_dot_r;
-            let rho_j = nj.rho;
-            if DD && kind[a + o] == FLUID {
-                // psi_ij . grad_i W_ij without delta h c0 (module docs): -2 (rho~_j - rho~_i) F r^2/(r^2 + eps).
-                dd -= T::from_f64(2.0) * (diffusion_density[a + o] - rho_dd_i) * f * r2 / (r2 + eps_h2) * m_j / rho_j;
-            }
-            if SHIFT {
-                // grad_i W_ij = f x_ij, weighted by the volume V_j = m_j / rho_j.
-                let vf = m_j / rho_j * f;
-                let w_ratio = kernel.value_of::<K>(r2.sqrt()) * params.inv_w_dx;
-                let w2 = w_ratio * w_ratio;
-                let c = vf * (T::ONE + T::from_f64(SHIFT_TENSILE_R) * w2 * w2);
-                let drho_ji = rho_j - rho_i;
-                for k in 0..D {
-                    sh.grad_c[k] += c * r[k];
-                    sh.grad_rho[k] += vf * drho_ji * r[k];
-                    for l in 0..D {
-                        sh.grad_u[k][l] -= vf * v[k] * r[l];
-                    }
-                }
-            }
-            // Scalar coefficient of x_ij in the pressure/AV term; of u_ij in the viscous term.
-            let mut c_r = T::ZERO;
-            if PRESSURE {
-                c_r -= m_j * (p_term_i + nj.p_term) * f;
-            }
-            if AV && v_dot_r < T::ZERO {
-                let mu = h * v_dot_r / (r2 + eps_h2);
-                let pi = (-params.av_alpha * params.c0 * mu + params.av_beta * mu * mu)
-                    / (T::from_f64(0.5) * (rho_i + rho_j));
-                c_r -= m_j * pi * f;
-            }
-            // Morris's diffusion coefficient without the diffusivity, shared by viscosity and scalars.
-            let diffusion =
-                if VISC || NS > 0 { m_j * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2)) } else { T::ZERO };
-            // The height-dependent eddy viscosity's pair factor (1 for a constant one).
-            let eddy = match (params.eddy, eddy_i) {
-                (Some(e), Some(at_i)) if VISC || NS > 0 => T::from_f64(0.5) * (at_i + e.at(nj.pos[D - 1])),
-                _ => T::ONE,
-            };
-            let c_v = if VISC { params.nu * eddy * diffusion } else { T::ZERO };
-            for s in 0..NS {
-                let kappa = if params.kappa_follows[s] { params.kappa[s] * eddy } else { params.kappa[s] };
-                ds[s] += kappa * diffusion * (phi_i[s] - scalars[(a + o) * NS + s]);
-            }
-            for k in 0..D {
-                acc[k] += c_r * r[k];
-                if VISC {
-                    acc[k] += c_v * v[k];
+                sj.grad_c[k] -= vf_j * tensile * r[k];
+                sj.grad_rho[k] += vf_j * drho_ji * r[k];
+                for l in 0..D {
+                    sj.grad_u[k][l] -= vf_j * v[k] * r[l];
                 }
             }
         }
     }
-    if let Some(out) = shift_out {
-        *out = sh;
+    // Per unit mass of the other particle: the coefficient of x_ij in the pressure and artificial
+    // viscosity terms, and of u_ij in the viscous term.
+    let mut c_r = T::ZERO;
+    if PRESSURE {
+        c_r -= (p.p_term + nj.p_term) * f;
     }
-    if DD {
-        drho += params.density_diffusion * dd;
+    if AV && v_dot_r < T::ZERO {
+        let mu = h * v_dot_r / (r2 + eps_h2);
+        let pi = (-params.av_alpha * params.c0 * mu + params.av_beta * mu * mu) / (T::from_f64(0.5) * (rho_i + rho_j));
+        c_r -= pi * f;
     }
-    (drho, acc, ds)
+    // Morris's diffusion coefficient without the diffusivity, shared by viscosity and scalars.
+    let diffusion = if VISC || NS > 0 { f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2)) } else { T::ZERO };
+    // The height-dependent eddy viscosity's pair factor (1 for a constant one).
+    let eddy = match (params.eddy, p.eddy) {
+        (Some(e), Some(at_i)) if VISC || NS > 0 => T::from_f64(0.5) * (at_i + e.at(nj.pos[D - 1])),
+        _ => T::ONE,
+    };
+    let c_v = if VISC { params.nu * eddy * diffusion } else { T::ZERO };
+    for s in 0..NS {
+        let kappa = if params.kappa_follows[s] { params.kappa[s] * eddy } else { params.kappa[s] };
+        let flux = kappa * diffusion * (p.phi[s] - scalars[j * NS + s]);
+        own.ds[s] += m_j * flux;
+        if BOTH {
+            rec[1 + D + s] -= m_i * flux;
+        }
+    }
+    for k in 0..D {
+        let a_k = if VISC { c_r * r[k] + c_v * v[k] } else { c_r * r[k] };
+        own.acc[k] += m_j * a_k;
+        if BOTH {
+            rec[1 + k] -= m_i * a_k;
+        }
+    }
 }
