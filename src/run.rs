@@ -183,6 +183,19 @@ pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>)
     match restart {
         Some(path) => {
             let snap = read_snapshot(path)?;
+            // The snapshot's particles keep the mass and spacing of the scene that made them: a changed
+            // spacing would pair them with a kernel and a mass budget they do not have.
+            if let Ok(made_by) = Case::from_text(path, &snap.scene) {
+                let relative = (made_by.dx - case.dx).abs() / case.dx;
+                anyhow::ensure!(
+                    relative <= 1e-9,
+                    "{}: particles.spacing is {} but {} was made with {}; a restart continues the snapshot's particles, so give the spacing that made them, or start afresh without --restart to change the resolution",
+                    case.path.display(),
+                    case.dx,
+                    path.display(),
+                    made_by.dx
+                );
+            }
             if snap.scene != case.text {
                 eprintln!(
                     "warning: {} was made by a different scene text than {}; continuing with the scene given",

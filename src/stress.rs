@@ -276,18 +276,19 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
         }
         "unstable" => {
             expect_stop = true;
-            // The column from uniform density with c0 = 1 m/s against sqrt(g H) = 3.1 m/s: it collapses and
-            // compresses far beyond weak compressibility, and the density guard must stop it.
+            // The column from uniform density with c0 = 5 m/s against sqrt(g H) = 3.2 m/s: at rest it would
+            // be compressed by 23 % at the bottom (within the guard, so the scene is accepted), but falling
+            // from uniform density it overshoots past 30 %, and the density guard must stop it.
             let c = variant(
                 cases,
                 "hydrostatic_2d",
                 &[
                     ("initial.profile", Some(Value::String("rest".into()))),
-                    ("fluid.sound_speed", f(1.0)),
+                    ("fluid.sound_speed", f(5.0)),
                     ("time.snapshot_interval", f(0.02)),
                 ],
             )?;
-            ("c0 far too low (1 m/s against sqrt(g H) = 3.1): must stop", c, 20_000, 0.0)
+            ("c0 far too low (5 m/s against sqrt(g H) = 3.2): must stop", c, 20_000, 0.0)
         }
         _ => anyhow::bail!("no stress case `{name}`; the cases are {}", CASES.join(", ")),
     };

@@ -74,3 +74,30 @@ fn a_restart_snapshot_with_bad_masses_kinds_or_repeated_ids_is_refused() {
     repeated_id.id[5] = repeated_id.id[4];
     assert!(refused(repeated_id).contains("appears more than once"));
 }
+
+#[test]
+fn a_restart_with_another_spacing_is_refused_and_with_another_end_time_runs() {
+    let made = |spacing: f64, end: f64| {
+        variant(
+            "taylor_green_2d.toml",
+            &[
+                ("particles.spacing", toml::Value::Float(spacing)),
+                ("time.end", toml::Value::Float(end)),
+                ("time.snapshot_interval", toml::Value::Float(0.02)),
+            ],
+        )
+    };
+    let dir = temp_dir("restart-changed-scene");
+    run(&made(1.0 / 25.0, 0.04), &RunOptions::new(&dir)).unwrap();
+    let snaps = snapshots(&dir);
+    let cont_dir = temp_dir("restart-changed-scene-cont");
+    let mut opts = RunOptions::new(&cont_dir);
+    opts.restart = Some(snaps[1].clone());
+    let err = format!("{:#}", run(&made(1.0 / 20.0, 0.04), &opts).err().expect("a finer restart was accepted"));
+    assert!(err.contains("particles.spacing is 0.05") && err.contains("was made with 0.04"), "{err}");
+    // A longer end time is a plain continuation (only a warning that the scene text differs).
+    let cont = run(&made(1.0 / 25.0, 0.06), &opts).unwrap();
+    assert!(read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap().time >= 0.06 - 1e-12);
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_dir_all(cont_dir);
+}

@@ -1278,6 +1278,29 @@ impl Validator<'_> {
             entrainment,
         };
 
+        // A column resting on the base is held by its hydrostatic pressure, whose head g H must stay small
+        // against c0^2 as the flow's speed must (u <= 0.3 c0): the density at the bottom exceeds rho0 by
+        // about g H / c0^2. Where even the column at rest is compressed past the step guard's limit, every
+        // run of the scene stops: say so now, naming the fields.
+        if let (Some(g), true, true) = (&case.effects.body_force, base_layers > 0, case.effects.pressure.is_some()) {
+            let v = d - 1;
+            let bottom = case.grid_lo()[v] + 0.5 * dx;
+            let deviation = case.hydrostatic_profile().density(bottom) / case.rho0 - 1.0;
+            let limit = crate::cpu::solver::MAX_DENSITY_DEVIATION;
+            if -g[v] > 0.0 && !(deviation <= limit) {
+                let head = (-g[v] * (case.fill_hi[v] - bottom)).sqrt();
+                return Err(self.err(
+                    "effects.body_force.acceleration",
+                    format!(
+                        "compresses the column at rest by {:.0} % at the bottom (sqrt(g H) = {head:.4} against c0 = {c0}), past the {:.0} % at which a run stops; weakly compressible SPH wants sqrt(g H) <= 0.3 c0: lower |g| or raise the sound speed to at least {:.4} (10 sqrt(g H) = {:.4} is usual)",
+                        100.0 * deviation,
+                        100.0 * limit,
+                        head / 0.3,
+                        10.0 * head
+                    ),
+                ));
+            }
+        }
         if let Some(dt) = t.dt {
             self.positive("time.dt", dt)?;
             let (u, a) = case.initial_scales();
