@@ -44,8 +44,22 @@ fn append(name: &str, out: &mut String, included: &mut Vec<String>) {
         .1;
     // For shader development: PLUMESPH_SHADER_DIR names a directory whose files replace the embedded
     // ones of the same name, so a shader can be changed and timed without rebuilding the binary.
-    let from_dir = std::env::var_os("PLUMESPH_SHADER_DIR")
-        .and_then(|dir| std::fs::read_to_string(std::path::Path::new(&dir).join(name)).ok());
+    // A file missing from the directory falls back to the embedded copy (a directory may hold only
+    // the shaders being changed); a directory that does not exist is a typo, said once.
+    let from_dir = std::env::var_os("PLUMESPH_SHADER_DIR").and_then(|dir| {
+        let dir = std::path::Path::new(&dir);
+        if !dir.is_dir() {
+            static WARNED: std::sync::Once = std::sync::Once::new();
+            WARNED.call_once(|| {
+                eprintln!(
+                    "warning: PLUMESPH_SHADER_DIR={} is not a directory; using the built-in shaders",
+                    dir.display()
+                )
+            });
+            return None;
+        }
+        std::fs::read_to_string(dir.join(name)).ok()
+    });
     let source = from_dir.as_deref().unwrap_or(embedded);
     for line in source.lines() {
         match line.trim().strip_prefix("//#include ") {
