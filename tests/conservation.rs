@@ -65,7 +65,9 @@ fn momentum_to_round_off_and_mass_exactly() {
 
 #[test]
 fn bit_identical_for_any_thread_count() {
-    let case = load("taylor_green_2d.toml");
+    // 6400 particles: the rates pass's chunks (at least 2048 particles each) are several, and each
+    // particle's sums over them are added in chunk order whatever the thread count (src/cpu/rates.rs).
+    let case = variant("taylor_green_2d.toml", &[("particles.spacing", toml::Value::Float(1.0 / 80.0))]);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
