@@ -185,16 +185,23 @@ pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>)
             let snap = read_snapshot(path)?;
             // The snapshot's particles keep the mass and spacing of the scene that made them: a changed
             // spacing would pair them with a kernel and a mass budget they do not have.
-            if let Ok(made_by) = Case::from_text(path, &snap.scene) {
-                let relative = (made_by.dx - case.dx).abs() / case.dx;
-                anyhow::ensure!(
-                    relative <= 1e-9,
-                    "{}: particles.spacing is {} but {} was made with {}; a restart continues the snapshot's particles, so give the spacing that made them, or start afresh without --restart to change the resolution",
+            let made_with = toml::from_str::<toml::Table>(&snap.scene).ok().and_then(|t| {
+                let spacing = t.get("particles")?.get("spacing")?;
+                spacing.as_float().or_else(|| spacing.as_integer().map(|i| i as f64))
+            });
+            match made_with {
+                Some(dx) => anyhow::ensure!(
+                    (dx - case.dx).abs() <= 1e-9 * case.dx,
+                    "{}: particles.spacing is {} but {} was made with {dx}; a restart continues the snapshot's particles, so give the spacing that made them, or start afresh without --restart to change the resolution",
                     case.path.display(),
                     case.dx,
+                    path.display()
+                ),
+                None => eprintln!(
+                    "warning: the scene stored in {} gives no readable particles.spacing; continuing with {}",
                     path.display(),
-                    made_by.dx
-                );
+                    case.dx
+                ),
             }
             if snap.scene != case.text {
                 eprintln!(

@@ -277,7 +277,7 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
         "unstable" => {
             expect_stop = true;
             // The column from uniform density with c0 = 5 m/s against sqrt(g H) = 3.2 m/s: at rest it would
-            // be compressed by 23 % at the bottom (within the guard, so the scene is accepted), but falling
+            // be compressed by 21 % at the bottom (within the guard, so the scene is accepted), but falling
             // from uniform density it overshoots past 30 %, and the density guard must stop it.
             let c = variant(
                 cases,

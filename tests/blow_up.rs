@@ -9,7 +9,7 @@ use plumesph::run::{RunOptions, run};
 /// The hydrostatic column starting at uniform density (profile rest) with c0 = 1 m/s, where
 /// sqrt(g H) = 3.1 m/s: the column collapses and compresses far beyond weak compressibility.
 /// The column falling from uniform density with c0 = 5 m/s against sqrt(g H) = 3.2 m/s: accepted (at
-/// rest it would be compressed 23 %, within the guard), but the fall overshoots past 30 % (step ~240).
+/// rest it would be compressed 21 %, within the guard), but the fall overshoots past 30 % (step ~240).
 fn too_low_sound_speed() -> plumesph::scene::Case {
     variant(
         "hydrostatic_2d.toml",

@@ -134,6 +134,9 @@ pub struct Rates<T, const D: usize> {
     pub drho: Vec<T>,
     /// Gradients for particle shifting; empty unless the scene shifts particles.
     pub shift: Vec<ShiftGradients<T, D>>,
+    /// Whether the scene shifts particles (`shift` then has one record per particle, even after the
+    /// count has fallen to zero).
+    pub shifting: bool,
     /// Rates of the transported scalars, interleaved like `Particles::scalars`.
     pub dscalar: Vec<T>,
     /// The rates pass's per-chunk sums (`cpu::rates`), kept between steps.
@@ -146,6 +149,7 @@ impl<T: Real, const D: usize> Rates<T, D> {
             acc: vec![[T::ZERO; D]; n],
             drho: vec![T::ZERO; n],
             shift: if shifting { vec![ShiftGradients::default(); n] } else { Vec::new() },
+            shifting,
             dscalar: Vec::new(),
             pair_sums: Vec::new(),
         }
@@ -155,7 +159,7 @@ impl<T: Real, const D: usize> Rates<T, D> {
     pub fn resize(&mut self, n: usize, scalar_count: usize) {
         self.acc.resize(n, [T::ZERO; D]);
         self.drho.resize(n, T::ZERO);
-        if !self.shift.is_empty() {
+        if self.shifting {
             self.shift.resize(n, ShiftGradients::default());
         }
         self.dscalar.resize(n * scalar_count, T::ZERO);

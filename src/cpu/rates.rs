@@ -41,7 +41,8 @@
 //! floor. Inflow particles get neither rate: their density is the ambient's, set by the `inject` stage.
 //! Effects are const generic parameters: a scene without viscosity runs a loop with no viscous code.
 //!
-//! Each pair is evaluated once, by its lower (cell-order) index: every pair term above is symmetric or
+//! Each pair is evaluated once, by its lower (cell-order) index (except across the periodic seam of the
+//! slowest axis, where each particle gathers its own terms: `pairs_of`): every pair term above is symmetric or
 //! antisymmetric in i and j up to the other particle's mass (and volume), so one evaluation gives both
 //! particles' terms. Consecutive particles form chunks, one rayon task each; a chunk writes its pairs'
 //! terms into its own records for its particles and for those just beyond it (their neighbours of

@@ -1280,11 +1280,12 @@ impl Validator<'_> {
 
         // A column resting on the base is held by its hydrostatic pressure, whose head g H must stay small
         // against c0^2 as the flow's speed must (u <= 0.3 c0): the density at the bottom exceeds rho0 by
-        // about g H / c0^2. Where even the column at rest is compressed past the step guard's limit, every
+        // about g H / c0^2. Where even the fluid at rest is compressed past the step guard's limit, every
         // run of the scene stops: say so now, naming the fields.
         if let (Some(g), true, true) = (&case.effects.body_force, base_layers > 0, case.effects.pressure.is_some()) {
             let v = d - 1;
-            let bottom = case.grid_lo()[v] + 0.5 * dx;
+            // The guard watches fluid particles only: the lowest fluid lattice site.
+            let bottom = case.fill_lo[v] + 0.5 * dx;
             let deviation = case.hydrostatic_profile().density(bottom) / case.rho0 - 1.0;
             let limit = crate::cpu::solver::MAX_DENSITY_DEVIATION;
             if -g[v] > 0.0 && !(deviation <= limit) {
