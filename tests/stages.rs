@@ -251,6 +251,19 @@ fn rates_match_all_pairs_across_chunks_taylor_green_with_shifting() {
     assert_rates_match(&s);
 }
 
+/// Runs `steps` steps, then checks the rates of a fresh solver on that state (so that the rates are those
+/// of exactly the state's velocity and density) against all pairs; the state must hold more than
+/// `at_least` particles.
+fn assert_rates_match_after_steps<const D: usize>(case: &plumesph::scene::Case, steps: usize, at_least: usize) {
+    let mut s = solver::<f64, D>(case);
+    for _ in 0..steps {
+        s.advance(s.dt).unwrap();
+    }
+    let fresh = plumesph::cpu::Solver::new(case, s.state.clone()).unwrap();
+    assert!(fresh.len() > at_least, "{} particles", fresh.len());
+    assert_rates_match(&fresh);
+}
+
 #[test]
 fn rates_match_all_pairs_across_chunks_stratified_plume() {
     // Base, inflow, buoyancy and tracer (two scalars), the self-similar eddy viscosity profile; 20
@@ -263,13 +276,7 @@ fn rates_match_all_pairs_across_chunks_stratified_plume() {
         ],
     );
     assert!(case.effects.eddy_profile.is_some() && case.scalar_count() == 2);
-    let mut s = solver::<f64, 2>(&case);
-    for _ in 0..20 {
-        s.advance(s.dt).unwrap();
-    }
-    let fresh = plumesph::cpu::Solver::new(&case, s.state.clone()).unwrap();
-    assert!(fresh.len() > 2 * 2048, "{} particles", fresh.len());
-    assert_rates_match(&fresh);
+    assert_rates_match_after_steps::<2>(&case, 20, 2 * 2048);
 }
 
 #[test]
@@ -279,13 +286,7 @@ fn rates_match_all_pairs_across_chunks_3d_jet_with_outlet() {
         "jet_3d_quick.toml",
         &[("particles.spacing", toml::Value::Float(0.04)), ("source.width", toml::Value::Float(0.16))],
     );
-    let mut s = solver::<f64, 3>(&case);
-    for _ in 0..20 {
-        s.advance(s.dt).unwrap();
-    }
-    let fresh = plumesph::cpu::Solver::new(&case, s.state.clone()).unwrap();
-    assert!(fresh.len() > 2 * 2048, "{} particles", fresh.len());
-    assert_rates_match(&fresh);
+    assert_rates_match_after_steps::<3>(&case, 20, 2 * 2048);
 }
 
 #[test]
