@@ -202,6 +202,9 @@ fn rates_for<T: Real, const D: usize, K: Shape>(terms: Terms, input: &RatesInput
 /// particles (its overhang) are no more than its own count.
 const MIN_CHUNK: usize = 2048;
 
+/// Largest record of one particle's sums: 1 + D + scalars, D <= 3, at most 2 scalars.
+const MAX_RECORD: usize = 6;
+
 /// Consecutive particles (in cell order) whose pairs one task evaluates: each pair is evaluated by the
 /// chunk that holds its lower index, and the higher index lies in lo + 1..reach.
 #[derive(Clone, Copy, Debug)]
@@ -234,7 +237,6 @@ fn plan_chunks<T: Real, const D: usize>(grid: &Grid<T, D>, start: &[u32], n: usi
     };
     let mut chunks = Vec::new();
     let mut lo = 0;
-    debug_assert!(1 + D + 2 <= 6, "the record sum in `run` holds 6 values");
     while lo < n {
         let mut len = MIN_CHUNK;
         let mut hi = (lo + len).min(n);
@@ -268,6 +270,7 @@ fn run<
 ) {
     let n = input.neighbours.len();
     let w = 1 + D + NS;
+    assert!(w <= MAX_RECORD, "a record of {w} values");
     let chunks = plan_chunks(input.grid, input.start, n);
     let scratch = &mut out.pair_sums;
     scratch.resize_with(chunks.len(), Default::default);
@@ -297,7 +300,7 @@ fn run<
         let writers = &chunks[first..=q];
         let sums = &scratch[first..=q];
         for k in c.lo..c.hi {
-            let mut total = [T::ZERO; 6];
+            let mut total = [T::ZERO; MAX_RECORD];
             let mut grads = ShiftGradients::<T, D>::default();
             for (wc, ws) in writers.iter().zip(sums) {
                 if k < wc.reach {
@@ -425,7 +428,7 @@ fn pairs_of<
             (r, dot(&r, &r))
         };
         if across_seam {
-            let (mut sink, mut sink_shift) = ([T::ZERO; 6], ShiftGradients::default());
+            let (mut sink, mut sink_shift) = ([T::ZERO; MAX_RECORD], ShiftGradients::default());
             for (o, nj) in neighbours[a..b].iter().enumerate() {
                 let (r, r2) = separation(nj);
                 if r2 < support_sq {
