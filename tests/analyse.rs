@@ -339,6 +339,33 @@ fn stratified_rise_and_spreading_heights_of_a_synthetic_intrusion() {
 }
 
 #[test]
+fn a_rise_height_below_the_fit_range_still_gives_the_heights() {
+    // The quick 3-D stratified plume's case: its rise height is so low that 5 source widths (0.25 here)
+    // lie above 80 % of it (0.8 x 0.3), so the default range is empty. The heights need no fit: the
+    // analysis goes on, with NaN fits and the scene's alpha in the MTT heights.
+    let dx = 0.005;
+    let scene = case_text("stratified_plume_2d_quick.toml", &old_box(dx, 1.0));
+    let field = |x: f64, z: f64| {
+        let r = (x - 0.5).abs();
+        let marked = (r < 0.02 && z < 0.3) || (r < 0.3 && (z - 0.2).abs() < 0.02);
+        (0.0, 0.0, if marked { 0.5 } else { 0.0 })
+    };
+    let dir = test_dir("low-rise");
+    write(&dir, 1, 1.0, &scene, dx, &lattice_2d(1.0, 1.0, dx, field));
+    let s = analyse(&dir, &AnalyseOptions { plots: false, ..Default::default() }).unwrap();
+    assert!(s.fit_range.0 >= s.fit_range.1, "the default range {:?} should be empty", s.fit_range);
+    assert!((s.z_max - 0.3).abs() <= dx, "z_max {}", s.z_max);
+    assert!((s.z_n - 0.2).abs() <= dx, "z_n {}", s.z_n);
+    assert_eq!(s.fit_points, 0);
+    assert!(s.alpha.is_nan() && s.alpha_theory == s.case.entrainment.unwrap(), "alpha {}", s.alpha_theory);
+    // A range the user gives must still be a range.
+    let e =
+        analyse(&dir, &AnalyseOptions { plots: false, fit_range: Some((0.2, 0.1)), ..Default::default() }).unwrap_err();
+    assert!(format!("{e:#}").contains("is empty"), "{e:#}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn bad_run_directories_say_what_to_do() {
     let err = |dir: &Path| format!("{:#}", analyse(dir, &AnalyseOptions::default()).unwrap_err());
 

@@ -321,7 +321,8 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let profiles = bins.profiles();
     let summary = summarise(case, kind, &run, &profiles, &bins, &frames, window, window_snapshots, options);
     let mut summary = summary?;
-    if summary.fit_points < 2 {
+    // An empty default range has had its own warning.
+    if summary.fit_points < 2 && summary.fit_range.0 < summary.fit_range.1 {
         eprintln!(
             "warning: {}: only {} height bands of the fit range z = {:.3}..{:.3} hold flow in the window t = {:.3}..{:.3}: no fit, so alpha, the spreading rates and the exponents are NaN; run longer, or lower --fit-range",
             run_dir.display(),
@@ -397,11 +398,24 @@ fn summarise(
                 case.effects.sponge.map_or(0.0, |s| s.thickness).max(case.effects.outlet.map_or(0.0, |o| o.depth));
             let free = height - layer;
             let top = if rise.is_finite() { rise.min(free) } else { free };
-            (5.0 * src.width, 0.8 * top)
+            let range = (5.0 * src.width, 0.8 * top);
+            if range.0 >= range.1 {
+                // A small box (the quick 3-D stratified plume) leaves no self-similar range; the
+                // heights of a stratified plume need no fit, so the analysis goes on without one.
+                eprintln!(
+                    "warning: {}: no self-similar range: 5 source widths above the source (z = {:.3}) lie above 80 % of {} (z = {:.3}), so there is no fit: alpha, the spreading rates and the exponents are NaN{}; give --fit-range z0,z1 to fit nearer the source",
+                    run.dir.display(),
+                    range.0,
+                    if rise.is_finite() && rise < free { "the rise height" } else { "the free height under the top" },
+                    range.1,
+                    if kind == FlowKind::StratifiedPlume { " and the MTT heights use the scene's alpha" } else { "" }
+                );
+            }
+            range
         }
     };
     ensure!(
-        fit_range.0 < fit_range.1,
+        options.fit_range.is_none() || fit_range.0 < fit_range.1,
         "{}: the fit range z = {}..{} is empty; give --fit-range z0,z1 with z0 < z1",
         run.dir.display(),
         fit_range.0,
