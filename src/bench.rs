@@ -261,16 +261,18 @@ fn emit(out: &mut dyn Write, rows: &mut Vec<Row>, row: Row) -> Result<()> {
     Ok(())
 }
 
-/// Refuses a case whose estimated memory exceeds what the system can give now, before allocating.
-fn check_memory(need: usize) -> Result<()> {
+/// Refuses a case whose estimated memory exceeds what the system can give now, before allocating. A
+/// generated box (`scene`) is sized by --sizes; a scene file (`--savings`) by its particles.spacing.
+fn check_memory(case: &Case, need: usize) -> Result<()> {
     if let Some(free) = available_memory() {
         let gib = |b: usize| b as f64 / (1u64 << 30) as f64;
-        ensure!(
-            need < free,
-            "needs about {:.1} GiB but only {:.1} GiB is available; choose a smaller --sizes",
-            gib(need),
-            gib(free)
-        );
+        let generated = case.path.to_string_lossy().starts_with("bench_");
+        let fix = if generated {
+            "choose a smaller --sizes".to_string()
+        } else {
+            format!("increase particles.spacing in {}", case.path.display())
+        };
+        ensure!(need < free, "needs about {:.1} GiB but only {:.1} GiB is available; {fix}", gib(need), gib(free));
     }
     Ok(())
 }
@@ -281,7 +283,7 @@ fn cpu_solver<T: Real, const D: usize>(case: &Case) -> Result<Solver<T, D>> {
 
 pub(crate) fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOptions) -> Result<Row> {
     let need = case.memory_estimate(std::mem::size_of::<T>());
-    check_memory(need)?;
+    check_memory(case, need)?;
     let mut solver = cpu_solver::<T, D>(case)?;
     let (median_seconds, timed_steps) = time_steps(&mut solver, opts)?;
     Ok(Row {
@@ -301,7 +303,7 @@ pub(crate) fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &
     // The f32 CPU solver the GPU state is built from, its upload copies and, on a software adapter
     // (device buffers in host memory), the GPU buffers: the peak resident size was 3.0 times the CPU
     // f32 estimate on lavapipe (2-D, 1 M particles).
-    check_memory(case.memory_estimate(4) * 3)?;
+    check_memory(case, case.memory_estimate(4) * 3)?;
     let cpu = cpu_solver::<f32, D>(case)?;
     let mut solver = GpuSolver::<D>::from_cpu(ctx, &cpu)?;
     drop(cpu);

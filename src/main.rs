@@ -243,7 +243,14 @@ fn main_inner() -> Result<()> {
             if let Some(u) = until {
                 anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
             }
+            anyhow::ensure!(
+                steps != Some(0),
+                "--steps 0: give at least 1 step (or leave --steps out to run to the end)"
+            );
             let scene = Case::load(&case)?;
+            if let Some(u) = until {
+                scene.check_end_time(u, "--until").map_err(anyhow::Error::msg)?;
+            }
             if let Some(n) = threads {
                 anyhow::ensure!(n > 0, "--threads 0: give at least 1");
                 rayon::ThreadPoolBuilder::new()
@@ -280,7 +287,8 @@ fn main_inner() -> Result<()> {
         Command::VerifyTaylorGreen { case, particles, threads } => {
             anyhow::ensure!(particles >= 8, "--particles {particles}: give at least 8");
             set_threads(threads)?;
-            let text = std::fs::read_to_string(&case).with_context(|| format!("cannot read {}", case.display()))?;
+            let text =
+                plumesph::scene::read_case_file(&case).map_err(|e| anyhow::anyhow!("{}: {e}", case.display()))?;
             let base = Case::from_text(&case, &text)?;
             anyhow::ensure!(
                 base.profile == plumesph::scene::ProfileKind::TaylorGreen,
@@ -295,6 +303,7 @@ fn main_inner() -> Result<()> {
                 e.line = None;
                 anyhow::anyhow!("--particles {particles} (dx = {dx:.4e}) makes an invalid scene: {e}")
             })?;
+            plumesph::run::ensure_memory(&scene, 8, "lower --particles")?;
             let steps = (scene.t_end / 0.1).round().max(1.0) as usize;
             let times: Vec<f64> = (1..=steps).map(|k| scene.t_end * k as f64 / steps as f64).collect();
             let rows = plumesph::verify::taylor_green_errors(&scene, &times)
@@ -309,6 +318,7 @@ fn main_inner() -> Result<()> {
         Command::Compare { case, steps, adapter } => {
             anyhow::ensure!(steps >= 1, "--steps {steps}: give at least 1 step to compare");
             let scene = Case::load(&case)?;
+            plumesph::run::ensure_memory(&scene, 4, "increase particles.spacing")?;
             let ctx = plumesph::gpu::GpuContext::new(adapter.as_deref())?;
             let d = match scene.dimension {
                 2 => plumesph::gpu::compare::compare::<2>(&ctx, &scene, steps)?,
@@ -361,6 +371,23 @@ fn main_inner() -> Result<()> {
             opts.steps = steps;
             opts.min_seconds = min_seconds;
             opts.stages = stages;
+            // A CSV that cannot be written should fail now, not after the benchmark.
+            if let Some(path) = &csv {
+                anyhow::ensure!(
+                    !path.is_dir(),
+                    "--csv {}: is a directory; give a file name, e.g. {}",
+                    path.display(),
+                    path.join("bench.csv").display()
+                );
+                if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+                    anyhow::ensure!(
+                        parent.is_dir(),
+                        "--csv {}: the directory {} does not exist",
+                        path.display(),
+                        parent.display()
+                    );
+                }
+            }
             if let Some(scene) = savings {
                 return plumesph::savings::run(&Case::load(&scene)?, &opts, &mut std::io::stdout());
             }
@@ -472,6 +499,11 @@ fn choose_backend(backend: Backend, adapter: Option<&str>) -> Result<Option<plum
     use plumesph::gpu::GpuContext;
     match backend {
         Backend::Cpu => {
+            anyhow::ensure!(
+                adapter.is_none(),
+                "--adapter {:?} picks a GPU adapter, but --backend cpu runs no GPU; drop --adapter or give --backend gpu",
+                adapter.unwrap_or_default()
+            );
             eprintln!("backend: cpu (asked for)");
             Ok(None)
         }

@@ -180,6 +180,12 @@ pub fn run(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
 
 /// Builds the solver for a scene: at t = 0, or from a restart snapshot.
 pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>) -> Result<Solver<T, D>> {
+    let bytes = std::mem::size_of::<T>();
+    ensure_memory(
+        case,
+        bytes,
+        if bytes == 8 { "increase particles.spacing or use --precision f32" } else { "increase particles.spacing" },
+    )?;
     match restart {
         Some(path) => {
             let snap = read_snapshot(path)?;
@@ -277,19 +283,25 @@ pub fn available_memory() -> Option<usize> {
     Some(kib * 1024)
 }
 
-fn run_typed<T: Real, const D: usize>(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
-    let need = case.memory_estimate(std::mem::size_of::<T>());
+/// Refuses a scene whose solver state (reals of `real_bytes`) would not fit in the memory the system
+/// can give now, before anything is allocated; `fix` says what to change.
+pub fn ensure_memory(case: &Case, real_bytes: usize, fix: &str) -> Result<()> {
+    let need = case.memory_estimate(real_bytes);
     if let Some(free) = available_memory() {
         anyhow::ensure!(
             need < free,
-            "{}: the run needs about {:.1} GiB ({} particles in {}) but only {:.1} GiB is available; increase particles.spacing or use --precision f32",
+            "{}: the run needs about {:.1} GiB ({} particles in {}) but only {:.1} GiB is available; {fix}",
             case.path.display(),
             need as f64 / (1u64 << 30) as f64,
             case.particle_count(),
-            T::NAME,
+            if real_bytes == 8 { "f64" } else { "f32" },
             free as f64 / (1u64 << 30) as f64
         );
     }
+    Ok(())
+}
+
+fn run_typed<T: Real, const D: usize>(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
     let solver = make_solver::<T, D>(case, opts.restart.as_deref())?;
     run_loop(case, opts, solver)
 }
@@ -329,7 +341,10 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     }
     // Snapshot times are whole multiples of the interval; steps are shortened to land on them.
     let mut next_snapshot = ((solver.time() / interval + 1e-9).floor() + 1.0) * interval;
+    // Rounding slack for landing on a snapshot time or the end; never more than a millionth of a step,
+    // so that a huge --until cannot stretch a step past its stable limit.
     let tolerance = 1e-12 * t_end.max(1.0);
+    let slack = |stable: f64| tolerance.min(1e-6 * stable);
     let progress = Progress::new(opts.progress, solver.time(), t_end);
     let start_step = solver.step();
     let wall = Instant::now();
@@ -341,7 +356,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     while solver.time() < t_end - tolerance && opts.max_steps.is_none_or(|m| solver.step() - start_step < m) {
         let target = next_snapshot.min(t_end);
         let (stable, limit) = solver.dt();
-        let dt = if solver.time() + stable > target - tolerance { target - solver.time() } else { stable };
+        let dt = if solver.time() + stable > target - slack(stable) { target - solver.time() } else { stable };
         match dt_limits.iter_mut().find(|(l, _)| *l == limit) {
             Some((_, n)) => *n += 1,
             None => dt_limits.push((limit, 1)),
@@ -364,7 +379,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
             }
             bail!("{message}\nReport: {}", opts.out_dir.join(BLOW_UP_REPORT).display());
         }
-        if solver.time() >= next_snapshot - tolerance {
+        if solver.time() >= next_snapshot - slack(stable) {
             if let Some(out) = output.as_mut() {
                 out.write(&solver)?;
             }

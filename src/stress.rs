@@ -201,7 +201,18 @@ pub fn case_with(cases: &Path, name: &str, long: bool, extra: &[(String, Option<
             }
             .map_err(|e| anyhow::anyhow!("{name}: {key}: {e}"))?;
         }
-        sc.case = Case::from_text(&sc.case.path, &text)?;
+        // The rewritten text's line numbers are not the file's, and the key may be one --set added.
+        let given: Vec<String> = extra
+            .iter()
+            .map(|(k, v)| match v {
+                Some(v) => format!("--set {k}={v}"),
+                None => format!("--unset {k}"),
+            })
+            .collect();
+        sc.case = Case::from_text(&sc.case.path, &text).map_err(|mut e| {
+            e.line = None;
+            anyhow::anyhow!("stress case {name} with {}: {e}", given.join(" "))
+        })?;
     }
     Ok(sc)
 }

@@ -132,12 +132,20 @@ fn fail(path: &Path, key: &str, msg: impl std::fmt::Display) -> anyhow::Error {
 
 impl Sweep {
     pub fn load(path: &Path) -> Result<Sweep> {
-        let text = std::fs::read_to_string(path).map_err(|e| fail(path, "", format!("cannot read: {e}")))?;
+        let text = crate::scene::read_case_file(path).map_err(|e| fail(path, "", e))?;
         Sweep::from_text(path, &text)
     }
 
     pub fn from_text(path: &Path, text: &str) -> Result<Sweep> {
-        let root: toml::Table = toml::from_str(text).map_err(|e| fail(path, "", e.message().trim()))?;
+        let root: toml::Table = toml::from_str(text).map_err(|e| match e.span() {
+            Some(span) => anyhow!(
+                "{}:{}: {}",
+                path.display(),
+                crate::scene::locate::line_of_offset(text, span.start),
+                e.message().trim()
+            ),
+            None => fail(path, "", e.message().trim()),
+        })?;
         for key in root.keys() {
             if !["scene", "study", "until", "perturbation", "mode", "axes", "name"].contains(&key.as_str()) {
                 return Err(fail(
@@ -165,10 +173,11 @@ impl Sweep {
         let scene_rel = str_of("scene")?.ok_or_else(|| fail(path, "scene", "is missing: name the base scene file"))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let scene_path = dir.join(scene_rel);
-        let scene_text = std::fs::read_to_string(&scene_path)
-            .map_err(|e| fail(path, "scene", format!("= {scene_rel:?}: cannot read {}: {e}", scene_path.display())))?;
+        let scene_text = crate::scene::read_case_file(&scene_path)
+            .map_err(|e| fail(path, "scene", format!("= {scene_rel:?}: {} {e}", scene_path.display())))?;
         let base =
             Case::from_text(&scene_path, &scene_text).map_err(|e| fail(path, "scene", format!("is not valid: {e}")))?;
+        crate::run::ensure_memory(&base, 8, "increase particles.spacing in the scene")?;
         let study_name = str_of("study")?.ok_or_else(|| fail(path, "study", "is missing"))?;
         let study = Study::parse(study_name).ok_or_else(|| {
             fail(
@@ -193,10 +202,11 @@ impl Sweep {
             return Err(fail(path, "study", format!("= {study_name:?} {why}, but the scene {scene_rel:?} is not one")));
         }
         let until = num_of("until")?;
-        if let Some(u) = until
-            && !(u.is_finite() && u > 0.0)
-        {
-            return Err(fail(path, "until", format!("is {u}; give a finite time > 0")));
+        if let Some(u) = until {
+            if !(u.is_finite() && u > 0.0) {
+                return Err(fail(path, "until", format!("is {u}; give a finite time > 0")));
+            }
+            base.check_end_time(u, "until").map_err(|e| anyhow!("{}: {e}", path.display()))?;
         }
         let perturbation = num_of("perturbation")?.unwrap_or(0.0);
         if !(0.0..0.5).contains(&perturbation) {
@@ -244,10 +254,18 @@ impl Sweep {
             for v in values {
                 let t = apply(&scene_text, key, v).map_err(|e| fail(path, &full, format!("value {v}: {e}")))?;
                 // The variant's text is rewritten: its line numbers are not the scene file's.
-                Case::from_text(&scene_path, &t).map_err(|mut e| {
+                let variant = Case::from_text(&scene_path, &t).map_err(|mut e| {
                     e.line = None;
                     fail(path, &full, format!("value {v} makes an invalid scene: {e}"))
                 })?;
+                if let Some(u) = until {
+                    variant
+                        .check_end_time(u, "until")
+                        .map_err(|e| anyhow!("{}: with {full} = {v}: {e}", path.display()))?;
+                }
+                // Checked for f64, the most any backend holds on the host.
+                crate::run::ensure_memory(&variant, 8, "drop the value from the axis")
+                    .map_err(|e| fail(path, &full, format!("value {v}: {e:#}")))?;
             }
             axes.push((key.clone(), values.clone()));
         }

@@ -115,7 +115,34 @@ fn empty_file_is_refused() {
 fn directory_is_refused() {
     let path = manifest_path("tests/bad_scenes");
     let msg = load_err(&path);
-    assert!(msg.contains("bad_scenes") && msg.contains("cannot read"), "{msg}");
+    assert!(msg.contains("bad_scenes") && msg.contains("is a directory"), "{msg}");
+}
+
+#[test]
+fn a_device_is_refused_without_reading_it() {
+    // /dev/zero never ends: reading it would fill the memory.
+    let msg = load_err(Path::new("/dev/zero"));
+    assert!(msg.contains("/dev/zero") && msg.contains("not a regular file"), "{msg}");
+}
+
+#[test]
+fn a_byte_order_mark_is_read_past() {
+    // Editors on Windows start UTF-8 files with U+FEFF; it is not part of the first key.
+    let path = std::env::temp_dir().join(format!("plumesph-bom-{}.toml", std::process::id()));
+    let scene = std::fs::read_to_string(manifest_path("cases/taylor_green_2d.toml")).unwrap();
+    std::fs::write(&path, format!("\u{feff}{scene}")).unwrap();
+    let loaded = load(&path);
+    std::fs::remove_file(&path).unwrap();
+    assert!(loaded.is_ok(), "{}", loaded.unwrap_err());
+}
+
+#[test]
+fn text_that_is_not_utf8_is_refused_naming_its_line() {
+    let path = std::env::temp_dir().join(format!("plumesph-latin1-{}.toml", std::process::id()));
+    std::fs::write(&path, b"dimension = 2\n# caf\xe9\n").unwrap();
+    let msg = load_err(&path);
+    std::fs::remove_file(&path).unwrap();
+    assert!(msg.contains("not UTF-8") && msg.contains("line 2"), "{msg}");
 }
 
 /// Byte ranges of the numeric literals in a `key = value` line (none in comments or strings).

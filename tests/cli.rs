@@ -143,10 +143,24 @@ fn commands_refuse_scenes_and_settings_they_cannot_use() {
     let sweep = dir.0.join("jet_on_taylor_green.toml");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml");
     std::fs::write(&sweep, format!("scene = {:?}\nstudy = \"jet\"\n", scene.to_str().unwrap())).unwrap();
-    let cases: [(&[&str], &str); 3] = [
+    // An end time a scene's time.end would be refused for is refused from a sweep or --until too.
+    let far = dir.0.join("until_far.toml");
+    std::fs::write(&far, format!("scene = {:?}\nstudy = \"taylor_green\"\nuntil = 1e9\n", scene.to_str().unwrap()))
+        .unwrap();
+    let out = dir.0.join("out");
+    let out = out.to_str().unwrap();
+    let tg = "cases/taylor_green_2d.toml";
+    let cases: [(&[&str], &str); 9] = [
         (&["sweep", sweep.to_str().unwrap()], "`study` = \"jet\" needs a jet scene"),
+        (&["sweep", far.to_str().unwrap()], "until 1000000000"),
         (&["verify-taylor-green", "cases/plume_2d_quick.toml", "--particles", "16"], "needs a Taylor-Green scene"),
-        (&["compare", "cases/taylor_green_2d.toml", "--steps", "0"], "--steps 0: give at least 1"),
+        // 2.1e9 particles (just under the index limit): about 1 TB in f64.
+        (&["verify-taylor-green", tg, "--particles", "46000"], "lower --particles"),
+        (&["compare", tg, "--steps", "0"], "--steps 0: give at least 1"),
+        (&["run", tg, "--backend", "cpu", "--steps", "0", "--out", out], "--steps 0: give at least 1"),
+        (&["run", tg, "--backend", "cpu", "--until", "1e10", "--out", out], "more than 1e10"),
+        (&["run", tg, "--backend", "cpu", "--until", "1e5", "--out", out], "snapshots"),
+        (&["run", tg, "--backend", "cpu", "--adapter", "llvmpipe", "--out", out], "--backend cpu runs no GPU"),
     ];
     for (args, expected) in cases {
         let out = plumesph(args);
@@ -154,4 +168,5 @@ fn commands_refuse_scenes_and_settings_they_cannot_use() {
         assert!(!out.status.success() && stderr.contains(expected), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
+    assert!(!Path::new(out).exists(), "a refused run wrote {out}");
 }

@@ -283,7 +283,14 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let last = run.entries.last().expect("RunDir::open refuses an empty directory").time;
     let from = options.from.unwrap_or(0.5 * last);
     let to = options.to.unwrap_or(f64::INFINITY);
+    ensure!(!from.is_nan() && !to.is_nan(), "--from/--to: give times, not NaN");
     ensure!(from <= to, "--from {from} is after --to {to}");
+    if let Some(times) = &options.pictures {
+        ensure!(
+            times.iter().all(|t| t.is_finite() && *t >= 0.0),
+            "--pictures {times:?}: give finite times >= 0 (each picks the nearest snapshot)"
+        );
+    }
 
     let out_dir = options.out_dir.clone().unwrap_or_else(|| run_dir.join("analysis"));
     std::fs::create_dir_all(&out_dir)

@@ -17,7 +17,9 @@ pub(crate) fn choose(entries: &[SeriesEntry], times: Option<&[f64]>) -> Vec<u64>
     let mut steps: Vec<u64> = match times {
         Some(times) => times
             .iter()
-            .filter_map(|&t| entries.iter().min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs())))
+            // Clamped to the series first: far beyond it every distance rounds to the same value.
+            .map(|&t| t.clamp(entries[0].time, entries[entries.len() - 1].time))
+            .filter_map(|t| entries.iter().min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs())))
             .map(|e| e.step)
             .collect(),
         None => vec![entries[entries.len() / 2].step, entries[entries.len() - 1].step],

@@ -157,6 +157,23 @@ impl<T: Real, const D: usize> Solver<T, D> {
             scalar_count: ns,
         };
         check_restart_particles(&particles)?;
+        // Outside the guard box a particle would be reported as having left through a side; a
+        // snapshot this scene wrote keeps every particle inside it (periodic axes wrapped).
+        let (lo, hi) = case.guard_box();
+        let grid_lo = case.grid_lo();
+        for (i, x) in particles.pos.iter().enumerate() {
+            for k in 0..D {
+                let (a, b) = if case.periodic[k] { (grid_lo[k], case.hi[k]) } else { (lo[k], hi[k]) };
+                let xk = x[k].to_f64();
+                // A rounding's worth of slack at a periodic seam.
+                let slack = 1e-6 * (case.hi[k] - grid_lo[k]);
+                anyhow::ensure!(
+                    xk >= a - slack && xk <= b + slack,
+                    "particle {} has position[{k}] = {xk:e}, outside the domain ({a}..{b}): the snapshot was not written by this scene, or is damaged",
+                    particles.id[i]
+                );
+            }
+        }
         let mut s = Self::assemble(case, particles, snap.time, snap.step);
         s.rates.acc = vec(get("acceleration", D)?);
         s.rates.drho = scalar(get("density_rate", 1)?);

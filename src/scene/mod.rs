@@ -1,7 +1,7 @@
 //! Scenes: a TOML case file, checked completely before any work starts, resolved into a [`Case`].
 
 mod eddy;
-mod locate;
+pub(crate) mod locate;
 pub mod spec;
 
 pub use eddy::{EddyProfile, eddy_viscosity, planar_plume_coefficient, self_similar_eddy_viscosity};
@@ -182,7 +182,9 @@ pub struct Case {
 
 /// Which limit sets the time step.
 /// More snapshots than this are a slip in time.snapshot_interval: each is a whole HDF5 file.
-const MAX_SNAPSHOTS: f64 = 1e4;
+pub const MAX_SNAPSHOTS: f64 = 1e4;
+/// A run of more steps than this cannot finish on any machine.
+pub const MAX_STEPS: f64 = 1e10;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DtLimit {
@@ -196,6 +198,11 @@ pub enum DtLimit {
 }
 
 impl DtLimit {
+    /// "set by the acoustic CFL ...", or "fixed by time.dt": what a message says about a step.
+    pub fn set_by(self) -> String {
+        if self == DtLimit::Fixed { self.name().to_string() } else { format!("set by {}", self.name()) }
+    }
+
     /// One word or two, for progress lines and summaries.
     pub fn short(self) -> &'static str {
         match self {
@@ -224,11 +231,11 @@ impl DtLimit {
 
 impl Case {
     pub fn load(path: &Path) -> Result<Case, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        let text = read_case_file(path).map_err(|message| SceneError {
             file: path.to_path_buf(),
             line: None,
             key: String::new(),
-            message: format!("cannot read the scene file: {e}"),
+            message,
         })?;
         Case::from_text(path, &text)
     }
@@ -411,7 +418,6 @@ impl Case {
         (dt, limit)
     }
 
-    /// Speed and acceleration scales known before the run: the profile's velocity and the body force.
     /// Speed and acceleration scales known before the run: the profile's velocity, the inflow speed, the
     /// body force and the source buoyancy.
     pub fn initial_scales(&self) -> (f64, f64) {
@@ -491,6 +497,37 @@ impl Case {
 
     pub fn memory_estimate(&self, real_bytes: usize) -> usize {
         self.particle_count() * self.bytes_per_particle(real_bytes) + 12 * self.cell_count() as usize
+    }
+
+    /// The steps a run to `t_end` takes at the initial stable step (or the fixed one), that step, and
+    /// what sets it.
+    pub fn steps_to(&self, t_end: f64) -> (f64, f64, DtLimit) {
+        let (u, a) = self.initial_scales();
+        let (dt, which) = self.stable_dt(u, a, self.initial_max_density());
+        let (dt, which) = self.fixed_dt.map_or((dt, which), |f| (f, DtLimit::Fixed));
+        (t_end / dt, dt, which)
+    }
+
+    /// Refuses an end time given outside the scene (`flag`: "--until", or a sweep's `until`) where the
+    /// scene's own time.end would be refused: more than MAX_STEPS steps, or MAX_SNAPSHOTS snapshots.
+    pub fn check_end_time(&self, t_end: f64, flag: &str) -> Result<(), String> {
+        let (steps, dt, which) = self.steps_to(t_end);
+        if !(steps <= MAX_STEPS) {
+            return Err(format!(
+                "{flag} {t_end}: {} would need about {steps:.2e} steps of {dt:.3e} ({}) to get there, more than {MAX_STEPS:.0e}, which cannot finish; give a smaller {flag}",
+                self.path.display(),
+                which.set_by()
+            ));
+        }
+        let snapshots = t_end / self.snapshot_interval;
+        if !(snapshots <= MAX_SNAPSHOTS) {
+            return Err(format!(
+                "{flag} {t_end}: {} would write {snapshots:.3e} snapshots (time.snapshot_interval = {}), more than {MAX_SNAPSHOTS}; give a smaller {flag} or raise time.snapshot_interval",
+                self.path.display(),
+                self.snapshot_interval
+            ));
+        }
+        Ok(())
     }
 
     /// The stages one step runs, in order, for this scene's effects.
@@ -735,6 +772,12 @@ impl Validator<'_> {
                 };
                 if v.profile == EddyProfileKind::SelfSimilar {
                     let prandtl = buoyancy.and_then(|b| b.prandtl).unwrap_or(1.0);
+                    if !(prandtl.is_finite() && prandtl > 0.0) {
+                        return Err(self.err(
+                            "effects.buoyancy.prandtl",
+                            format!("is {prandtl}; give a turbulent Prandtl number > 0 (0.7-1 is usual)"),
+                        ));
+                    }
                     return self_similar_eddy_viscosity(src, alpha, dom.min[d - 1], prandtl)
                         .map(|(nu, p)| (nu, Some(p)))
                         .map_err(|m| self.err("effects.buoyancy.prandtl", m));
@@ -860,6 +903,17 @@ impl Validator<'_> {
 
         let fl = &s.fluid;
         self.positive("fluid.density", fl.density)?;
+        // The GPU and --precision f32 hold masses (rho0 dx^D) and pressures (rho0 c0^2) in f32, whose
+        // normal range is 1e-38..3e38; this range leaves room for both in any unit system.
+        if !(1e-12..=1e12).contains(&fl.density) {
+            return Err(self.err(
+                "fluid.density",
+                format!(
+                    "is {:e}; give a value in 1e-12..1e12 (masses and pressures built from it must fit in f32)",
+                    fl.density
+                ),
+            ));
+        }
         let c0 = match (fl.sound_speed, fl.mach) {
             (Some(c), None) => {
                 self.positive("fluid.sound_speed", c)?;
@@ -896,11 +950,11 @@ impl Validator<'_> {
                 return Err(self.err("fluid", "needs `sound_speed`, or `mach` with `velocity_scale`"));
             }
         };
-        if !(fl.density * c0 * c0).is_finite() {
+        if !(fl.density * c0 * c0 <= 1e30) {
             return Err(self.err(
                 "fluid",
                 format!(
-                    "the pressure scale rho0 c0^2 (density {:e}, sound speed {c0:e}) overflows; give smaller values",
+                    "the pressure scale rho0 c0^2 (density {:e}, sound speed {c0:e}) is above 1e30, too near f32's limit (3e38) for the pressure terms; give smaller values",
                     fl.density
                 ),
             ));
@@ -1041,6 +1095,32 @@ impl Validator<'_> {
                         src.velocity,
                         src.velocity / c0,
                         src.velocity / 0.3
+                    ),
+                ));
+            }
+        }
+        if let Some(src) = &source
+            && src.buoyancy != 0.0
+        {
+            // The plume's own velocity scale, which buoyancy reaches above any source (MTT top-hat,
+            // ../shared/REFERENCE.md): planar (F0/(2 alpha))^(1/3); round, where the plume is as wide as
+            // the disc (b = 6 alpha z/5 = r0), (5/(6 alpha)) (9 alpha F0/10)^(1/3) z^(-1/3).
+            let alpha = e.viscosity.as_ref().and_then(|v| v.entrainment).unwrap_or(0.1);
+            let f0 = src.area(d) * src.velocity * src.buoyancy.abs();
+            let w = if d == 2 {
+                (f0 / (2.0 * alpha)).cbrt()
+            } else {
+                let z = 5.0 * (0.5 * src.width) / (6.0 * alpha);
+                5.0 / (6.0 * alpha) * (0.9 * alpha * f0).cbrt() / z.cbrt()
+            };
+            if w > 0.3 * c0 {
+                return Err(self.err(
+                    "source.buoyancy",
+                    format!(
+                        "is {}: the plume's velocity scale is about {w:.4} (MTT with alpha = {alpha}), Mach {:.3} against c0 = {c0}; weakly compressible SPH needs <= 0.3 c0: raise the sound speed to at least {:.4} or lower the buoyancy",
+                        src.buoyancy,
+                        w / c0,
+                        w / 0.3
                     ),
                 ));
             }
@@ -1203,6 +1283,12 @@ impl Validator<'_> {
                 }
             }
             ProfileKind::Hydrostatic => {
+                if pressure.is_none() {
+                    return Err(self.err(
+                        "initial.profile",
+                        "is \"hydrostatic\", but the scene has no [effects.pressure] to hold the column up: add it (equation_of_state = \"tait\")",
+                    ));
+                }
                 let down = body_force.as_ref().map(|g| g[d - 1]).unwrap_or(0.0);
                 if !(down < 0.0) || base_layers == 0 {
                     return Err(self.err(
@@ -1334,29 +1420,89 @@ impl Validator<'_> {
                 format!("the neighbour grid (cells of h = {h:.4}) would have {cells:.4e} cells, more than the {MAX_PARTICLES} this solver indexes; shrink the domain or increase dx"),
             ));
         }
+        if let Some(src) = &case.source
+            && src.velocity * case.t_end < case.dx
         {
-            let (u, a) = case.initial_scales();
-            let (dt, which) = case.stable_dt(u, a, case.initial_max_density());
-            let dt = case.fixed_dt.unwrap_or(dt);
-            let steps = case.t_end / dt;
-            if !(steps <= 1e10) {
-                // Name the setting that forces the tiny step where one does.
+            return Err(self.err(
+                "source.velocity",
+                format!(
+                    "is {}: by time.end = {} the inflow advances {:.3e}, less than one particle spacing ({}), so the source would inject nothing; give at least {:.3e}, or a later time.end",
+                    src.velocity,
+                    case.t_end,
+                    src.velocity * case.t_end,
+                    case.dx,
+                    case.dx / case.t_end
+                ),
+            ));
+        }
+        {
+            let (steps, dt, which) = case.steps_to(case.t_end);
+            if !(steps <= MAX_STEPS) {
+                // Name the setting that forces the tiny step.
+                let force_key = match &case.source {
+                    Some(src)
+                        if src.buoyancy.abs()
+                            > case
+                                .effects
+                                .body_force
+                                .as_ref()
+                                .map_or(0.0, |g| g.iter().map(|x| x * x).sum::<f64>().sqrt()) =>
+                    {
+                        "source.buoyancy"
+                    }
+                    _ => "effects.body_force.acceleration",
+                };
                 let (key, fix) = match which {
                     DtLimit::Sponge => ("effects.sponge.rate", "lower the sponge rate"),
                     DtLimit::Viscous => ("effects.viscosity.nu", "lower the viscosity or increase dx"),
                     DtLimit::Buoyancy => ("effects.buoyancy.stratification", "lower the stratification N"),
                     DtLimit::DensityDiffusion => ("effects.density_diffusion.delta", "lower delta"),
                     DtLimit::Fixed => ("time.dt", "raise the fixed time step"),
-                    DtLimit::Acoustic | DtLimit::Force => ("time.end", "shorten time.end or increase dx"),
+                    _ if case.cfl < 0.05 => ("time.cfl", "raise the CFL number (0.25 is usual)"),
+                    DtLimit::Force => (force_key, "lower it, or increase particles.spacing"),
+                    DtLimit::Acoustic => (
+                        "time.end",
+                        "shorten time.end, lower the sound speed (fluid.sound_speed, or fluid.mach's velocity_scale), or increase particles.spacing",
+                    ),
                 };
                 return Err(self.err(
                     key,
-                    format!("makes the run need about {steps:.2e} steps of {dt:.3e} to t = {} (set by {}); more than 1e10 cannot finish: {fix}", case.t_end, which.name()),
+                    format!("makes the run need about {steps:.2e} steps of {dt:.3e} to t = {} ({}); more than {MAX_STEPS:.0e} cannot finish: {fix}", case.t_end, which.set_by()),
                 ));
             }
         }
         Ok(case)
     }
+}
+
+/// Case files (scenes, sweeps) are a few kB; anything past this is not one (a device such as
+/// /dev/zero would otherwise be read until memory runs out).
+const MAX_CASE_FILE_BYTES: u64 = 1 << 20;
+
+/// Reads a case file (a scene or a sweep): a regular file (a FIFO would block, a device never end) of
+/// at most MAX_CASE_FILE_BYTES, in UTF-8, a byte-order mark dropped. The error says what to fix.
+pub fn read_case_file(path: &Path) -> Result<String, String> {
+    use std::io::Read as _;
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read the file: {e}"))?;
+    if meta.is_dir() {
+        return Err("is a directory; give a .toml case file".into());
+    }
+    if !meta.is_file() {
+        return Err("is not a regular file (a device, FIFO or socket); give a .toml case file".into());
+    }
+    if meta.len() > MAX_CASE_FILE_BYTES {
+        return Err(format!("is {} bytes, more than a case file's {MAX_CASE_FILE_BYTES}: not a case file", meta.len()));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_CASE_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| format!("cannot read the file: {e}"))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        format!("is not UTF-8 text: line {line} holds a byte that is not (at byte {at}); save the file as UTF-8")
+    })?;
+    Ok(text.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(text))
 }
 
 /// Serde's type names in TOML errors ("expected usize"), said as a scene's author would: the kind of
