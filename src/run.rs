@@ -326,6 +326,11 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     );
     let mut output = None;
     if opts.write_output {
+        anyhow::ensure!(
+            !opts.out_dir.exists() || opts.out_dir.is_dir(),
+            "--out {}: is a file; give a directory for the snapshots",
+            opts.out_dir.display()
+        );
         std::fs::create_dir_all(&opts.out_dir)
             .with_context(|| format!("cannot create the output directory {}", opts.out_dir.display()))?;
         remove_later_snapshots(&opts.out_dir, solver.step())?;

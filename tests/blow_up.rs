@@ -71,12 +71,12 @@ fn too_low_sound_speed_stops_on_the_gpu_too() {
 
 /// The hydrostatic column with a fixed step and one fluid particle thrown at 1000 m/s: one step carries
 /// it 0.2 m, out of the guard box. Without pressure and artificial viscosity nothing stops it in one
-/// step. `down`: thrown down next to the base, through the 3-layer base (0.06 m); else thrown sideways
+/// step (and without pressure the column starts at rest at rho0, not hydrostatic). `down`: thrown down next to the base, through the 3-layer base (0.06 m); else thrown sideways
 /// from next to the left side, which the scene makes non-periodic.
 fn thrown_out(down: bool) -> (plumesph::scene::Case, plumesph::cpu::Particles<f32, 2>, u64) {
     let path = case_path("hydrostatic_2d.toml");
     let mut text = std::fs::read_to_string(&path).unwrap();
-    for key in ["effects.pressure", "effects.artificial_viscosity"] {
+    for key in ["effects.pressure", "effects.artificial_viscosity", "initial.profile"] {
         text = plumesph::scene::remove_key(&text, key).unwrap();
     }
     let mut text = plumesph::scene::override_key(&text, "time.dt", toml::Value::Float(2e-4)).unwrap();

@@ -16,6 +16,12 @@ pub(crate) struct RunDir {
 
 impl RunDir {
     pub fn open(dir: &Path) -> Result<RunDir> {
+        if dir.exists() && !dir.is_dir() {
+            bail!(
+                "{}: is a file, not a run directory; give the --out directory of `plumesph run CASE --out DIR` (default runs/<scene name>)",
+                dir.display()
+            );
+        }
         if !dir.is_dir() {
             bail!(
                 "{}: no such run directory; give the --out directory of `plumesph run CASE --out DIR` (default runs/<scene name>)",

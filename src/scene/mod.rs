@@ -243,12 +243,12 @@ impl Case {
     pub fn from_text(path: &Path, text: &str) -> Result<Case, SceneError> {
         let spec: SceneSpec = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| locate::line_of_offset(text, s.start));
-            SceneError {
-                file: path.to_path_buf(),
-                line,
-                key: line.and_then(|l| locate::key_on_line(text, l)).unwrap_or_default(),
-                message: plain_type_message(e.message().trim()),
+            let key = line.and_then(|l| locate::key_on_line(text, l)).unwrap_or_default();
+            let mut message = plain_type_message(e.message().trim());
+            if key == "dimension" {
+                message = format!("{message}: give 2 or 3");
             }
+            SceneError { file: path.to_path_buf(), line, key, message }
         })?;
         Validator { path, text }.resolve(spec)
     }
@@ -1508,7 +1508,9 @@ pub fn read_case_file(path: &Path) -> Result<String, String> {
 /// Serde's type names in TOML errors ("expected usize"), said as a scene's author would: the kind of
 /// value the key takes.
 fn plain_type_message(message: &str) -> String {
-    const PLAIN: [(&str, &str); 8] = [
+    const PLAIN: [(&str, &str); 9] = [
+        // An enum (kernel, equation_of_state, profile) given a number.
+        ("wanted string or table", "expected one of its names in quotes, e.g. kernel = \"wendland_c2\""),
         ("expected usize", "expected a whole number >= 0 (no decimal point, no quotes)"),
         ("expected u64", "expected a whole number >= 0 (no decimal point, no quotes)"),
         ("expected u32", "expected a whole number >= 0 (no decimal point, no quotes)"),
