@@ -96,7 +96,9 @@ pub fn report(case: &Case) -> String {
     }
     let _ = writeln!(
         s,
-        "time step: {dt:.4e} at the start, set by {}{}",
+        // From the scene's scales (the source's buoyancy counted as an acceleration everywhere); the
+        // run's first step comes from the particles' actual speeds and accelerations.
+        "time step: {dt:.4e} at the start (estimated from the scene's scales; the run's own follows from its particles), set by {}{}",
         if case.fixed_dt.is_some() { "time.dt (limit " } else { "" },
         if case.fixed_dt.is_some() { format!("{limit:?})") } else { limit.name().to_string() }
     );
