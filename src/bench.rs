@@ -396,5 +396,6 @@ pub fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
             .collect();
         text += &(quoted.join(",") + "\n");
     }
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    crate::output::snapshot::write_atomic(path, |tmp| Ok(std::fs::write(tmp, &text)?))
+        .with_context(|| format!("cannot write {}", path.display()))
 }

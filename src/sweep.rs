@@ -822,9 +822,12 @@ fn write_outputs(
         writeln!(md, "- {line}")?;
     }
     let files = vec![out.join("results.csv"), out.join("results.md"), out.join("convergence.txt")];
-    std::fs::write(&files[0], csv)?;
-    std::fs::write(&files[1], md)?;
-    std::fs::write(&files[2], &orders_text)?;
+    // Written whole or not at all: a crash keeps the previous table.
+    let atomic =
+        |path: &Path, text: &str| crate::output::snapshot::write_atomic(path, |tmp| Ok(std::fs::write(tmp, text)?));
+    atomic(&files[0], &csv)?;
+    atomic(&files[1], &md)?;
+    atomic(&files[2], &orders_text)?;
     let mut files = files;
     let png = out.join(format!("{}.png", sweep.study.name()));
     plot(&png, sweep, outcomes, &points, &front)?;

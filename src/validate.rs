@@ -135,7 +135,9 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
     }
     std::fs::create_dir_all(&opts.out)?;
     let md = opts.out.join("validation.md");
-    std::fs::write(&md, report.markdown()).with_context(|| format!("cannot write {}", md.display()))?;
+    let text = report.markdown();
+    crate::output::snapshot::write_atomic(&md, |tmp| Ok(std::fs::write(tmp, &text)?))
+        .with_context(|| format!("cannot write {}", md.display()))?;
     Ok(report)
 }
 

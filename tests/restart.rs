@@ -52,7 +52,7 @@ fn restart_reproduces_a_jet_with_injection_and_removal_exactly() {
 }
 
 #[test]
-fn a_restart_snapshot_with_bad_masses_kinds_or_repeated_ids_is_refused() {
+fn a_restart_snapshot_with_bad_masses_kinds_ids_rates_or_positions_is_refused() {
     let case = plumesph::scene::Case::load(&case_path("taylor_green_2d.toml")).unwrap();
     let solver =
         plumesph::cpu::Solver::<f64, 2>::new(&case, plumesph::init::initial_particles::<f64, 2>(&case)).unwrap();
@@ -73,6 +73,16 @@ fn a_restart_snapshot_with_bad_masses_kinds_or_repeated_ids_is_refused() {
     let mut repeated_id = good.clone();
     repeated_id.id[5] = repeated_id.id[4];
     assert!(refused(repeated_id).contains("appears more than once"));
+    // Fields the step guard does not see are checked on their own.
+    let mut nan_rate = good.clone();
+    nan_rate.fields.iter_mut().find(|f| f.name == "density_rate").unwrap().data[2] = f64::NAN;
+    let e = refused(nan_rate);
+    assert!(e.contains(&format!("particle {} has a `density_rate` that is not finite", good.id[2])), "{e}");
+    // A position no snapshot of this scene can hold (the unit square).
+    let mut far = good.clone();
+    far.fields.iter_mut().find(|f| f.name == "position").unwrap().data[0] = 1e300;
+    let e = refused(far);
+    assert!(e.contains("outside the domain"), "{e}");
 }
 
 #[test]

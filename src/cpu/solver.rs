@@ -178,6 +178,21 @@ impl<T: Real, const D: usize> Solver<T, D> {
         s.rates.acc = vec(get("acceleration", D)?);
         s.rates.drho = scalar(get("density_rate", 1)?);
         s.rates.dscalar = interleave("_rate")?;
+        // The step guard sees positions, velocities, densities and accelerations; the rest of the
+        // state a restart continues from is checked here.
+        let ns_or_1 = ns.max(1);
+        let bad = |name: &str, values: &[T], per: usize| -> anyhow::Result<()> {
+            match values.iter().position(|v| !v.to_f64().is_finite()) {
+                Some(k) => anyhow::bail!(
+                    "particle {} has a `{name}` that is not finite: the snapshot is damaged; restart from an earlier one",
+                    s.state.id[k / per]
+                ),
+                None => Ok(()),
+            }
+        };
+        bad("density_rate", &s.rates.drho, 1)?;
+        bad("scalar rate", &s.rates.dscalar, ns_or_1)?;
+        bad("buoyancy or tracer", &s.state.scalars, ns_or_1)?;
         let counter =
             |name: &str| snap.counter(name).ok_or_else(|| anyhow::anyhow!("the snapshot has no `{name}` counter"));
         s.injected = counter("injected")?;
@@ -531,12 +546,22 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 quantity: "density",
                 particle_id: s.id[dev_i],
                 detail: format!(
-                    "{:.4e}, {:.0} % from rho0 = {} (the guard allows {:.0} %): the flow is too fast or too deep for c0 = {}; raise the sound speed",
+                    "{:.4e} at {:.4?}, {:.0} % from rho0 = {} (the guard allows {:.0} %): {}",
                     s.rho[dev_i].to_f64(),
+                    s.pos[dev_i].map(|x| x.to_f64()),
                     100.0 * dev,
                     self.case.rho0,
                     100.0 * MAX_DENSITY_DEVIATION,
-                    self.case.c0
+                    // An expansion this large is a particle that lost its neighbours (a void opening
+                    // around it) more often than a pressure wave.
+                    if s.rho[dev_i].to_f64() < self.case.rho0 {
+                        format!(
+                            "the particle has lost most of its neighbours (a void), or the flow is too fast for c0 = {}; raise the sound speed, or add density diffusion or particle shifting",
+                            self.case.c0
+                        )
+                    } else {
+                        format!("the flow is too fast or too deep for c0 = {}; raise the sound speed", self.case.c0)
+                    }
                 ),
             });
         }

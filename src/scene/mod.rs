@@ -1454,7 +1454,26 @@ impl Validator<'_> {
                 };
                 let (key, fix) = match which {
                     DtLimit::Sponge => ("effects.sponge.rate", "lower the sponge rate"),
-                    DtLimit::Viscous => ("effects.viscosity.nu", "lower the viscosity or increase dx"),
+                    DtLimit::Viscous => {
+                        // The largest diffusivity sets the step: name its key.
+                        let e = &case.effects;
+                        let nu = e.viscosity.unwrap_or(0.0);
+                        let kb = e.buoyancy.as_ref().map_or(0.0, |b| b.diffusivity);
+                        let kt = e.tracer.as_ref().map_or(0.0, |t| t.diffusivity);
+                        if kt > nu.max(kb) {
+                            (
+                                "effects.tracer.diffusivity",
+                                "lower the tracer's diffusivity (or raise its schmidt number)",
+                            )
+                        } else if kb > nu {
+                            (
+                                "effects.buoyancy.diffusivity",
+                                "lower the buoyancy's diffusivity (or raise its prandtl number)",
+                            )
+                        } else {
+                            ("effects.viscosity.nu", "lower the viscosity or increase dx")
+                        }
+                    }
                     DtLimit::Buoyancy => ("effects.buoyancy.stratification", "lower the stratification N"),
                     DtLimit::DensityDiffusion => ("effects.density_diffusion.delta", "lower delta"),
                     DtLimit::Fixed => ("time.dt", "raise the fixed time step"),
