@@ -8,7 +8,7 @@ use crate::gpu::GpuContext;
 use crate::gpu::solver::GpuSolver;
 use crate::init::initial_particles;
 use crate::real::Real;
-use crate::run::{Precision, Stepper, available_memory};
+use crate::run::{Precision, Stepper};
 use crate::scene::Case;
 use crate::stage_clock::StageClock;
 use anyhow::{Context, Result, ensure};
@@ -264,17 +264,13 @@ fn emit(out: &mut dyn Write, rows: &mut Vec<Row>, row: Row) -> Result<()> {
 /// Refuses a case whose estimated memory exceeds what the system can give now, before allocating. A
 /// generated box (`scene`) is sized by --sizes; a scene file (`--savings`) by its particles.spacing.
 fn check_memory(case: &Case, need: usize) -> Result<()> {
-    if let Some(free) = available_memory() {
-        let gib = |b: usize| b as f64 / (1u64 << 30) as f64;
-        let generated = case.path.to_string_lossy().starts_with("bench_");
-        let fix = if generated {
-            "choose a smaller --sizes".to_string()
-        } else {
-            format!("increase particles.spacing in {}", case.path.display())
-        };
-        ensure!(need < free, "needs about {:.1} GiB but only {:.1} GiB is available; {fix}", gib(need), gib(free));
-    }
-    Ok(())
+    let generated = case.path.to_string_lossy().starts_with("bench_");
+    let fix = if generated {
+        "choose a smaller --sizes".to_string()
+    } else {
+        format!("increase particles.spacing in {}", case.path.display())
+    };
+    crate::run::ensure_fits(need, "needs about {}", &fix)
 }
 
 fn cpu_solver<T: Real, const D: usize>(case: &Case) -> Result<Solver<T, D>> {

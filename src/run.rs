@@ -286,16 +286,25 @@ pub fn available_memory() -> Option<usize> {
 /// Refuses a scene whose solver state (reals of `real_bytes`) would not fit in the memory the system
 /// can give now, before anything is allocated; `fix` says what to change.
 pub fn ensure_memory(case: &Case, real_bytes: usize, fix: &str) -> Result<()> {
-    let need = case.memory_estimate(real_bytes);
+    let what = format!(
+        "{}: the run needs about {{}} ({} particles in {})",
+        case.path.display(),
+        case.particle_count(),
+        if real_bytes == 8 { "f64" } else { "f32" }
+    );
+    ensure_fits(case.memory_estimate(real_bytes), &what, fix)
+}
+
+/// Refuses `need` bytes where the system cannot give them now. `what` says what needs them, with `{}`
+/// where the size goes; `fix` what to change. Every memory refusal says it this one way.
+pub fn ensure_fits(need: usize, what: &str, fix: &str) -> Result<()> {
     if let Some(free) = available_memory() {
+        let gib = |b: usize| format!("{:.1} GiB", b as f64 / (1u64 << 30) as f64);
         anyhow::ensure!(
             need < free,
-            "{}: the run needs about {:.1} GiB ({} particles in {}) but only {:.1} GiB is available; {fix}",
-            case.path.display(),
-            need as f64 / (1u64 << 30) as f64,
-            case.particle_count(),
-            if real_bytes == 8 { "f64" } else { "f32" },
-            free as f64 / (1u64 << 30) as f64
+            "{} but only {} is available; {fix}",
+            what.replacen("{}", &gib(need), 1),
+            gib(free)
         );
     }
     Ok(())

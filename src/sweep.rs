@@ -177,7 +177,6 @@ impl Sweep {
             .map_err(|e| fail(path, "scene", format!("= {scene_rel:?}: {} {e}", scene_path.display())))?;
         let base =
             Case::from_text(&scene_path, &scene_text).map_err(|e| fail(path, "scene", format!("is not valid: {e}")))?;
-        crate::run::ensure_memory(&base, 8, "increase particles.spacing in the scene")?;
         let study_name = str_of("study")?.ok_or_else(|| fail(path, "study", "is missing"))?;
         let study = Study::parse(study_name).ok_or_else(|| {
             fail(
@@ -198,6 +197,7 @@ impl Sweep {
             ),
             Study::KernelInterpolation => None,
         };
+        check_variant_memory(study, &base, "increase particles.spacing in the scene")?;
         if let Some(why) = mismatch {
             return Err(fail(path, "study", format!("= {study_name:?} {why}, but the scene {scene_rel:?} is not one")));
         }
@@ -263,8 +263,7 @@ impl Sweep {
                         .check_end_time(u, "until")
                         .map_err(|e| anyhow!("{}: with {full} = {v}: {e}", path.display()))?;
                 }
-                // Checked for f64, the most any backend holds on the host.
-                crate::run::ensure_memory(&variant, 8, "drop the value from the axis")
+                check_variant_memory(study, &variant, "drop the value from the axis")
                     .map_err(|e| fail(path, &full, format!("value {v}: {e:#}")))?;
             }
             axes.push((key.clone(), values.clone()));
@@ -512,8 +511,32 @@ fn measure(
 
 /// Interpolation of f = prod sin(2 pi x_k) and of its gradient on the periodic unit box, n = round(1/dx)
 /// per axis, no time stepping.
+/// Refuses a variant that cannot fit in memory, before the sweep starts: a solver in f64 (the most any
+/// backend holds on the host), or the kernel study's lattice and sums (`kernel_memory`).
+fn check_variant_memory(study: Study, case: &Case, fix: &str) -> Result<()> {
+    if study != Study::KernelInterpolation {
+        return crate::run::ensure_memory(case, 8, fix);
+    }
+    let n = kernel_lattice_side(case).pow(case.dimension as u32);
+    crate::run::ensure_fits(
+        kernel_memory(n, case.dimension),
+        &format!("{}: the kernel study needs about {{}} ({n} particles)", case.path.display()),
+        fix,
+    )
+}
+
+/// Particles per side of the kernel study's periodic unit box.
+fn kernel_lattice_side(case: &Case) -> usize {
+    ((case.hi[0] - case.lo[0]) / case.dx).round().max(2.0) as usize
+}
+
+/// Positions, value and gradient per particle plus the cell lists.
+fn kernel_memory(count: usize, dimension: usize) -> usize {
+    count * 8 * (2 * dimension + 1) + count * 8
+}
+
 fn kernel_study(case: &Case, perturbation: f64, o: &mut Outcome) {
-    let n = ((case.hi[0] - case.lo[0]) / case.dx).round().max(2.0) as usize;
+    let n = kernel_lattice_side(case);
     let start = Instant::now();
     let (e, g, count) = match case.dimension {
         2 => interpolation_errors::<2>(case.kernel, n, case.h / case.dx, perturbation, case.seed),
@@ -522,8 +545,7 @@ fn kernel_study(case: &Case, perturbation: f64, o: &mut Outcome) {
     o.wall_seconds = start.elapsed().as_secs_f64();
     o.dx = 1.0 / n as f64;
     o.particles = count as u64;
-    // Positions, value and gradient per particle plus the cell lists.
-    o.memory_bytes = (count * 8 * (2 * case.dimension + 1) + count * 8) as u64;
+    o.memory_bytes = kernel_memory(count, case.dimension) as u64;
     o.error = e;
     o.error2 = g;
 }

@@ -552,8 +552,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
                     100.0 * dev,
                     self.case.rho0,
                     100.0 * MAX_DENSITY_DEVIATION,
-                    // An expansion this large is a particle that lost its neighbours (a void opening
-                    // around it) more often than a pressure wave.
+                    // Far below rho0 the continuity sum also falls when a particle loses its
+                    // neighbours (a void opening around it), so the message names both causes.
                     if s.rho[dev_i].to_f64() < self.case.rho0 {
                         format!(
                             "the particle has lost most of its neighbours (a void), or the flow is too fast for c0 = {}; raise the sound speed, or add density diffusion or particle shifting",
