@@ -1,7 +1,8 @@
 // Stages `outlet_transfer` and `outlet` (CPU twin: src/cpu/outlet.rs, where the buffer under the open
 // top is explained). Transfer, after `inject`: fluid at or above the buffer's bottom joins the buffer;
 // buffer particles below it become fluid, each replaced one buffer depth higher by a new buffer particle
-// in a free slot. The k-th replacement takes the slot after this step's injections and the id
+// in a free slot, unless a buffer particle lies within half a spacing of that place already (found
+// through the last sort's cells, which the particles still follow). The k-th replacement takes the slot after this step's injections and the id
 // next_id + k, where k is the rank of the crossing particle's id among this step's crossings (counted
 // over the step's short list of crossings), so slots and ids agree with the CPU twin's whatever order
 // the particles are stored in. `main`, after the sort: every buffer particle takes the fluid's
@@ -25,7 +26,7 @@ struct OutletParams {
     ambient: vec4<f32>,
     // x: slots, y: vertical axis, z: the crossing list's length
     counts: vec4<u32>,
-    // x: 1 / the unit of the mass tallies
+    // x: 1 / the unit of the mass tallies, y: the squared clearance of a replacement, (dx/2)^2
     tally: vec4<f32>,
 }
 
@@ -53,11 +54,46 @@ fn transfer(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     if (kind[i] == FLUID && !below) {
         kind[i] = OUTLET;
     } else if (kind[i] == OUTLET && below) {
+        var x = pos[i];
+        x[params.counts.y] = x[params.counts.y] + params.layer.y;
+        if (occupied(x)) {
+            kind[i] = FLUID;
+            return;
+        }
         let k = atomicAdd(&counters[CROSSINGS], 1u);
         if (k < params.counts.z) {
             crossing[k] = vec2<u32>(id[i], i);
         }
     }
+}
+
+// Whether a buffer particle lies within the clearance of x: one at or above the bottom that is fluid or
+// buffer, which this dispatch's kind changes leave as it is (they happen at and below the bottom).
+fn occupied(x: vec4<f32>) -> bool {
+    let v = params.counts.y;
+    let c = cell_coords(grid, x);
+    for (var oz = -REACH; oz <= REACH; oz = oz + 1) {
+        let nz = neighbour_axis(grid, c.z, oz, 2u);
+        if (nz.x < 0.0) { continue; }
+        for (var oy = -REACH; oy <= REACH; oy = oy + 1) {
+            let ny = neighbour_axis(grid, c.y, oy, 1u);
+            if (ny.x < 0.0) { continue; }
+            let row = cell_linear(grid, vec3<u32>(0u, u32(ny.x), u32(nz.x)));
+            for (var part = 0u; part < 3u; part = part + 1u) {
+                let run = row_run(grid, c.x, row, part);
+                if (!run.valid) { continue; }
+                let xs = x.xyz - vec3<f32>(run.shift, ny.y, nz.y);
+                for (var j = start[run.first]; j < start[run.last + 1u]; j = j + 1u) {
+                    let r = xs - pos[j].xyz;
+                    let buffer = kind[j] == FLUID || kind[j] == OUTLET;
+                    if (buffer && pos[j][v] >= params.layer.x && dot(r, r) < params.tally.y) {
+                        return true;
+                    }
+                }
+            }
+        }
+    }
+    return false;
 }
 
 // One invocation per list entry: the entry's rank among this step's crossings, then its replacement.

@@ -317,6 +317,11 @@ fn main_inner() -> Result<()> {
         }
         Command::Compare { case, steps, adapter } => {
             anyhow::ensure!(steps >= 1, "--steps {steps}: give at least 1 step to compare");
+            anyhow::ensure!(
+                steps as f64 <= plumesph::scene::MAX_STEPS,
+                "--steps {steps}: more than {:.0e} steps cannot finish; give fewer (a few hundred show a difference)",
+                plumesph::scene::MAX_STEPS
+            );
             let scene = Case::load(&case)?;
             plumesph::run::ensure_memory(&scene, 4, "increase particles.spacing")?;
             let ctx = plumesph::gpu::GpuContext::new(adapter.as_deref())?;
@@ -364,6 +369,7 @@ fn main_inner() -> Result<()> {
             savings,
         } => {
             set_threads(threads)?;
+            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::bench::BenchBackend::Cpu)?;
             let mut opts = BenchOptions::new(backend, precision);
             opts.sizes = sizes;
             opts.dims = dims;
@@ -451,6 +457,7 @@ fn main_inner() -> Result<()> {
         }
         Command::Stress { long, backend, adapter, only, set, unset, cases, out, threads } => {
             set_threads(threads)?;
+            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::stress::StressBackend::Cpu)?;
             let mut overrides: Vec<(String, Option<toml::Value>)> = unset.into_iter().map(|k| (k, None)).collect();
             overrides.extend(set.into_iter().map(|(k, v)| (k, Some(v))));
             let opts =
@@ -495,15 +502,21 @@ enum Backend {
 }
 
 /// The GPU device to run on, or None for the CPU; says which it took and why.
+/// `--adapter` with the CPU backend would be ignored: say so instead.
+fn refuse_adapter_on_cpu(adapter: Option<&str>, cpu_only: bool) -> Result<()> {
+    anyhow::ensure!(
+        adapter.is_none() || !cpu_only,
+        "--adapter {:?} picks a GPU adapter, but --backend cpu runs no GPU; drop --adapter or give --backend gpu",
+        adapter.unwrap_or_default()
+    );
+    Ok(())
+}
+
 fn choose_backend(backend: Backend, adapter: Option<&str>) -> Result<Option<plumesph::gpu::GpuContext>> {
     use plumesph::gpu::GpuContext;
     match backend {
         Backend::Cpu => {
-            anyhow::ensure!(
-                adapter.is_none(),
-                "--adapter {:?} picks a GPU adapter, but --backend cpu runs no GPU; drop --adapter or give --backend gpu",
-                adapter.unwrap_or_default()
-            );
+            refuse_adapter_on_cpu(adapter, true)?;
             eprintln!("backend: cpu (asked for)");
             Ok(None)
         }

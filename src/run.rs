@@ -186,6 +186,7 @@ pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>)
         bytes,
         if bytes == 8 { "increase particles.spacing or use --precision f32" } else { "increase particles.spacing" },
     )?;
+    case.check_precision(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
     match restart {
         Some(path) => {
             let snap = read_snapshot(path)?;
@@ -209,6 +210,13 @@ pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>)
                     case.dx
                 ),
             }
+            if let Some(field) = Case::from_text(path, &snap.scene).ok().and_then(|made| layout_change(&made, case)) {
+                anyhow::bail!(
+                    "{}: {field} differs from the scene that made {}; a restart continues the snapshot's particles in the domain, base and source they were made for, so give those as they were, or start afresh without --restart",
+                    case.path.display(),
+                    path.display()
+                );
+            }
             if snap.scene != case.text {
                 eprintln!(
                     "warning: {} was made by a different scene text than {}; continuing with the scene given",
@@ -221,6 +229,22 @@ pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>)
         None => Solver::new(case, initial_particles::<T, D>(case))
             .map_err(|b| anyhow::anyhow!("{}: the initial state fails the guard: {b}", case.path.display())),
     }
+}
+
+/// The first of the keys that place the particles (dimension, domain, base, source) in which `now`
+/// differs from `made`, the scene a restart snapshot was made with.
+fn layout_change(made: &Case, now: &Case) -> Option<&'static str> {
+    let source = |c: &Case| c.source.as_ref().map(|s| (s.centre.clone(), s.width));
+    [
+        (made.dimension != now.dimension, "dimension"),
+        (made.lo != now.lo, "domain.min"),
+        (made.hi != now.hi, "domain.max"),
+        (made.periodic != now.periodic, "domain.periodic"),
+        (made.base_layers != now.base_layers, "base.layers"),
+        (source(made) != source(now), "the source's centre or width"),
+    ]
+    .into_iter()
+    .find_map(|(changed, key)| changed.then_some(key))
 }
 
 struct Output {
@@ -250,7 +274,7 @@ impl Output {
 
 /// A run owns its output directory from its first step on: snapshots of an earlier run past that step
 /// (a longer run, or the future a restart replaces) and an earlier stop's report would be read as this
-/// run's by `analyse` and ParaView, so they go, with a note.
+/// run's by `analyse` and ParaView, so they go, with a note, as do temporary files a killed run left.
 fn remove_later_snapshots(dir: &Path, step: u64) -> Result<()> {
     let mut removed = 0;
     for item in std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))? {
@@ -261,7 +285,9 @@ fn remove_later_snapshots(dir: &Path, step: u64) -> Result<()> {
             .and_then(|n| n.strip_suffix(".h5"))
             .and_then(|n| n.parse::<u64>().ok())
             .is_some_and(|s| s > step);
-        if later || name == BLOW_UP_REPORT {
+        // A temporary file a killed run left (output::snapshot::write_atomic's ".name.tmp.ext").
+        let leftover = name.starts_with('.') && name.contains(".tmp");
+        if later || leftover || name == BLOW_UP_REPORT {
             std::fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?;
             removed += 1;
         }
@@ -319,7 +345,10 @@ fn run_typed<T: Real, const D: usize>(case: &Case, opts: &RunOptions) -> Result<
 /// the device.
 fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> Result<RunSummary> {
     let cpu = make_solver::<f32, D>(case, opts.restart.as_deref())?;
-    let gpu = GpuSolver::<D>::from_cpu_until(ctx, &cpu, opts.until.unwrap_or(case.t_end))?;
+    // Slots for the inflow this run can inject: to its end time, or as far as `--steps` can reach.
+    let until = opts.until.unwrap_or(case.t_end);
+    let until = opts.max_steps.map_or(until, |n| until.min(cpu.time + n as f64 * case.longest_dt()));
+    let gpu = GpuSolver::<D>::from_cpu_until(ctx, &cpu, until)?;
     drop(cpu);
     run_loop(case, opts, gpu)
 }
@@ -378,8 +407,14 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         if let Err(blow_up) = solver.advance(dt)? {
             progress.finish();
             let kept = output.as_ref().and_then(|o| o.last.as_ref());
+            // A CFL number well above the usual one is the likelier cause than the sound speed.
+            let cfl_hint = if limit == DtLimit::Acoustic && case.cfl > 0.3 {
+                format!(" time.cfl is {}, above the usual 0.25: lower it first.", case.cfl)
+            } else {
+                String::new()
+            };
             let message = format!(
-                "{}: the run stopped at step {} (t = {:.6e}): {blow_up}. The time step was {:.3e} ({}).\n\
+                "{}: the run stopped at step {} (t = {:.6e}): {blow_up}. The time step was {:.3e} ({}).{cfl_hint}\n\
                  Last good snapshot: {}",
                 case.path.display(),
                 solver.step(),

@@ -48,6 +48,14 @@ pub fn energy_resolution(backend: StressBackend) -> f64 {
     }
 }
 
+/// How far a fluid particle may dip into the source's inflow buffer, in dx. Over the fixed base any
+/// depth is a wall penetrated; the slot or disc is an open pipe whose particles rise at w0 and push
+/// back what enters its mouth. A strong cross-flow over a lazy source (the long strong_buoyancy case:
+/// ambient swept along the base at 3 w0 towards the necking plume) dips a fluid particle 0.12 dx into
+/// the buffer's top layer and out again within 40 steps; deeper than half of that layer, dx/2, it would
+/// be inside the pipe.
+pub const SOURCE_MOUTH_DIP: f64 = 0.5;
+
 /// Mass balance: sum m = initial + injected - removed to this fraction of the initial mass (sums of
 /// 1e4-1e5 f64 masses in different orders: 1e-13 at most).
 pub const MASS_TOLERANCE: f64 = 1e-12;
@@ -344,9 +352,13 @@ pub struct StressResult {
     pub kinetic_final: f64,
     /// Largest energy growth over the start, as a fraction of the largest kinetic energy (unforced).
     pub energy_growth: Option<f64>,
-    /// Lowest fluid particle above the top of the base, in dx, and which particle it was, where and when.
+    /// Lowest fluid particle above the top of the fixed base, in dx, and which particle it was, where
+    /// and when.
     pub lowest_above_base: f64,
     pub lowest_where: String,
+    /// The same over the source's slot or disc, where the base is the inflow buffer (infinite without).
+    pub lowest_over_source: f64,
+    pub source_where: String,
     /// |sum m - (initial + injected - removed)| / initial.
     pub mass_error: f64,
     pub wall_seconds: f64,
@@ -385,9 +397,9 @@ struct Sample {
     /// Sum of the magnitudes of the energy's terms.
     energy_scale: f64,
     max_deviation: f64,
-    lowest: f64,
-    /// The lowest fluid particle: its id and position.
-    lowest_particle: (u64, Vec<f64>),
+    /// The lowest fluid particle over the fixed base and over the source: height in dx above the
+    /// base's top, id and position.
+    lowest: [Lowest; 2],
     mass: f64,
     finite: bool,
 }
@@ -404,8 +416,7 @@ fn sample(case: &Case, snap: &Snapshot) -> Sample {
         energy: 0.0,
         energy_scale: 0.0,
         max_deviation: 0.0,
-        lowest: f64::INFINITY,
-        lowest_particle: (0, Vec::new()),
+        lowest: [Lowest::default(), Lowest::default()],
         mass: 0.0,
         finite: true,
     };
@@ -429,18 +440,33 @@ fn sample(case: &Case, snap: &Snapshot) -> Sample {
         s.energy_scale += 0.5 * m * u2 + (m * potential).abs();
         s.max_deviation = s.max_deviation.max((rho[i] / case.rho0 - 1.0).abs());
         let height = (pos[i * d + v] - case.lo[v]) / case.dx;
-        if height < s.lowest {
-            s.lowest = height;
-            s.lowest_particle = (snap.id.get(i).copied().unwrap_or(0), pos[i * d..(i + 1) * d].to_vec());
+        let x = &pos[i * d..(i + 1) * d];
+        let lowest = &mut s.lowest[case.source.as_ref().is_some_and(|src| src.contains(&x[..v])) as usize];
+        if height < lowest.height {
+            *lowest = Lowest { height, id: snap.id.get(i).copied().unwrap_or(0), at: x.to_vec() };
         }
     }
     s
 }
 
+/// A region's lowest fluid particle.
+#[derive(Clone, Debug)]
+struct Lowest {
+    height: f64,
+    id: u64,
+    at: Vec<f64>,
+}
+
+impl Default for Lowest {
+    fn default() -> Self {
+        Lowest { height: f64::INFINITY, id: 0, at: Vec::new() }
+    }
+}
+
 /// "particle 12 at [0.5, -0.001], t = 3.2": which particle was lowest, for the report.
-fn lowest_where(s: &Sample, time: f64) -> String {
-    let at: Vec<String> = s.lowest_particle.1.iter().map(|x| format!("{x:.4}")).collect();
-    format!("particle {} at [{}], t = {time:.3}", s.lowest_particle.0, at.join(", "))
+fn lowest_where(l: &Lowest, time: f64) -> String {
+    let at: Vec<String> = l.at.iter().map(|x| format!("{x:.4}")).collect();
+    format!("particle {} at [{}], t = {time:.3}", l.id, at.join(", "))
 }
 
 /// Mass injected and removed so far by a backend.
@@ -529,8 +555,10 @@ fn drive(
         kinetic_max: first.kinetic,
         kinetic_final: first.kinetic,
         energy_growth: None,
-        lowest_above_base: first.lowest,
-        lowest_where: lowest_where(&first, solver.time()),
+        lowest_above_base: first.lowest[0].height,
+        lowest_where: lowest_where(&first.lowest[0], solver.time()),
+        lowest_over_source: first.lowest[1].height,
+        source_where: lowest_where(&first.lowest[1], solver.time()),
         mass_error: 0.0,
         wall_seconds: 0.0,
         stopped: None,
@@ -561,9 +589,13 @@ fn drive(
             }
             r.kinetic_max = r.kinetic_max.max(s.kinetic);
             r.kinetic_final = s.kinetic;
-            if s.lowest < r.lowest_above_base {
-                r.lowest_above_base = s.lowest;
-                r.lowest_where = lowest_where(&s, solver.time());
+            if s.lowest[0].height < r.lowest_above_base {
+                r.lowest_above_base = s.lowest[0].height;
+                r.lowest_where = lowest_where(&s.lowest[0], solver.time());
+            }
+            if s.lowest[1].height < r.lowest_over_source {
+                r.lowest_over_source = s.lowest[1].height;
+                r.source_where = lowest_where(&s.lowest[1], solver.time());
             }
             energy_max = energy_max.max(s.energy);
         }
@@ -602,6 +634,12 @@ fn drive(
         r.failures.push(format!(
             "a fluid particle went below the top of the base ({:.3} dx: {})",
             r.lowest_above_base, r.lowest_where
+        ));
+    }
+    if !(r.lowest_over_source >= -SOURCE_MOUTH_DIP) {
+        r.failures.push(format!(
+            "a fluid particle went into the source's inflow buffer ({:.3} dx, allowed {SOURCE_MOUTH_DIP}: {})",
+            r.lowest_over_source, r.source_where
         ));
     }
     let mass_tolerance = mass_tolerance(backend, solver.events(), n0);
@@ -647,6 +685,8 @@ fn run_unstable(
         energy_growth: None,
         lowest_above_base: f64::NAN,
         lowest_where: String::new(),
+        lowest_over_source: f64::INFINITY,
+        source_where: String::new(),
         mass_error: 0.0,
         wall_seconds: wall.elapsed().as_secs_f64(),
         stopped: None,
@@ -684,8 +724,10 @@ fn run_unstable(
                 let s = sample(&sc.case, &snap);
                 r.max_density_deviation = s.max_deviation;
                 r.kinetic_final = s.kinetic;
-                r.lowest_above_base = s.lowest;
-                r.lowest_where = lowest_where(&s, r.time);
+                r.lowest_above_base = s.lowest[0].height;
+                r.lowest_where = lowest_where(&s.lowest[0], r.time);
+                r.lowest_over_source = s.lowest[1].height;
+                r.source_where = lowest_where(&s.lowest[1], r.time);
                 if !s.finite || s.max_deviation > crate::cpu::solver::MAX_DENSITY_DEVIATION {
                     r.failures.push(format!("the kept snapshot is itself bad (deviation {:.3})", s.max_deviation));
                 }
@@ -698,7 +740,7 @@ fn run_unstable(
 /// The results as a markdown table.
 pub fn markdown(results: &[StressResult]) -> String {
     let mut t = String::from(
-        "| case | backend | particles | steps | t | max dev rho | bound | KE0 | KE max | KE end | energy growth | lowest (dx above base) | mass error | ms/step | result |\n",
+        "| case | backend | particles | steps | t | max dev rho | bound | KE0 | KE max | KE end | energy growth | lowest (dx above base; over the source) | mass error | ms/step | result |\n",
     );
     t.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in results {
@@ -716,7 +758,7 @@ pub fn markdown(results: &[StressResult]) -> String {
         };
         let _ = writeln!(
             t,
-            "| {} | {backend} | {} | {} | {:.4} | {:.4} | {:.4} | {:.3e} | {:.3e} | {:.3e} | {} | {:.2} | {:.1e} | {:.2} | {result} |",
+            "| {} | {backend} | {} | {} | {:.4} | {:.4} | {:.4} | {:.3e} | {:.3e} | {:.3e} | {} | {:.2}; {} | {:.1e} | {:.2} | {result} |",
             r.name,
             r.particles,
             r.steps,
@@ -728,6 +770,7 @@ pub fn markdown(results: &[StressResult]) -> String {
             r.kinetic_final,
             r.energy_growth.map_or("forced".to_string(), |g| format!("{g:.2e}")),
             r.lowest_above_base,
+            if r.lowest_over_source.is_finite() { format!("{:.2}", r.lowest_over_source) } else { "-".to_string() },
             r.mass_error,
             1e3 * r.wall_seconds / r.steps.max(1) as f64,
         );

@@ -413,7 +413,20 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Report> {
     } else {
         indicatif::ProgressBar::hidden()
     };
+    // The adapter is opened before any variant runs: a missing or misnamed one is the sweep's error,
+    // not a failure recorded (and kept as done) for each GPU variant.
+    let wants_gpu = todo.iter().any(|&i| variants[i].backend == Backend::Gpu);
+    anyhow::ensure!(
+        opts.adapter.is_none() || variants.iter().any(|v| v.backend == Backend::Gpu),
+        "--adapter {:?} picks a GPU adapter, but {} runs no GPU variant (its backends); drop --adapter or add \"gpu\" to the sweep's backends",
+        opts.adapter.as_deref().unwrap_or_default(),
+        sweep.path.display()
+    );
     let gpu: Mutex<Option<Arc<crate::gpu::GpuContext>>> = Mutex::new(None);
+    if wants_gpu {
+        gpu_context(opts, &gpu)
+            .with_context(|| format!("{}: its GPU variants need an adapter", sweep.path.display()))?;
+    }
     let next = AtomicUsize::new(0);
     let shared = Mutex::new(&mut results);
     let first_error: Mutex<Option<anyhow::Error>> = Mutex::new(None);
@@ -858,79 +871,82 @@ fn write_outputs(
 }
 
 fn plot(path: &Path, sweep: &Sweep, outcomes: &[Outcome], points: &[(f64, f64)], front: &[usize]) -> Result<()> {
-    use plotters::prelude::*;
-    crate::analyse::register_plot_font()?;
-    let err = |e: &dyn std::fmt::Display| anyhow!("cannot draw {}: {e}", path.display());
-    let ok: Vec<(f64, f64)> =
-        points.iter().copied().filter(|p| p.0.is_finite() && p.1 > 0.0 && p.1.is_finite()).collect();
-    let (mut t0, mut t1, mut e0, mut e1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(t, e) in &ok {
-        (t0, t1, e0, e1) = (t0.min(t), t1.max(t), e0.min(e), e1.max(e));
-    }
-    if ok.is_empty() {
-        (t0, t1, e0, e1) = (1e-3, 1.0, 1e-3, 1.0);
-    }
-    let (t0, t1, e0, e1) = (t0 / 1.5, t1 * 1.5, e0 / 1.5, e1 * 1.5);
-    let root = BitMapBackend::new(path, (900, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let font = crate::analyse::PLOT_FONT;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{}: error against wall time", sweep.name), (font, 24))
-        .margin(16)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d((t0..t1).log_scale(), (e0..e1).log_scale())
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("wall time [s]")
-        .y_desc("error")
-        // Log-axis ticks are sums of floats (0.30000000000000004): print them as a reader would.
-        .x_label_formatter(&|v| crate::output::significant(*v, 3))
-        .y_label_formatter(&|v| crate::output::significant(*v, 3))
-        .label_style((font, 15))
-        .axis_desc_style((font, 17))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(|e| err(&e))?;
-    let colours = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
-    // Each backend once, in order of first appearance (variants interleave them).
-    let mut backends: Vec<&str> = Vec::new();
-    for o in outcomes {
-        if !backends.contains(&o.backend.as_str()) {
-            backends.push(&o.backend);
+    // Drawn beside the file and renamed onto it: a failure never leaves half a picture.
+    crate::output::snapshot::write_atomic(path, |tmp| {
+        use plotters::prelude::*;
+        crate::analyse::register_plot_font()?;
+        let err = |e: &dyn std::fmt::Display| anyhow!("cannot draw {}: {e}", path.display());
+        let ok: Vec<(f64, f64)> =
+            points.iter().copied().filter(|p| p.0.is_finite() && p.1 > 0.0 && p.1.is_finite()).collect();
+        let (mut t0, mut t1, mut e0, mut e1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for &(t, e) in &ok {
+            (t0, t1, e0, e1) = (t0.min(t), t1.max(t), e0.min(e), e1.max(e));
         }
-    }
-    for (bi, b) in backends.iter().enumerate() {
-        let colour = colours[bi % colours.len()];
-        let pts: Vec<(f64, f64)> = outcomes
-            .iter()
-            .zip(points)
-            .filter(|(o, p)| o.backend == *b && p.0.is_finite() && p.1 > 0.0 && p.1.is_finite())
-            .map(|(_, p)| *p)
-            .collect();
+        if ok.is_empty() {
+            (t0, t1, e0, e1) = (1e-3, 1.0, 1e-3, 1.0);
+        }
+        let (t0, t1, e0, e1) = (t0 / 1.5, t1 * 1.5, e0 / 1.5, e1 * 1.5);
+        let root = BitMapBackend::new(tmp, (900, 640)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let font = crate::analyse::PLOT_FONT;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{}: error against wall time", sweep.name), (font, 24))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d((t0..t1).log_scale(), (e0..e1).log_scale())
+            .map_err(|e| err(&e))?;
         chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 5, colour.filled())))
+            .configure_mesh()
+            .x_desc("wall time [s]")
+            .y_desc("error")
+            // Log-axis ticks are sums of floats (0.30000000000000004): print them as a reader would.
+            .x_label_formatter(&|v| crate::output::significant(*v, 3))
+            .y_label_formatter(&|v| crate::output::significant(*v, 3))
+            .label_style((font, 15))
+            .axis_desc_style((font, 17))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let colours = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+        // Each backend once, in order of first appearance (variants interleave them).
+        let mut backends: Vec<&str> = Vec::new();
+        for o in outcomes {
+            if !backends.contains(&o.backend.as_str()) {
+                backends.push(&o.backend);
+            }
+        }
+        for (bi, b) in backends.iter().enumerate() {
+            let colour = colours[bi % colours.len()];
+            let pts: Vec<(f64, f64)> = outcomes
+                .iter()
+                .zip(points)
+                .filter(|(o, p)| o.backend == *b && p.0.is_finite() && p.1 > 0.0 && p.1.is_finite())
+                .map(|(_, p)| *p)
+                .collect();
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 5, colour.filled())))
+                .map_err(|e| err(&e))?
+                .label(b.to_string())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        }
+        let mut fp: Vec<(f64, f64)> = front.iter().map(|&i| points[i]).filter(|p| p.1 > 0.0).collect();
+        fp.sort_by(|a, b| a.0.total_cmp(&b.0));
+        chart
+            .draw_series(LineSeries::new(fp.clone(), BLACK.stroke_width(2)))
             .map_err(|e| err(&e))?
-            .label(b.to_string())
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
-    }
-    let mut fp: Vec<(f64, f64)> = front.iter().map(|&i| points[i]).filter(|p| p.1 > 0.0).collect();
-    fp.sort_by(|a, b| a.0.total_cmp(&b.0));
-    chart
-        .draw_series(LineSeries::new(fp.clone(), BLACK.stroke_width(2)))
-        .map_err(|e| err(&e))?
-        .label("Pareto front")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
-    chart.draw_series(fp.iter().map(|&p| Circle::new(p, 8, BLACK.stroke_width(2)))).map_err(|e| err(&e))?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((font, 15))
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+            .label("Pareto front")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
+        chart.draw_series(fp.iter().map(|&p| Circle::new(p, 8, BLACK.stroke_width(2)))).map_err(|e| err(&e))?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((font, 15))
+            .draw()
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
+        Ok(())
+    })
 }

@@ -530,6 +530,48 @@ fn the_outlet_lets_flow_out_and_in_with_exact_balances() {
 }
 
 #[test]
+fn a_flow_swinging_across_the_outlet_bottom_piles_up_no_buffer_particles() {
+    // The shear w = 0.2 sin kx, reversed every 0.1 time units (1.6 dx of travel), moves the buffer's
+    // lines down and up again across its bottom: fluid that came out of the buffer rises back into it
+    // while its replacement is still there, and when it comes out again its replacement lands on the
+    // first one unless the outlet sees the place is taken (here at t = 0.301 and 0.501). Such twins
+    // sit within the difference between the fluid's and the rigid line's travel over a swing (0.004 dx
+    // here without the check); buffer particles feel no pressure, so nothing else would part them.
+    // Fluid joins the buffer at fluid spacing (pressure keeps fluid particles about dx apart), and a
+    // replacement keeps dx/2 from every buffer particle, so two buffer particles closer than dx/4 are
+    // a pile.
+    let case = jet_with_outlet();
+    let field = shear(&case, 0.0, 0.2);
+    let mut p = initial_particles::<f64, 2>(&case);
+    for i in 0..p.len() {
+        if p.kind[i] == FLUID || p.kind[i] == OUTLET {
+            p.vel[i] = field(p.pos[i][0]);
+        }
+    }
+    let mut s = Solver::<f64, 2>::new(&case, p).unwrap();
+    let mut flip = 0.1;
+    while s.time < 0.7 {
+        s.advance(s.dt).unwrap();
+        if s.time >= flip {
+            flip += 0.1;
+            for i in (0..s.len()).filter(|&i| s.state.kind[i] == FLUID) {
+                s.state.vel[i] = s.state.vel[i].map(|c| -c);
+            }
+        }
+    }
+    assert!(s.entered > 100, "flow in through the outlet: {} entered", s.entered);
+    let buffer: Vec<[f64; 2]> = (0..s.len()).filter(|&i| s.state.kind[i] == OUTLET).map(|i| s.state.pos[i]).collect();
+    let mut closest = f64::INFINITY;
+    for (a, x) in buffer.iter().enumerate() {
+        for y in &buffer[a + 1..] {
+            closest = closest.min(((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2)).sqrt());
+        }
+    }
+    eprintln!("closest buffer particles: {:.3} dx, {} entered", closest / case.dx, s.entered);
+    assert!(closest > 0.25 * case.dx, "two buffer particles {:.3e} dx apart: a pile", closest / case.dx);
+}
+
+#[test]
 fn a_resting_ambient_under_the_outlet_stays_at_rest() {
     // The outlet's hydrostatic density must hold the resting column as the free surface does: no motion
     // beyond the column's acoustic settling, and nothing crosses the outlet (the lattice's rows sit dx/2

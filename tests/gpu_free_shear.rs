@@ -236,3 +236,53 @@ fn outlet_matches_cpu_f32_with_flow_out_and_in() {
         "net mass through the boundaries: GPU {gpu_mass}, CPU {cpu_mass}"
     );
 }
+
+#[test]
+fn outlet_leaves_out_the_replacements_the_cpu_leaves_out() {
+    // The swinging shear of tests/free_shear.rs (w = 0.2 sin kx, reversed every 0.1) on the CPU to its
+    // third reversal, then both backends from that state: within a few steps fluid that re-enters the
+    // box finds its earlier replacement still in the buffer (in f64 at t = 0.301), so a crossing makes
+    // no replacement, and the GPU must leave out the same one.
+    let Some(g) = gpu() else { return };
+    let case = variant("jet_2d_quick.toml", &[("effects.outlet.layers", Value::Integer(4))]);
+    let k = 2.0 * std::f32::consts::PI / (case.hi[0] - case.lo[0]) as f32;
+    let mut p = initial_particles::<f32, 2>(&case);
+    for i in 0..p.len() {
+        if p.kind[i] == FLUID || p.kind[i] == plumesph::cpu::OUTLET {
+            p.vel[i] = [0.0, 0.2 * (k * p.pos[i][0]).sin()];
+        }
+    }
+    let mut cpu = Solver::<f32, 2>::new(&case, p).unwrap();
+    let reverse = |s: &mut Solver<f32, 2>| {
+        for i in (0..s.len()).filter(|&i| s.state.kind[i] == FLUID) {
+            s.state.vel[i] = s.state.vel[i].map(|c| -c);
+        }
+    };
+    for flip in [0.1, 0.2, 0.3] {
+        while (cpu.time as f64) < flip {
+            let dt = cpu.dt;
+            cpu.advance(dt).unwrap();
+        }
+        reverse(&mut cpu);
+    }
+    let mut gpu = GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
+    let (mut crossings, entered0) = (0, cpu.entered);
+    for _ in 0..250 {
+        let buffer: std::collections::HashSet<u64> =
+            (0..cpu.len()).filter(|&i| cpu.state.kind[i] == plumesph::cpu::OUTLET).map(|i| cpu.state.id[i]).collect();
+        let dt = cpu.dt;
+        cpu.advance(dt).unwrap();
+        gpu.advance(dt).unwrap().unwrap();
+        crossings +=
+            (0..cpu.len()).filter(|&i| cpu.state.kind[i] == FLUID && buffer.contains(&cpu.state.id[i])).count();
+    }
+    let made = (cpu.entered - entered0) as usize;
+    eprintln!("{crossings} crossings, {made} replacements");
+    assert!(made > 20 && crossings > made, "{crossings} crossings, {made} replacements: none left out");
+    let d = differences::<2>(&case, &gpu.snapshot().unwrap(), &cpu.snapshot(), 250);
+    eprintln!("{d:?}");
+    assert_eq!((d.particles.0, d.unmatched), (d.particles.1, 0), "the same particles, by id");
+    assert_eq!(d.entered.0, d.entered.1, "entered through the outlet");
+    // The bounds of outlet_matches_cpu_f32_with_flow_out_and_in, for the same reason.
+    assert!(d.position < 3e-3 && d.velocity < 3e-3 && d.density < 3e-4, "{d:?}");
+}

@@ -203,4 +203,9 @@ fn a_scene_beyond_the_adapter_limits_is_refused_with_the_limit_named() {
     // 1,060 particles need 16,960-byte vec4 arrays.
     let small_bindings = refusal(|l| wgpu::Limits { max_storage_buffer_binding_size: 8192, ..l });
     assert!(small_bindings.contains("max_storage_buffer_binding_size"), "{small_bindings}");
+    assert!(small_bindings.contains("hydrostatic_2d.toml: 1060 particle slots"), "{small_bindings}");
+    // A limit no check looks at: the device's own validation error comes back as an error naming the
+    // scene, where wgpu's default would panic (the stages' parameter blocks are 48 bytes or more).
+    let small_uniforms = refusal(|l| wgpu::Limits { max_uniform_buffer_binding_size: 16, ..l });
+    assert!(small_uniforms.contains("hydrostatic_2d.toml") && small_uniforms.contains("refused"), "{small_uniforms}");
 }

@@ -75,7 +75,7 @@ fn assert_same(a: &Snapshot, b: &Snapshot) {
 fn no_temp_files(dir: &Path) {
     for e in std::fs::read_dir(dir).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.ends_with(".tmp"), "temporary file {name} left behind");
+        assert!(!name.contains(".tmp"), "temporary file {name} left behind");
     }
 }
 
@@ -266,13 +266,13 @@ fn xdmf_series_of_two_snapshots() {
         write_snapshot(&dir.join("snap_00000010.h5"), &b).unwrap();
         write_snapshot(&dir.join("snap_00000000.h5"), &a).unwrap();
         // Neither a left-over temporary file nor an unrelated one joins the series.
-        std::fs::write(dir.join(".snap_00000020.h5.tmp"), "half written").unwrap();
+        std::fs::write(dir.join(".snap_00000020.tmp.h5"), "half written").unwrap();
         std::fs::write(dir.join("notes.txt"), "x").unwrap();
 
         let series = scan_series(&dir, None).unwrap();
         assert_eq!(series, vec![entry_for("snap_00000000.h5", &a), entry_for("snap_00000010.h5", &b)]);
         assert_eq!(scan_series(&dir, Some(9)).unwrap(), series[..1]);
-        std::fs::remove_file(dir.join(".snap_00000020.h5.tmp")).unwrap();
+        std::fs::remove_file(dir.join(".snap_00000020.tmp.h5")).unwrap();
 
         let xdmf = dir.join("series.xdmf");
         write_xdmf(&xdmf, &series).unwrap();

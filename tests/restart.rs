@@ -105,6 +105,15 @@ fn a_restart_with_another_spacing_is_refused_and_with_another_end_time_runs() {
     opts.restart = Some(snaps[1].clone());
     let err = format!("{:#}", run(&made(1.0 / 20.0, 0.04), &opts).err().expect("a finer restart was accepted"));
     assert!(err.contains("particles.spacing is 0.05") && err.contains("was made with 0.04"), "{err}");
+    // Another domain would leave the particles where that domain's walls and periodic seams are not.
+    let shift = |text: &str, key: &str, x: f64| {
+        let v = toml::Value::Array(vec![toml::Value::Float(x), toml::Value::Float(x)]);
+        plumesph::scene::override_key(text, key, v).unwrap()
+    };
+    let moved = shift(&shift(&made(1.0 / 25.0, 0.04).text, "domain.min", 0.5), "domain.max", 1.5);
+    let moved = plumesph::scene::Case::from_text(&case_path("taylor_green_2d.toml"), &moved).unwrap();
+    let err = format!("{:#}", run(&moved, &opts).err().expect("a restart into a moved domain was accepted"));
+    assert!(err.contains("domain.min differs from the scene that made"), "{err}");
     // A longer end time is a plain continuation (only a warning that the scene text differs).
     let cont = run(&made(1.0 / 25.0, 0.06), &opts).unwrap();
     assert!(read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap().time >= 0.06 - 1e-12);

@@ -281,6 +281,19 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let case = &run.case;
     let kind = FlowKind::of(case).expect("RunDir::open refuses a scene without a source");
     let last = run.entries.last().expect("RunDir::open refuses an empty directory").time;
+    // A run the guard stopped: its snapshots end early, at its last good state, which the fits below
+    // would otherwise present as the flow's.
+    if let Ok(report) = std::fs::read_to_string(run_dir.join(crate::run::BLOW_UP_REPORT)) {
+        let stop = toml::from_str::<toml::Table>(&report).ok();
+        let field = |k: &str| stop.as_ref().and_then(|t| t.get(k)).map(|v| v.to_string()).unwrap_or("?".into());
+        eprintln!(
+            "warning: {} stopped at t = {} ({}: {}), so its snapshots end at t = {last}; the analysis covers only what ran",
+            run_dir.display(),
+            field("time"),
+            crate::run::BLOW_UP_REPORT,
+            field("detail").trim_matches('"')
+        );
+    }
     let from = options.from.unwrap_or(0.5 * last);
     let to = options.to.unwrap_or(f64::INFINITY);
     ensure!(!from.is_nan() && !to.is_nan(), "--from/--to: give times, not NaN");
@@ -290,6 +303,10 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
             times.iter().all(|t| t.is_finite() && *t >= 0.0),
             "--pictures {times:?}: give finite times >= 0 (each picks the nearest snapshot)"
         );
+        let slack = case.snapshot_interval;
+        for t in times.iter().filter(|&&t| t > last + slack) {
+            eprintln!("warning: --pictures {t}: the run's snapshots end at t = {last}; drawing the last one");
+        }
     }
 
     let out_dir = options.out_dir.clone().unwrap_or_else(|| run_dir.join("analysis"));

@@ -96,60 +96,67 @@ fn picture(
     (lo, hi): (f64, f64),
     title: &str,
 ) -> Result<()> {
-    let err = draw_err(path);
-    let (hi, lo) = if hi > lo { (hi, lo) } else { (lo + 1e-12_f64.max(lo.abs() * 1e-6), lo) };
-    let (x0, x1) = g.span[0];
-    let width_m = x1 - x0;
-    // About 600 pixels across the domain, the height to scale.
-    let scale = 600.0 / width_m;
-    let (plot_w, plot_h) = (600u32, (g.height * scale).round().clamp(200.0, 1400.0) as u32);
-    let (bar_w, margin) = (150u32, 70u32);
-    let root = BitMapBackend::new(path, (plot_w + bar_w + margin + 20, plot_h + margin + 60)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let (left, right) = root.split_horizontally(plot_w + margin + 20);
-    let mut chart = ChartBuilder::on(&left)
-        .caption(title, (FONT_NAME, 22))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(margin)
-        .build_cartesian_2d(x0..x1, 0.0..g.height)
+    // Drawn beside the file and renamed onto it: a failure never leaves half a picture.
+    crate::output::snapshot::write_atomic(path, |tmp| {
+        let err = draw_err(path);
+        let (hi, lo) = if hi > lo { (hi, lo) } else { (lo + 1e-12_f64.max(lo.abs() * 1e-6), lo) };
+        let (x0, x1) = g.span[0];
+        let width_m = x1 - x0;
+        // About 600 pixels across the domain, the height to scale.
+        let scale = 600.0 / width_m;
+        let (plot_w, plot_h) = (600u32, (g.height * scale).round().clamp(200.0, 1400.0) as u32);
+        let (bar_w, margin) = (150u32, 70u32);
+        let root = BitMapBackend::new(tmp, (plot_w + bar_w + margin + 20, plot_h + margin + 60)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let (left, right) = root.split_horizontally(plot_w + margin + 20);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(title, (FONT_NAME, 22))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(margin)
+            .build_cartesian_2d(x0..x1, 0.0..g.height)
+            .map_err(|e| err(&e))?;
+        let slice = if case.dimension == 3 { " (slice through the axis)" } else { "" };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(format!("x{slice}"))
+            .y_desc("height above the source z")
+            .label_style((FONT_NAME, 14))
+            .axis_desc_style((FONT_NAME, 15))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let radius = ((0.5 * g.dx * scale).round() as i32).max(1);
+        chart
+            .draw_series(
+                shown.iter().zip(values).map(|(s, &v)| {
+                    Circle::new((g.centre[0] + s.x, s.z), radius, viridis((v - lo) / (hi - lo)).filled())
+                }),
+            )
+            .map_err(|e| err(&e))?;
+        // The colour bar.
+        let mut bar = ChartBuilder::on(&right)
+            .margin_top(50)
+            .margin_bottom(50)
+            .margin_left(10)
+            .margin_right(10)
+            .y_label_area_size(0)
+            .right_y_label_area_size(70)
+            .build_cartesian_2d(0.0..1.0, lo..hi)
+            .map_err(|e| err(&e))?;
+        bar.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .label_style((FONT_NAME, 14))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let steps = 100;
+        bar.draw_series((0..steps).map(|i| {
+            let (a, b) = (lo + (hi - lo) * i as f64 / steps as f64, lo + (hi - lo) * (i + 1) as f64 / steps as f64);
+            Rectangle::new([(0.0, a), (1.0, b)], viridis((i as f64 + 0.5) / steps as f64).filled())
+        }))
         .map_err(|e| err(&e))?;
-    let slice = if case.dimension == 3 { " (slice through the axis)" } else { "" };
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc(format!("x{slice}"))
-        .y_desc("height above the source z")
-        .label_style((FONT_NAME, 14))
-        .axis_desc_style((FONT_NAME, 15))
-        .draw()
-        .map_err(|e| err(&e))?;
-    let radius = ((0.5 * g.dx * scale).round() as i32).max(1);
-    chart
-        .draw_series(
-            shown
-                .iter()
-                .zip(values)
-                .map(|(s, &v)| Circle::new((g.centre[0] + s.x, s.z), radius, viridis((v - lo) / (hi - lo)).filled())),
-        )
-        .map_err(|e| err(&e))?;
-    // The colour bar.
-    let mut bar = ChartBuilder::on(&right)
-        .margin_top(50)
-        .margin_bottom(50)
-        .margin_left(10)
-        .margin_right(10)
-        .y_label_area_size(0)
-        .right_y_label_area_size(70)
-        .build_cartesian_2d(0.0..1.0, lo..hi)
-        .map_err(|e| err(&e))?;
-    bar.configure_mesh().disable_mesh().disable_x_axis().label_style((FONT_NAME, 14)).draw().map_err(|e| err(&e))?;
-    let steps = 100;
-    bar.draw_series((0..steps).map(|i| {
-        let (a, b) = (lo + (hi - lo) * i as f64 / steps as f64, lo + (hi - lo) * (i + 1) as f64 / steps as f64);
-        Rectangle::new([(0.0, a), (1.0, b)], viridis((i as f64 + 0.5) / steps as f64).filled())
-    }))
-    .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+        root.present().map_err(|e| err(&e))?;
+        Ok(())
+    })
 }

@@ -208,56 +208,61 @@ fn line_plot(
     curves: &[Curve],
     marks: (f64, f64),
 ) -> Result<()> {
-    let err = draw_err(path);
-    let all = || curves.iter().flat_map(|c| c.points.iter());
-    let x1 = all().map(|p| p.0).fold(0.0, f64::max);
-    let (lo, hi) = all().fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
-    let (x1, hi) = (if x1 > 0.0 { x1 * 1.02 } else { 1.0 }, if hi > lo { hi + 0.08 * (hi - lo) } else { lo + 1.0 });
-    let root = BitMapBackend::new(path, (900, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT_NAME, 24))
-        .margin(16)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x1, lo..hi)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style((FONT_NAME, 15))
-        .axis_desc_style((FONT_NAME, 17))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(|e| err(&e))?;
-    // The fit range (or averaging window), as two grey verticals.
-    let grey = RGBColor(150, 150, 150);
-    for x in [marks.0, marks.1].into_iter().filter(|x| x.is_finite() && *x > 0.0 && *x < x1) {
-        chart.draw_series(LineSeries::new([(x, lo), (x, hi)], grey.stroke_width(1))).map_err(|e| err(&e))?;
-    }
-    for c in curves.iter().filter(|c| !c.points.is_empty()) {
-        let colour = c.colour;
-        let style = colour.stroke_width(2);
-        let anno = match c.style {
-            Style::Measured => {
-                chart.draw_series(c.points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(|e| err(&e))?;
-                chart.draw_series(LineSeries::new(c.points.clone(), style)).map_err(|e| err(&e))?
-            }
-            Style::Theory => {
-                chart.draw_series(DashedLineSeries::new(c.points.clone(), 10, 6, style)).map_err(|e| err(&e))?
-            }
-        };
-        anno.label(c.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT_NAME, 15))
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    // Drawn beside the file and renamed onto it: a failure never leaves half a picture.
+    crate::output::snapshot::write_atomic(path, |tmp| {
+        let err = draw_err(path);
+        let all = || curves.iter().flat_map(|c| c.points.iter());
+        let x1 = all().map(|p| p.0).fold(0.0, f64::max);
+        let (lo, hi) = all().fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+        let (x1, hi) = (if x1 > 0.0 { x1 * 1.02 } else { 1.0 }, if hi > lo { hi + 0.08 * (hi - lo) } else { lo + 1.0 });
+        let root = BitMapBackend::new(tmp, (900, 640)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, (FONT_NAME, 24))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0.0..x1, lo..hi)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style((FONT_NAME, 15))
+            .axis_desc_style((FONT_NAME, 17))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| err(&e))?;
+        // The fit range (or averaging window), as two grey verticals.
+        let grey = RGBColor(150, 150, 150);
+        for x in [marks.0, marks.1].into_iter().filter(|x| x.is_finite() && *x > 0.0 && *x < x1) {
+            chart.draw_series(LineSeries::new([(x, lo), (x, hi)], grey.stroke_width(1))).map_err(|e| err(&e))?;
+        }
+        for c in curves.iter().filter(|c| !c.points.is_empty()) {
+            let colour = c.colour;
+            let style = colour.stroke_width(2);
+            let anno = match c.style {
+                Style::Measured => {
+                    chart
+                        .draw_series(c.points.iter().map(|&p| Circle::new(p, 3, colour.filled())))
+                        .map_err(|e| err(&e))?;
+                    chart.draw_series(LineSeries::new(c.points.clone(), style)).map_err(|e| err(&e))?
+                }
+                Style::Theory => {
+                    chart.draw_series(DashedLineSeries::new(c.points.clone(), 10, 6, style)).map_err(|e| err(&e))?
+                }
+            };
+            anno.label(c.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT_NAME, 15))
+            .draw()
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
+        Ok(())
+    })
 }

@@ -22,7 +22,14 @@
 //!   takes its place one buffer depth higher with its mass and velocity, the ambient's scalars (b = 0,
 //!   tracer 0) and a new id (from `next_id`, in the order of the crossing particles' ids). Where the
 //!   flow comes down, the buffer so repeats its own pattern and ambient fluid enters at the rate the
-//!   flow draws it in, without appearing in occupied space.
+//!   flow draws it in, without appearing in occupied space;
+//! - unless a buffer particle already lies within half a particle spacing of the replacement's place:
+//!   then none is made. Where the flow at the bottom swings up and down, a particle that came out of
+//!   the buffer rises back into it while its replacement is still there, and the next time it comes out
+//!   its replacement would land on the first one: buffer particles feel no pressure to push such twins
+//!   apart, so the pile grew by one each swing and came out into the box as one heavy particle (the
+//!   long fast_jet stress case: 17 buffer particles within 0.13 dx, then a fluid particle beside them
+//!   driven to 3 w0 and 43 % below rho0 at t = 1.79, docs/stability.md).
 //! Scalars are upwinded: where the buffer's velocity points down, what it passes into the box is
 //! ambient fluid coming in from above, so the `outlet` stage gives those particles the ambient's
 //! scalars (b = 0, tracer 0). (Keeping the scalars they had let plume fluid that had risen into the
@@ -48,6 +55,8 @@ pub struct Outlet<T> {
     pub sample_height: T,
     /// Buffer depth d: a replacement starts this far above the particle that left.
     pub depth: T,
+    /// Squared clearance, (dx/2)^2: no replacement is made closer than this to a buffer particle.
+    pub clearance_sq: T,
     pub ambient: crate::init::AmbientDensity,
 }
 
@@ -59,6 +68,7 @@ impl<T: Real> Outlet<T> {
             bottom: T::from_f64(case.hi[v] - o.depth),
             sample_height: T::from_f64(case.hi[v] - o.depth - case.h),
             depth: T::from_f64(o.depth),
+            clearance_sq: T::from_f64(0.25 * case.dx * case.dx),
             ambient: crate::init::AmbientDensity::new(case),
         })
     }
@@ -75,11 +85,14 @@ pub struct Entered {
     pub mass: f64,
 }
 
-/// Moves particles across the buffer's bottom (module notes); `crossing` is scratch space.
+/// Moves particles across the buffer's bottom (module notes); `crossing` is scratch space. `grid` and
+/// `start` are the last sort's, which the particles' first indices still follow (injection since has
+/// only appended inflow particles, far below).
 pub fn outlet_transfer<T: Real, const D: usize>(
     s: &mut Particles<T, D>,
     pred: &mut Predicted<T, D>,
     outlet: &Outlet<T>,
+    (grid, start): (&Grid<T, D>, &[u32]),
     next_id: &mut u64,
     crossing: &mut Vec<(u64, usize)>,
 ) -> Entered {
@@ -90,7 +103,13 @@ pub fn outlet_transfer<T: Real, const D: usize>(
         if s.kind[i] == FLUID && !below {
             s.kind[i] = OUTLET;
         } else if s.kind[i] == OUTLET && below {
-            crossing.push((s.id[i], i));
+            let mut x = s.pos[i];
+            x[v] += outlet.depth;
+            if occupied(s, outlet, grid, start, &x) {
+                s.kind[i] = FLUID;
+            } else {
+                crossing.push((s.id[i], i));
+            }
         }
     }
     crossing.sort_unstable();
@@ -110,6 +129,27 @@ pub fn outlet_transfer<T: Real, const D: usize>(
     }
     *next_id += crossing.len() as u64;
     Entered { count: crossing.len(), mass }
+}
+
+/// Whether a buffer particle lies within the clearance of `x`. Buffer particles are those at or above
+/// the bottom that are fluid or buffer before this step's transfers, a test the transfers do not change
+/// (what joins is at the bottom, what leaves below it), so the GPU twin, run in parallel, agrees.
+fn occupied<T: Real, const D: usize>(
+    s: &Particles<T, D>,
+    outlet: &Outlet<T>,
+    grid: &Grid<T, D>,
+    start: &[u32],
+    x: &Vector<T, D>,
+) -> bool {
+    let v = D - 1;
+    grid.neighbour_runs(&grid.coords(x)).as_slice().iter().any(|&(first, last, shift)| {
+        (start[first] as usize..start[last + 1] as usize).any(|j| {
+            let r: Vector<T, D> = std::array::from_fn(|k| x[k] - shift[k] - s.pos[j][k]);
+            (s.kind[j] == FLUID || s.kind[j] == OUTLET)
+                && s.pos[j][v] >= outlet.bottom
+                && dot(&r, &r) < outlet.clearance_sq
+        })
+    })
 }
 
 /// The inputs of the `outlet` stage, in cell order after the sort.

@@ -313,6 +313,11 @@ impl<T: Real, const D: usize> Solver<T, D> {
         self.state.is_empty()
     }
 
+    /// Where each cell's particles begin in the state after the last sort (and the count at the end).
+    pub fn cell_starts(&self) -> &[u32] {
+        &self.start
+    }
+
     /// Counting sort by cell: bin, scan, scatter (the state and the predicted values).
     fn sort(&mut self) {
         self.resize_scratch();
@@ -438,7 +443,14 @@ impl<T: Real, const D: usize> Solver<T, D> {
             self.clock.lap("inject");
         }
         if let Some(o) = &self.outlet {
-            let entered = outlet_transfer(&mut self.state, &mut self.pred, o, &mut self.next_id, &mut self.crossing);
+            let entered = outlet_transfer(
+                &mut self.state,
+                &mut self.pred,
+                o,
+                (&self.grid, &self.start),
+                &mut self.next_id,
+                &mut self.crossing,
+            );
             self.entered += entered.count as u64;
             self.entered_mass += entered.mass;
             self.clock.lap("outlet transfer");

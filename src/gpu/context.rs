@@ -2,6 +2,7 @@
 //! far below what real GPUs and lavapipe offer).
 
 use anyhow::{Context, Result, bail};
+use std::sync::{Arc, Mutex};
 
 impl std::fmt::Debug for GpuContext {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -14,6 +15,10 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// The first error the device raised outside an error scope (wgpu's default is to panic): kept
+    /// here and returned by the next read-back, so a failing run stops with a message and its last
+    /// good snapshot.
+    uncaptured: Arc<Mutex<Option<String>>>,
 }
 
 fn instance() -> wgpu::Instance {
@@ -37,7 +42,12 @@ impl GpuContext {
         let instance = instance();
         let adapter = match name {
             Some(name) => {
-                let wanted = name.to_lowercase();
+                let wanted = name.trim().to_lowercase();
+                if wanted.is_empty() {
+                    bail!(
+                        "--adapter {name:?} is empty and would match any adapter; give part of one's name (plumesph adapters lists them)"
+                    );
+                }
                 let all = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
                 let names: Vec<String> = all.iter().map(|a| a.get_info().name).collect();
                 match all.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&wanted)) {
@@ -56,7 +66,57 @@ impl GpuContext {
             ..Default::default()
         }))
         .with_context(|| format!("cannot open the GPU device {}", info.name))?;
-        Ok(GpuContext { device, queue, info, limits })
+        let uncaptured = Arc::new(Mutex::new(None));
+        let first = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut slot = first.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| e.to_string());
+        }));
+        Ok(GpuContext { device, queue, info, limits, uncaptured })
+    }
+
+    /// The error the device raised outside any scope since it was opened, if it raised one.
+    pub fn check_device(&self) -> Result<()> {
+        match self.uncaptured.lock().unwrap_or_else(|p| p.into_inner()).as_ref() {
+            Some(e) => bail!("the GPU device {} failed: {e}", self.info.name),
+            None => Ok(()),
+        }
+    }
+
+    /// Runs `make` (buffers, pipelines) and turns an out-of-memory or validation error the device
+    /// raises meanwhile into an error naming `what`.
+    pub fn guarded<R>(&self, what: &str, make: impl FnOnce() -> Result<R>) -> Result<R> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let invalid = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let made = make();
+        let invalid = pollster::block_on(invalid.pop());
+        let oom = pollster::block_on(oom.pop());
+        if oom.is_some() {
+            bail!(
+                "{what}: the GPU {} ran out of memory; use fewer particles (a larger particles.spacing or a smaller domain) or --backend cpu",
+                self.info.name
+            );
+        }
+        if let Some(e) = invalid {
+            bail!("{what}: the GPU {} refused the buffers or shaders: {e}", self.info.name);
+        }
+        made
+    }
+
+    /// Refuses `bytes` of buffers where the adapter cannot hold them. A software adapter (lavapipe)
+    /// keeps its buffers in host memory, as much again passes through host copies while they are
+    /// uploaded, and the system's out-of-memory killer would end the process without a message, so
+    /// host memory is checked first; a hardware GPU does not say how much it has free, so its
+    /// out-of-memory error is caught when the buffers are made ([`GpuContext::guarded`]).
+    pub fn ensure_memory(&self, what: &str, bytes: u64) -> Result<()> {
+        if self.info.device_type == wgpu::DeviceType::Cpu {
+            crate::run::ensure_fits(
+                2 * bytes as usize,
+                &format!("{what} needs about {{}} of host memory on the software adapter {}", self.info.name),
+                "use fewer particles (a larger particles.spacing or a smaller domain) or --backend cpu, the faster path without a GPU",
+            )?;
+        }
+        Ok(())
     }
 
     pub fn describe(&self) -> String {
@@ -115,6 +175,7 @@ impl GpuContext {
             let _ = tx.send(r);
         });
         self.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
+        self.check_device()?;
         rx.recv().context("the GPU read-back was dropped")?.context("cannot map the read-back buffer")?;
         let data = slice.get_mapped_range().context("cannot read the mapped buffer")?.to_vec();
         staging.unmap();

@@ -33,6 +33,8 @@ pub struct OutletSpec {
     pub kernel: Vec4,
     /// Room in the crossing list: more crossings in one step stop the run.
     pub list: u32,
+    /// No replacement is made closer than this to a buffer particle (src/cpu/outlet.rs).
+    pub clearance_sq: f32,
 }
 
 /// The particle buffers the stages read and rewrite (those injection uses), and the cell starts for
@@ -68,7 +70,7 @@ impl GpuOutlet {
             layer: Vec4::new(spec.bottom, spec.depth, spec.sample_height, spec.rho0),
             ambient: super::inject::ambient_law(spec.ambient),
             counts: UVec4::new(slots, vertical, spec.list, 0),
-            tally: Vec4::new((1.0 / unit) as f32, 0.0, 0.0, 0.0),
+            tally: Vec4::new((1.0 / unit) as f32, spec.clearance_sq, 0.0, 0.0),
         };
         let params = ctx.uniform("outlet params", &u);
         let grid = ctx.uniform("outlet grid", &grid);
@@ -80,7 +82,7 @@ impl GpuOutlet {
             ctx,
             "outlet",
             "transfer",
-            &[(0, &params), (1, b.pos), (4, b.kind), (5, b.id), (6, &list), (7, b.counters)],
+            &[(0, &params), (1, b.pos), (4, b.kind), (5, b.id), (6, &list), (7, b.counters), (9, &grid), (10, start)],
             slots,
             &[],
         )?;

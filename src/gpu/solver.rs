@@ -104,18 +104,30 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     /// The same with slots enough to run to `t_end`.
+    /// Every size is checked against the adapter before the first buffer is made, and an
+    /// out-of-memory or validation error the device raises while the buffers and pipelines are made
+    /// comes back as an error naming the scene, not as wgpu's panic.
     pub fn from_cpu_until(ctx: &'a GpuContext, cpu: &Solver<f32, D>, t_end: f64) -> Result<Self> {
+        let case = &cpu.case;
+        let n = cpu.state.len();
+        let slots = case.capacity(n, t_end - cpu.time);
+        ensure!(
+            slots < u32::MAX as usize && cpu.next_id + (slots - n) as u64 <= u32::MAX as u64,
+            "{}: the run needs {slots} particle slots and ids up to {}, beyond the GPU path's u32; use --backend cpu",
+            case.path.display(),
+            cpu.next_id + (slots - n) as u64
+        );
+        let what = format!("{}: {slots} particle slots ({n} particles + inflow to t = {t_end})", case.path.display());
+        ctx.check_binding(&what, slots as u64 * 16)?;
+        let per_slot = crate::plan::bytes_per_particle(&crate::plan::gpu_arrays(case), 4);
+        ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;
+        ctx.guarded(&what, || Self::build(ctx, cpu, slots as u32))
+    }
+
+    fn build(ctx: &'a GpuContext, cpu: &Solver<f32, D>, slots: u32) -> Result<Self> {
         let case = cpu.case.clone();
         let st = &cpu.state;
         let n = st.len();
-        let slots_wanted = case.capacity(n, t_end - cpu.time);
-        ensure!(
-            slots_wanted < u32::MAX as usize && cpu.next_id + (slots_wanted - n) as u64 <= u32::MAX as u64,
-            "{}: the run needs {slots_wanted} particle slots and ids up to {}, beyond the GPU path's u32; use --backend cpu",
-            case.path.display(),
-            cpu.next_id + (slots_wanted - n) as u64
-        );
-        let slots = slots_wanted as u32;
         let upload = |label: &str, data: &[u8]| {
             let b = ctx.storage_buffer(label, data.len() as u64);
             ctx.queue.write_buffer(&b, 0, data);
@@ -173,7 +185,12 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let cell = ctx.storage_buffer("cell", slots as u64 * 4);
         // One more cell than the grid has: the free slots' sentinel.
         let count = ctx.storage_buffer("count", (cells as u64 + 1) * 4);
-        let start = ctx.storage_buffer("start", (cells as u64 + 2) * 4);
+        // The CPU's cell starts (the same grid), and the free slots' sentinel cell after them: the
+        // first step's outlet transfer looks up buffer particles through them before any GPU sort.
+        let mut starts = cpu.cell_starts().to_vec();
+        ensure!(starts.len() == cells as usize + 1, "the CPU's grid has {} cells, the GPU's {cells}", starts.len() - 1);
+        starts.push(slots);
+        let start = upload("start", bytemuck::cast_slice(&starts));
         let order = ctx.storage_buffer("order", slots as u64 * 4);
         let p_term = ctx.storage_buffer("p_term", slots as u64 * 4);
         let mut counters = [0u32; counter::COUNTERS];
@@ -316,6 +333,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                     // Under the CFL limit a step moves a particle by far less than the buffer's depth,
                     // so a step's crossings are a small part of the buffer.
                     list: st.kind.iter().filter(|&&k| k == OUTLET).count() as u32 + 64,
+                    clearance_sq: o.clearance_sq as f32,
                 };
                 let buffers = OutletBuffers { particles: &inject_buffers, start: &start };
                 Some(GpuOutlet::new(ctx, slots, vertical, grid_u, &spec, mass_unit, &buffers)?)

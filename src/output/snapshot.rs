@@ -65,7 +65,12 @@ pub(crate) fn read_snapshot_layout(path: &Path) -> Result<(Header, Vec<(String, 
 pub(crate) fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let name = path.file_name().ok_or_else(|| anyhow!("{} is not a file name", path.display()))?;
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(".{}.tmp", name.to_string_lossy()));
+    // ".name.tmp.ext": hidden, and with the extension last, which writers that choose the format by
+    // the extension need (plotters' PNGs).
+    let tmp = dir.join(match (path.file_stem(), path.extension()) {
+        (Some(stem), Some(ext)) => format!(".{}.tmp.{}", stem.to_string_lossy(), ext.to_string_lossy()),
+        _ => format!(".{}.tmp", name.to_string_lossy()),
+    });
     let result = write(&tmp).and_then(|()| {
         // Data on disk before the rename: otherwise a crash could leave a renamed but empty file.
         std::fs::File::open(&tmp)?.sync_all()?;

@@ -182,6 +182,12 @@ pub struct Case {
 
 /// Which limit sets the time step.
 /// More snapshots than this are a slip in time.snapshot_interval: each is a whole HDF5 file.
+/// The largest acoustic CFL number a scene may give (dt = cfl h / (c + max|u|)). Leapfrog is stable
+/// while the fastest mode's omega dt < 2; measured with the Wendland C2 kernel at h/dx = 1.3 (session
+/// 11, docs/stability.md): cases/taylor_green_2d.toml runs to t = 3 and cases/hydrostatic_2d.toml to
+/// t = 2 at 0.6, and both stop on the density guard at 0.7 (after 1,943 and 463 steps).
+pub const MAX_CFL: f64 = 0.6;
+
 pub const MAX_SNAPSHOTS: f64 = 1e4;
 /// A run of more steps than this cannot finish on any machine.
 pub const MAX_STEPS: f64 = 1e10;
@@ -497,6 +503,33 @@ impl Case {
 
     pub fn memory_estimate(&self, real_bytes: usize) -> usize {
         self.particle_count() * self.bytes_per_particle(real_bytes) + 12 * self.cell_count() as usize
+    }
+
+    /// Refuses a domain so far from the origin that positions in reals of `real_bytes` bytes are
+    /// resolved to more than 1 % of the particle spacing there. Pair distances (up to 2h) are then off
+    /// by over 1 % of dx, so the kernel's gradients by as much, beyond anything the f32 comparisons
+    /// allow (tests/gpu_run.rs), and a step's displacement at Mach 0.1, about 0.03 dx, is rounded by a
+    /// third. At the origin a domain would need 84,000 particles across to reach that in f32.
+    pub fn check_precision(&self, real_bytes: usize) -> Result<(), String> {
+        let reach = self.grid_lo().iter().chain(&self.hi).fold(0.0f64, |m, x| m.max(x.abs()));
+        let epsilon = if real_bytes == 8 { f64::EPSILON } else { f32::EPSILON as f64 };
+        let resolution = reach * epsilon;
+        if resolution > 0.01 * self.dx {
+            return Err(format!(
+                "{}: domain: the domain reaches {reach:.3e} from the origin, where {} positions are resolved to {:.2} particle spacings (at most 0.01 keeps pair distances and steps accurate); move the domain to the origin (domain.min and domain.max){}",
+                self.path.display(),
+                if real_bytes == 8 { "f64" } else { "f32" },
+                resolution / self.dx,
+                if real_bytes == 8 { "" } else { ", or run in f64 on the CPU (--backend cpu --precision f64)" }
+            ));
+        }
+        Ok(())
+    }
+
+    /// The longest step a run of this scene can take: the fixed one, or the stable step of fluid at
+    /// rest at rho0 (speeds, accelerations and compression only shorten it).
+    pub fn longest_dt(&self) -> f64 {
+        self.fixed_dt.unwrap_or_else(|| self.stable_dt(0.0, 0.0, self.rho0).0)
     }
 
     /// The steps a run to `t_end` takes at the initial stable step (or the fixed one), that step, and
@@ -1317,10 +1350,14 @@ impl Validator<'_> {
                 ),
             ));
         }
-        if !(t.cfl.is_finite() && t.cfl > 0.0 && t.cfl <= 1.0) {
-            return Err(
-                self.err("time.cfl", format!("is {}; leapfrog is stable for 0 < cfl <= 1 (0.25 is usual)", t.cfl))
-            );
+        if !(t.cfl.is_finite() && t.cfl > 0.0 && t.cfl <= MAX_CFL) {
+            return Err(self.err(
+                "time.cfl",
+                format!(
+                    "is {}; give 0 < cfl <= {MAX_CFL}: above it the leapfrog steps of these kernels grow the fastest acoustic modes (measured: Taylor-Green and the hydrostatic column stop at 0.7, docs/stability.md); 0.25 is usual",
+                    t.cfl
+                ),
+            ));
         }
 
         let case = Case {
