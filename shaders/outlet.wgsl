@@ -56,7 +56,7 @@ fn transfer(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     } else if (kind[i] == OUTLET && below) {
         var x = pos[i];
         x[params.counts.y] = x[params.counts.y] + params.layer.y;
-        if (occupied(x)) {
+        if (look_around(x, NEAREST_BUFFER).w > 0.0) {
             kind[i] = FLUID;
             return;
         }
@@ -67,11 +67,17 @@ fn transfer(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     }
 }
 
-// Whether a buffer particle lies within the clearance of x: one at or above the bottom that is fluid or
-// buffer, which this dispatch's kind changes leave as it is (they happen at and below the bottom).
-fn occupied(x: vec4<f32>) -> bool {
+// The two lookups of the buffer over the particles near x, in one neighbour loop. NEAREST_BUFFER:
+// w = 1 as soon as a buffer particle lies within the clearance of x (one at or above the bottom that is
+// fluid or buffer, which the transfer's kind changes leave as it is: they happen at and below the
+// bottom). FLUID_VELOCITY: the fluid's kernel-weighted predicted velocity (xyz) and the weight (w).
+const NEAREST_BUFFER: u32 = 0u;
+const FLUID_VELOCITY: u32 = 1u;
+
+fn look_around(x: vec4<f32>, mode: u32) -> vec4<f32> {
     let v = params.counts.y;
     let c = cell_coords(grid, x);
+    var sum = vec4<f32>(0.0);
     for (var oz = -REACH; oz <= REACH; oz = oz + 1) {
         let nz = neighbour_axis(grid, c.z, oz, 2u);
         if (nz.x < 0.0) { continue; }
@@ -85,15 +91,21 @@ fn occupied(x: vec4<f32>) -> bool {
                 let xs = x.xyz - vec3<f32>(run.shift, ny.y, nz.y);
                 for (var j = start[run.first]; j < start[run.last + 1u]; j = j + 1u) {
                     let r = xs - pos[j].xyz;
-                    let buffer = kind[j] == FLUID || kind[j] == OUTLET;
-                    if (buffer && pos[j][v] >= params.layer.x && dot(r, r) < params.tally.y) {
-                        return true;
+                    let r2 = dot(r, r);
+                    if (mode == NEAREST_BUFFER) {
+                        let buffer = kind[j] == FLUID || kind[j] == OUTLET;
+                        if (buffer && pos[j][v] >= params.layer.x && r2 < params.tally.y) {
+                            return vec4<f32>(0.0, 0.0, 0.0, 1.0);
+                        }
+                    } else if (kind[j] == FLUID && r2 < params.kernel.support.x) {
+                        let w = kernel_value(params.kernel, sqrt(r2)) * pos[j].w / pred[j].w;
+                        sum = sum + vec4<f32>(w * pred[j].xyz, w);
                     }
                 }
             }
         }
     }
-    return false;
+    return sum;
 }
 
 // One invocation per list entry: the entry's rank among this step's crossings, then its replacement.
@@ -159,32 +171,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let v = params.counts.y;
     var xs = pos[i];
     xs[v] = params.layer.z;
-    let c = cell_coords(grid, xs);
-    var weight = 0.0;
-    var sum = vec3<f32>(0.0);
-    for (var oz = -REACH; oz <= REACH; oz = oz + 1) {
-        let nz = neighbour_axis(grid, c.z, oz, 2u);
-        if (nz.x < 0.0) { continue; }
-        for (var oy = -REACH; oy <= REACH; oy = oy + 1) {
-            let ny = neighbour_axis(grid, c.y, oy, 1u);
-            if (ny.x < 0.0) { continue; }
-            let row = cell_linear(grid, vec3<u32>(0u, u32(ny.x), u32(nz.x)));
-            for (var part = 0u; part < 3u; part = part + 1u) {
-                let run = row_run(grid, c.x, row, part);
-                if (!run.valid) { continue; }
-                let x = xs.xyz - vec3<f32>(run.shift, ny.y, nz.y);
-                for (var j = start[run.first]; j < start[run.last + 1u]; j = j + 1u) {
-                    if (kind[j] != FLUID) { continue; }
-                    let r = x - pos[j].xyz;
-                    let r2 = dot(r, r);
-                    if (r2 >= params.kernel.support.x) { continue; }
-                    let w = kernel_value(params.kernel, sqrt(r2)) * pos[j].w / pred[j].w;
-                    weight = weight + w;
-                    sum = sum + w * pred[j].xyz;
-                }
-            }
-        }
-    }
+    let near = look_around(xs, FLUID_VELOCITY);
+    let weight = near.w;
+    let sum = near.xyz;
     var u = pred[i].xyz;
     if (weight > 0.0) {
         u = sum / weight;

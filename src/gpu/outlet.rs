@@ -82,7 +82,17 @@ impl GpuOutlet {
             ctx,
             "outlet",
             "transfer",
-            &[(0, &params), (1, b.pos), (4, b.kind), (5, b.id), (6, &list), (7, b.counters), (9, &grid), (10, start)],
+            &[
+                (0, &params),
+                (1, b.pos),
+                (3, b.pred),
+                (4, b.kind),
+                (5, b.id),
+                (6, &list),
+                (7, b.counters),
+                (9, &grid),
+                (10, start),
+            ],
             slots,
             &[],
         )?;
