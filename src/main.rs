@@ -52,6 +52,9 @@ enum Command {
         /// Floating-point precision of the CPU solver [default: f64; the GPU runs f32].
         #[arg(long, value_enum)]
         precision: Option<Precision>,
+        /// Replace the run of another scene file found in the output directory (refused without it).
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Verification: run a Taylor-Green scene at a resolution and print its errors against the analytic
     /// decay at t = 0.1, 0.2, ..., end.
@@ -239,7 +242,7 @@ fn main() -> ExitCode {
 
 fn main_inner() -> Result<()> {
     match Cli::parse().command {
-        Command::Run { case, backend, adapter, out, until, steps, threads, restart, precision } => {
+        Command::Run { case, backend, adapter, out, until, steps, threads, restart, precision, overwrite } => {
             if let Some(u) = until {
                 anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
             }
@@ -267,6 +270,7 @@ fn main_inner() -> Result<()> {
             opts.restart = restart;
             opts.precision = precision.unwrap_or(Precision::F64);
             opts.precision_default = precision.is_none();
+            opts.overwrite = overwrite;
             opts.progress = true;
             opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
             let out = opts.out_dir.clone();
@@ -425,8 +429,19 @@ fn main_inner() -> Result<()> {
             if all.is_empty() {
                 println!("no GPU adapter found (for the software adapter: apt-get install mesa-vulkan-drivers)");
             }
-            for a in all {
-                println!("{} | {:?} | {:?} | driver {} {}", a.name, a.backend, a.device_type, a.driver, a.driver_info);
+            for (a, limits) in all {
+                let binding = limits.max_storage_buffer_binding_size;
+                println!(
+                    "{} | {:?} | {:?} | driver {} {} | {:.0} MiB per storage binding: up to {} particle slots ({} with particle shifting)",
+                    a.name,
+                    a.backend,
+                    a.device_type,
+                    a.driver,
+                    a.driver_info,
+                    binding as f64 / 1048576.0,
+                    binding / plumesph::plan::GPU_VEC4_BYTES,
+                    binding / (5 * plumesph::plan::GPU_VEC4_BYTES)
+                );
             }
             Ok(())
         }
@@ -530,9 +545,10 @@ fn choose_backend(backend: Backend, adapter: Option<&str>) -> Result<Option<plum
                 |t: wgpu::DeviceType| matches!(t, wgpu::DeviceType::DiscreteGpu | wgpu::DeviceType::IntegratedGpu);
             let pick = match adapter {
                 Some(name) => Some(name.to_string()),
-                None => {
-                    plumesph::gpu::context::adapters().into_iter().find(|a| hardware(a.device_type)).map(|a| a.name)
-                }
+                None => plumesph::gpu::context::adapters()
+                    .into_iter()
+                    .find(|(a, _)| hardware(a.device_type))
+                    .map(|(a, _)| a.name),
             };
             match pick {
                 Some(name) => {

@@ -124,6 +124,22 @@ pub fn cpu_rates_variant(case: &Case) -> String {
     )
 }
 
+/// The widest per-slot GPU array of every scene (a vec4<f32>: position and mass, velocity and density).
+pub const GPU_VEC4_BYTES: u64 = 16;
+
+/// The largest single GPU buffer of a run with `slots` particle slots, which the adapter's
+/// max_storage_buffer_binding_size must hold: the widest per-slot array (particle shifting's five
+/// gradient vec4s, else a vec4) or the cell counts of a large grid.
+pub fn gpu_largest_buffer(case: &Case, slots: u64) -> (u64, &'static str) {
+    let per_slot = if case.effects.particle_shifting.is_some() {
+        (5 * GPU_VEC4_BYTES, "the shifting gradients, 80 B per slot")
+    } else {
+        (GPU_VEC4_BYTES, "a vec4 array, 16 B per slot")
+    };
+    let cells = (case.cell_count() as u64 + 1) * 4;
+    if cells > slots * per_slot.0 { (cells, "the cell counts, 4 B per cell") } else { (slots * per_slot.0, per_slot.1) }
+}
+
 /// Why the GPU path cannot run this scene, if it cannot (every effect has its GPU twin now).
 pub fn gpu_unsupported(_case: &Case) -> Option<&'static str> {
     None
@@ -183,6 +199,12 @@ pub fn report(case: &Case) -> String {
             );
         }
         let _ = writeln!(s, "  total {g} B per slot: {:.1} MiB with the grid", mib(slots * g + 12 * cells));
+        let (largest, which) = gpu_largest_buffer(case, slots as u64);
+        let _ = writeln!(
+            s,
+            "  largest buffer {:.1} MiB ({which}): the adapter's storage binding limit must hold it (`plumesph adapters` lists each adapter's)",
+            mib(largest as usize)
+        );
     }
     s
 }

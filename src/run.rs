@@ -40,6 +40,8 @@ pub struct RunOptions {
     pub gpu: Option<std::sync::Arc<GpuContext>>,
     /// The precision was not asked for (the GPU path then runs f32 without complaint).
     pub precision_default: bool,
+    /// Replace the snapshots of another scene found in `out_dir` (refused otherwise).
+    pub overwrite: bool,
 }
 
 impl RunOptions {
@@ -54,6 +56,7 @@ impl RunOptions {
             write_output: true,
             gpu: None,
             precision_default: true,
+            overwrite: false,
         }
     }
 }
@@ -159,6 +162,9 @@ pub fn snapshot_name(step: u64) -> String {
 
 /// Runs a scene to its end (or the options' limits) on the CPU.
 pub fn run(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
+    if opts.write_output && !opts.overwrite {
+        ensure_own_directory(case, &opts.out_dir)?;
+    }
     if let Some(ctx) = &opts.gpu {
         anyhow::ensure!(
             opts.precision == Precision::F32 || opts.precision_default,
@@ -270,6 +276,45 @@ impl Output {
         self.last_step = Some(solver.step());
         Ok(())
     }
+}
+
+/// A run replaces the snapshots it finds in its directory after its first step, so it refuses a
+/// directory that holds another scene's run: a mistyped `--out` would otherwise delete that run.
+/// "Another scene" is another scene file (an edited scene rerun into its own directory is the same
+/// scene); snapshots written before the file name was stored are judged by their domain, base and source.
+fn ensure_own_directory(case: &Case, dir: &Path) -> Result<()> {
+    let Ok(items) = std::fs::read_dir(dir) else { return Ok(()) };
+    let mut snapshots: Vec<(u64, PathBuf)> = items
+        .filter_map(|item| item.ok().map(|i| i.path()))
+        .filter_map(|path| {
+            let name = path.file_name()?.to_str()?;
+            let step = name.strip_prefix("snap_")?.strip_suffix(".h5")?.parse::<u64>().ok()?;
+            Some((step, path))
+        })
+        .collect();
+    snapshots.sort();
+    // The earliest readable snapshot speaks for the run; an unreadable one says nothing about its owner.
+    let Some((path, (made_by, text))) =
+        snapshots.iter().find_map(|(_, p)| crate::output::snapshot::read_snapshot_scene(p).ok().map(|s| (p, s)))
+    else {
+        return Ok(());
+    };
+    let this = case.file_name();
+    let other = if made_by.is_empty() {
+        let made = Case::from_text(&case.path, &text).ok();
+        made.and_then(|m| layout_change(&m, case)).map(|field| format!("a scene with another {field}"))
+    } else {
+        (made_by != this).then(|| made_by.clone())
+    };
+    if let Some(other) = other {
+        bail!(
+            "--out {}: holds the run of {other} ({}), which a run of {} would replace; give another --out, or add --overwrite to replace it",
+            dir.display(),
+            path.file_name().unwrap_or_default().to_string_lossy(),
+            this
+        );
+    }
+    Ok(())
 }
 
 /// A run owns its output directory from its first step on: snapshots of an earlier run past that step

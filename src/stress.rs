@@ -406,7 +406,6 @@ struct Sample {
 
 fn sample(case: &Case, snap: &Snapshot) -> Sample {
     let d = snap.dimension;
-    let v = d - 1;
     let field = |name: &str| snap.field(name).map(|f| f.data.as_slice()).unwrap_or(&[]);
     let (pos, vel, rho, mass) = (field("position"), field("velocity"), field("density"), field("mass"));
     let g = case.effects.body_force.clone().unwrap_or_else(|| vec![0.0; d]);
@@ -439,14 +438,19 @@ fn sample(case: &Case, snap: &Snapshot) -> Sample {
         s.energy += 0.5 * m * u2 + m * potential;
         s.energy_scale += 0.5 * m * u2 + (m * potential).abs();
         s.max_deviation = s.max_deviation.max((rho[i] / case.rho0 - 1.0).abs());
-        let height = (pos[i * d + v] - case.lo[v]) / case.dx;
-        let x = &pos[i * d..(i + 1) * d];
-        let lowest = &mut s.lowest[case.source.as_ref().is_some_and(|src| src.contains(&x[..v])) as usize];
-        if height < lowest.height {
-            *lowest = Lowest { height, id: snap.id.get(i).copied().unwrap_or(0), at: x.to_vec() };
-        }
+        track_lowest(case, &mut s.lowest, &pos[i * d..(i + 1) * d], snap.id.get(i).copied().unwrap_or(0));
     }
     s
+}
+
+/// Keeps the lowest fluid particle over the fixed base (`lowest[0]`) and over the source (`lowest[1]`).
+fn track_lowest(case: &Case, lowest: &mut [Lowest; 2], x: &[f64], id: u64) {
+    let v = x.len() - 1;
+    let height = (x[v] - case.lo[v]) / case.dx;
+    let lowest = &mut lowest[case.source.as_ref().is_some_and(|src| src.contains(&x[..v])) as usize];
+    if height < lowest.height {
+        *lowest = Lowest { height, id, at: x.to_vec() };
+    }
 }
 
 /// A region's lowest fluid particle.
@@ -470,13 +474,17 @@ fn lowest_where(l: &Lowest, time: f64) -> String {
 }
 
 /// Mass injected and removed so far by a backend.
-trait MassFlux {
+/// What the stress driver reads of a solver beyond [`Stepper`].
+trait Probe {
     fn mass_flux(&self) -> (f64, f64);
     /// Particles injected plus removed.
     fn events(&self) -> u64;
+    /// The lowest fluid particles (see [`track_lowest`]), read every step: a particle can dip into the
+    /// base and rise out again between two full samples.
+    fn lowest(&self, case: &Case) -> Result<[Lowest; 2]>;
 }
 
-impl<const D: usize> MassFlux for Solver<f64, D> {
+impl<const D: usize> Probe for Solver<f64, D> {
     fn mass_flux(&self) -> (f64, f64) {
         (self.injected_mass + self.entered_mass, self.removed_mass)
     }
@@ -484,9 +492,18 @@ impl<const D: usize> MassFlux for Solver<f64, D> {
     fn events(&self) -> u64 {
         self.injected + self.entered + self.removed
     }
+
+    fn lowest(&self, case: &Case) -> Result<[Lowest; 2]> {
+        let mut lowest = [Lowest::default(), Lowest::default()];
+        let s = &self.state;
+        for i in (0..s.len()).filter(|&i| s.kind[i] == FLUID) {
+            track_lowest(case, &mut lowest, &s.pos[i], s.id[i]);
+        }
+        Ok(lowest)
+    }
 }
 
-impl<const D: usize> MassFlux for GpuSolver<'_, D> {
+impl<const D: usize> Probe for GpuSolver<'_, D> {
     /// The GPU's integer tallies (shaders/inject.wgsl), each particle to 2^-21 of the largest mass.
     fn mass_flux(&self) -> (f64, f64) {
         (self.injected_mass() + self.entered_mass(), self.removed_mass())
@@ -494,6 +511,16 @@ impl<const D: usize> MassFlux for GpuSolver<'_, D> {
 
     fn events(&self) -> u64 {
         self.injected() + self.entered() + self.removed()
+    }
+
+    fn lowest(&self, case: &Case) -> Result<[Lowest; 2]> {
+        let mut lowest = [Lowest::default(), Lowest::default()];
+        let (pos, kind, id) = self.read_positions()?;
+        for i in (0..pos.len()).filter(|&i| kind[i] == FLUID as u32) {
+            let x: Vec<f64> = pos[i][..D].iter().map(|&c| c as f64).collect();
+            track_lowest(case, &mut lowest, &x, id[i] as u64);
+        }
+        Ok(lowest)
     }
 }
 
@@ -537,7 +564,7 @@ fn drive(
     sc: &StressCase,
     backend: StressBackend,
     fallback: Option<&'static str>,
-    mut solver: impl Stepper + MassFlux,
+    mut solver: impl Stepper + Probe,
     wall: Instant,
 ) -> Result<StressResult> {
     let every = (sc.steps / 100).max(1);
@@ -577,6 +604,15 @@ fn drive(
             break;
         }
         let done = solver.step() - start;
+        let [base, source] = solver.lowest(&sc.case)?;
+        if base.height < r.lowest_above_base {
+            r.lowest_above_base = base.height;
+            r.lowest_where = lowest_where(&base, solver.time());
+        }
+        if source.height < r.lowest_over_source {
+            r.lowest_over_source = source.height;
+            r.source_where = lowest_where(&source, solver.time());
+        }
         if done % every == 0 || done == sc.steps {
             let s = sample(&sc.case, &solver.snapshot()?);
             let (injected, removed) = solver.mass_flux();
@@ -589,14 +625,6 @@ fn drive(
             }
             r.kinetic_max = r.kinetic_max.max(s.kinetic);
             r.kinetic_final = s.kinetic;
-            if s.lowest[0].height < r.lowest_above_base {
-                r.lowest_above_base = s.lowest[0].height;
-                r.lowest_where = lowest_where(&s.lowest[0], solver.time());
-            }
-            if s.lowest[1].height < r.lowest_over_source {
-                r.lowest_over_source = s.lowest[1].height;
-                r.source_where = lowest_where(&s.lowest[1], solver.time());
-            }
             energy_max = energy_max.max(s.energy);
         }
     }

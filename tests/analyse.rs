@@ -52,6 +52,7 @@ fn write(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P]
         time,
         step,
         scene: scene.to_string(),
+        scene_file: "jet_2d.toml".into(),
         fields: vec![
             field("position", d, flat(&|p| p.x.clone())),
             field("velocity", d, flat(&|p| p.u.clone())),

@@ -244,3 +244,42 @@ fn variants_of_the_shipped_scenes_never_panic() {
         assert!(implausible_ok.is_empty(), "{name}: accepted but unusable:\n{}", implausible_ok.join("\n"));
     }
 }
+
+/// f32 (the GPU's precision) resolves positions to 1.2e-7 of their distance from the origin: a domain
+/// far from it, or steps that move the flow by less than a few of those units, are refused for f32
+/// before any particle is made, and run in f64.
+#[test]
+fn f32_refuses_domains_and_steps_it_cannot_resolve() {
+    use plumesph::scene::override_key;
+    let variant = |name: &str, overrides: &[(&str, toml::Value)]| {
+        let path = manifest_path(&format!("cases/{name}"));
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        for (key, value) in overrides {
+            text = override_key(&text, key, value.clone()).unwrap();
+        }
+        Case::from_text(&path, &text).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let floats = |v: &[f64]| toml::Value::Array(v.iter().map(|&x| toml::Value::Float(x)).collect());
+    // dx = 0.02 at 1e5 from the origin: f32 steps of 0.012 m, 0.6 dx.
+    let far = variant(
+        "taylor_green_2d.toml",
+        &[("domain.max", floats(&[1e5 + 1.0, 1e5 + 1.0])), ("domain.min", floats(&[1e5, 1e5]))],
+    );
+    let err = far.check_precision(4).expect_err("f32 cannot resolve dx = 0.02 at 1e5");
+    assert!(err.contains("from the origin") && err.contains("domain"), "{err}");
+    assert!(far.check_precision(8).is_ok());
+    // Mach 1e-4: c0 = 1e4, a step of 4e-7 moves the jet by 4e-7 m, near 3 m where f32 resolves 3.6e-7.
+    let slow = variant("jet_2d_quick.toml", &[("fluid.mach", toml::Value::Float(1e-4))]);
+    let err = format!("{:#}", plumesph::run::make_solver::<f32, 2>(&slow, None).err().expect("f32 accepted"));
+    assert!(err.contains("third of that motion") && err.contains("fluid.mach"), "{err}");
+    assert!(slow.check_precision(8).is_ok());
+    let shipped = variant("jet_2d_quick.toml", &[("fluid.mach", toml::Value::Float(0.1))]);
+    assert!(shipped.check_precision(4).is_ok(), "the shipped Mach 0.1 jet runs in f32");
+    for item in std::fs::read_dir(manifest_path("cases")).unwrap() {
+        let path = item.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let case = Case::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(case.check_precision(4).is_ok(), "{}: {:?}", path.display(), case.check_precision(4));
+        }
+    }
+}

@@ -124,6 +124,42 @@ fn a_rerun_into_the_same_directory_leaves_no_snapshot_of_the_earlier_run() {
 }
 
 #[test]
+fn a_run_into_another_scenes_directory_is_refused_unless_overwrite_is_given() {
+    let dir = TempDir::new("other-scene");
+    let out_dir = dir.0.to_str().unwrap();
+    let run = |scene: &str, extra: &[&str]| {
+        let args = ["run", scene, "--backend", "cpu", "--steps", "2", "--out", out_dir];
+        plumesph(&[&args[..], extra].concat())
+    };
+    let out = run("cases/taylor_green_2d.toml", &[]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let made = snapshots_in(&dir.0);
+
+    let out = run("cases/hydrostatic_2d.toml", &[]);
+    let stderr = text(&out.stderr);
+    assert!(!out.status.success(), "a run of another scene replaced this one's snapshots");
+    assert!(stderr.contains("taylor_green_2d.toml") && stderr.contains("--overwrite"), "{stderr}");
+    assert_eq!(snapshots_in(&dir.0), made, "the refused run touched the directory");
+
+    // The same scene file, edited elsewhere, is the same scene: rerunning it replaces its own run.
+    let edited = dir.0.join("edited");
+    std::fs::create_dir_all(&edited).unwrap();
+    let text_of = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml"));
+    std::fs::write(edited.join("taylor_green_2d.toml"), text_of.unwrap()).unwrap();
+    let out = run(edited.join("taylor_green_2d.toml").to_str().unwrap(), &[]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+
+    let out = run("cases/hydrostatic_2d.toml", &["--overwrite"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let last = plumesph(&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--steps", "1", "--out", out_dir]);
+    assert!(
+        !last.status.success() && text(&last.stderr).contains("hydrostatic_2d.toml"),
+        "the directory now belongs to the overwriting scene: {}",
+        text(&last.stderr)
+    );
+}
+
+#[test]
 fn a_restart_to_a_time_before_its_snapshot_is_refused() {
     let dir = TempDir::new("restart-early");
     let out_dir = dir.0.to_str().unwrap();

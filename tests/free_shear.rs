@@ -322,16 +322,18 @@ fn sponge_relaxes_velocity_and_buoyancy_in_its_layer_only() {
     // -s(z) b, s = rate (depth into the layer / thickness)^2, and not at all below the layer; the
     // horizontal acceleration does not change.
     let (thickness, rate) = (0.3, 8.0);
-    // The shipped quick plume has a sponge of its own: the plain scene is it without one.
+    // The shipped quick plume has an outlet under its top, which a sponge replaces (both are refused):
+    // the plain scene is it without either.
     let path = case_path("plume_2d_quick.toml");
     let mut table: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
-    table["effects"].as_table_mut().unwrap().remove("sponge");
+    table["effects"].as_table_mut().unwrap().remove("outlet");
     let plain = Case::from_text(&path, &toml::to_string(&table).unwrap()).unwrap();
-    assert!(plain.effects.sponge.is_none());
-    let mut table = toml::Table::new();
-    table.insert("thickness".into(), Value::Float(thickness));
-    table.insert("rate".into(), Value::Float(rate));
-    let damped = variant("plume_2d_quick.toml", &[("effects.sponge", Value::Table(table))]);
+    assert!(plain.effects.sponge.is_none() && plain.effects.outlet.is_none());
+    let mut sponge = toml::Table::new();
+    sponge.insert("thickness".into(), Value::Float(thickness));
+    sponge.insert("rate".into(), Value::Float(rate));
+    table["effects"].as_table_mut().unwrap().insert("sponge".into(), Value::Table(sponge));
+    let damped = Case::from_text(&path, &toml::to_string(&table).unwrap()).unwrap_or_else(|e| panic!("{e}"));
     assert!(damped.stages().iter().any(|s| s.starts_with("sponge")));
     let (u, b) = ([0.1, 0.3], 0.2);
     let run = |case: &Case| {

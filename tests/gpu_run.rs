@@ -208,4 +208,15 @@ fn a_scene_beyond_the_adapter_limits_is_refused_with_the_limit_named() {
     // scene, where wgpu's default would panic (the stages' parameter blocks are 48 bytes or more).
     let small_uniforms = refusal(|l| wgpu::Limits { max_uniform_buffer_binding_size: 16, ..l });
     assert!(small_uniforms.contains("hydrostatic_2d.toml") && small_uniforms.contains("refused"), "{small_uniforms}");
+
+    // Particle shifting keeps five gradient vec4s per slot in one buffer: a limit that holds the vec4
+    // arrays but not that buffer is refused by the same check, before any buffer is made.
+    let shifted = Case::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
+    assert!(shifted.effects.particle_shifting.is_some());
+    let cpu = plumesph::cpu::Solver::<f32, 2>::new(&shifted, plumesph::init::initial_particles(&shifted)).unwrap();
+    let limit = (cpu.len() * 16 * 3) as u64;
+    let g = GpuContext::with_limits(None, |l| wgpu::Limits { max_storage_buffer_binding_size: limit, ..l }).unwrap();
+    let refused =
+        format!("{:#}", GpuSolver::<2>::from_cpu(&g, &cpu).err().expect("the shifting buffer must be refused"));
+    assert!(refused.contains("max_storage_buffer_binding_size"), "{refused}");
 }

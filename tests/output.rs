@@ -51,6 +51,7 @@ fn snapshot(dimension: usize, n: usize, step: u64, time: f64) -> Snapshot {
         time,
         step,
         scene,
+        scene_file: "plume scène.toml".into(),
         fields,
         kind: (0..n).map(|i| (i % 3 == 0) as u8).collect(),
         id: (0..n as u64).map(|i| i * 0x1_0000_0001 + u64::MAX / 2).collect(),
@@ -62,6 +63,7 @@ fn snapshot(dimension: usize, n: usize, step: u64, time: f64) -> Snapshot {
 fn assert_same(a: &Snapshot, b: &Snapshot) {
     assert_eq!((a.dimension, a.time.to_bits(), a.step), (b.dimension, b.time.to_bits(), b.step));
     assert!(a.scene == b.scene, "scene text differs");
+    assert_eq!(a.scene_file, b.scene_file);
     assert_eq!(a.kind, b.kind);
     assert_eq!(a.id, b.id);
     let names = |s: &Snapshot| s.fields.iter().map(|f| (f.name.clone(), f.components)).collect::<Vec<_>>();

@@ -621,6 +621,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             time: self.time,
             step: self.step,
             scene: self.case.text.clone(),
+            scene_file: self.case.file_name(),
             fields,
             kind: s.kind.clone(),
             id: s.id.clone(),

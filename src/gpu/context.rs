@@ -26,8 +26,9 @@ fn instance() -> wgpu::Instance {
 }
 
 /// Every adapter wgpu finds, on every backend.
-pub fn adapters() -> Vec<wgpu::AdapterInfo> {
-    pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all())).iter().map(|a| a.get_info()).collect()
+pub fn adapters() -> Vec<(wgpu::AdapterInfo, wgpu::Limits)> {
+    let all = pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()));
+    all.iter().map(|a| (a.get_info(), a.limits())).collect()
 }
 
 impl GpuContext {

@@ -118,7 +118,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             cpu.next_id + (slots - n) as u64
         );
         let what = format!("{}: {slots} particle slots ({n} particles + inflow to t = {t_end})", case.path.display());
-        ctx.check_binding(&what, slots as u64 * 16)?;
+        ctx.check_binding(&what, crate::plan::gpu_largest_buffer(case, slots as u64).0)?;
         let per_slot = crate::plan::bytes_per_particle(&crate::plan::gpu_arrays(case), 4);
         ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;
         ctx.guarded(&what, || Self::build(ctx, cpu, slots as u32))
@@ -687,6 +687,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             time: self.time,
             step: self.step,
             scene: self.case.text.clone(),
+            scene_file: self.case.file_name(),
             fields,
             kind: p.kind.iter().map(|&k| k as u8).collect(),
             counters: vec![
@@ -709,9 +710,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let u32s =
             |b: &wgpu::Buffer| -> Result<Vec<u32>> { Ok(bytemuck::cast_slice(&ctx.read_back(b, slots * 4)?).to_vec()) };
         let kind = u32s(&self.kind)?;
-        fn in_use<V>(v: Vec<V>, kind: &[u32]) -> Vec<V> {
-            v.into_iter().zip(kind).filter(|(_, k)| **k != FREE_SLOT as u32).map(|(x, _)| x).collect()
-        }
         let (scal, dscal) = match &self.scalars {
             Some([s, _, d]) => (
                 in_use(vec4s(s)?, &kind),
@@ -730,10 +728,25 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         })
     }
 
+    /// Positions (mass in w), kinds and ids of the particles, free slots left out: the three buffers a
+    /// per-step probe needs, not the whole state a snapshot reads.
+    pub fn read_positions(&self) -> Result<(Vec<[f32; 4]>, Vec<u32>, Vec<u32>)> {
+        let slots = self.slots as u64;
+        let kind: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(&self.kind, slots * 4)?).to_vec();
+        let pos: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.pos, slots * 16)?).to_vec();
+        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(&self.id, slots * 4)?).to_vec();
+        Ok((in_use(pos, &kind), in_use(kind.clone(), &kind), in_use(id, &kind)))
+    }
+
     /// Positions, velocities, densities and ids of the particles (free slots left out), for
     /// comparisons.
     pub fn read_state(&self) -> Result<(Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<u32>)> {
         let p = self.read_live()?;
         Ok((p.pos, p.vel, p.id))
     }
+}
+
+/// The entries of a per-slot array whose slots hold a particle.
+fn in_use<V>(v: Vec<V>, kind: &[u32]) -> Vec<V> {
+    v.into_iter().zip(kind).filter(|(_, k)| **k != FREE_SLOT as u32).map(|(x, _)| x).collect()
 }

@@ -30,6 +30,9 @@ pub struct Snapshot {
     pub step: u64,
     /// The scene file's text, stored so a snapshot says how it was made.
     pub scene: String,
+    /// The scene file's name (e.g. `jet_2d.toml`), so a run directory says which scene owns it;
+    /// empty in snapshots written before it was stored.
+    pub scene_file: String,
     /// Fields in a fixed order: position, velocity, density, pressure, mass, acceleration,
     /// density_rate, then any field an effect adds.
     pub fields: Vec<Field>,

@@ -50,6 +50,19 @@ pub fn read_snapshot_header(path: &Path) -> Result<(f64, u64, usize, usize)> {
         .with_context(|| format!("cannot read the snapshot header of {}", path.display()))
 }
 
+/// The scene that made a snapshot: its file name (empty when the snapshot predates it) and its text.
+pub fn read_snapshot_scene(path: &Path) -> Result<(String, String)> {
+    let scene = open(path).and_then(|f| {
+        header(&f)?;
+        Ok((scene_file(&f)?, string_attr(&f, "scene")?))
+    });
+    scene.with_context(|| format!("cannot read the scene of snapshot {}", path.display()))
+}
+
+fn scene_file(file: &hdf5::File) -> Result<String> {
+    if file.attr("scene_file").is_ok() { string_attr(file, "scene_file") } else { Ok(String::new()) }
+}
+
 /// Header and (name, components) of every field, without reading particle data (for the XDMF series).
 pub(crate) fn read_snapshot_layout(path: &Path) -> Result<(Header, Vec<(String, usize)>)> {
     let layout = open(path).and_then(|file| {
@@ -119,6 +132,9 @@ fn write_h5(path: &Path, s: &Snapshot) -> Result<()> {
     file.new_attr::<u64>().create("particle_count")?.write_scalar(&(s.len() as u64))?;
     file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(FORMAT)?)?;
     file.new_attr::<VarLenUnicode>().create("scene")?.write_scalar(&vlen(&s.scene)?)?;
+    if !s.scene_file.is_empty() {
+        file.new_attr::<VarLenUnicode>().create("scene_file")?.write_scalar(&vlen(&s.scene_file)?)?;
+    }
     for (name, value) in &s.counters {
         file.new_attr::<u64>().create(name.as_str())?.write_scalar(value)?;
     }
@@ -247,6 +263,7 @@ fn read(path: &Path) -> Result<Snapshot> {
         time: h.time,
         step: h.step,
         scene: string_attr(&file, "scene")?,
+        scene_file: scene_file(&file)?,
         fields,
         kind: kind.read_raw::<u8>().map_err(|e| read_err("kind", e))?,
         id: id.read_raw::<u64>().map_err(|e| read_err("id", e))?,

@@ -188,6 +188,9 @@ pub struct Case {
 /// t = 2 at 0.6, and both stop on the density guard at 0.7 (after 1,943 and 463 steps).
 pub const MAX_CFL: f64 = 0.6;
 
+/// The largest entrainment coefficient a scene may give (see `viscosity`: the slender-flow limit).
+pub const MAX_ENTRAINMENT: f64 = 0.3;
+
 pub const MAX_SNAPSHOTS: f64 = 1e4;
 /// A run of more steps than this cannot finish on any machine.
 pub const MAX_STEPS: f64 = 1e10;
@@ -236,6 +239,11 @@ impl DtLimit {
 }
 
 impl Case {
+    /// The scene file's name without its directory (what a run directory records as its owner).
+    pub fn file_name(&self) -> String {
+        self.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+    }
+
     pub fn load(path: &Path) -> Result<Case, SceneError> {
         let text = read_case_file(path).map_err(|message| SceneError {
             file: path.to_path_buf(),
@@ -523,6 +531,18 @@ impl Case {
                 if real_bytes == 8 { "" } else { ", or run in f64 on the CPU (--backend cpu --precision f64)" }
             ));
         }
+        // A step moves the flow by u dt = cfl h u/(c0 + u), a small fraction of dx at a low Mach
+        // number; positions rounded to a third of that lose a third of every step's motion.
+        let (speed, _) = self.initial_scales();
+        let motion = speed * self.longest_dt();
+        if speed > 0.0 && resolution > motion / 3.0 {
+            return Err(format!(
+                "{}: a step moves the flow (at {speed}) by {motion:.3e}, but {} positions {reach:.3e} from the origin are resolved to {resolution:.3e}, more than a third of that motion; raise fluid.mach or lower fluid.sound_speed (longer steps), or move the domain to the origin{}",
+                self.path.display(),
+                if real_bytes == 8 { "f64" } else { "f32" },
+                if real_bytes == 8 { "" } else { ", or run in f64 on the CPU (--backend cpu --precision f64)" }
+            ));
+        }
         Ok(())
     }
 
@@ -741,6 +761,21 @@ impl Validator<'_> {
                 ));
             }
         }
+        for k in 0..d - 1 {
+            let across = dom.max[k] - dom.min[k];
+            // A jet or plume entrains the ambient beside it and the ambient flows back down beside it;
+            // a source over most of the box leaves neither (even 20 widths proved narrow for the planar
+            // jet, docs/validation.md), so what runs is no free shear flow.
+            if src.width > 0.5 * across {
+                return Err(self.err(
+                    "source.width",
+                    format!(
+                        "is {}, more than half the domain's width along axis {k} ({across}): a jet or plume needs ambient fluid beside it to entrain; widen the domain to many source widths or narrow the source",
+                        src.width
+                    ),
+                ));
+            }
+        }
         Ok(Source { centre: src.centre.clone(), width: src.width, velocity: src.velocity, buoyancy: src.buoyancy })
     }
 
@@ -791,10 +826,16 @@ impl Validator<'_> {
                 Ok((nu, None))
             }
             (None, Some(alpha)) => {
-                if !(alpha.is_finite() && alpha > 0.0 && alpha < 1.0) {
+                // nu_T follows from self-similarity under the boundary-layer approximation, which needs
+                // a slender flow: a jet's top-hat half-width grows as db/dz = 2 alpha (6 alpha/5 in a
+                // round plume; Morton, Taylor & Turner 1956), so alpha = 0.3 already spreads it at 31
+                // degrees. Measured top-hat alpha are about 0.05-0.16 (Carazzo, Kaminski & Tait 2006).
+                if !(alpha.is_finite() && alpha > 0.0 && alpha <= MAX_ENTRAINMENT) {
                     return Err(self.err(
                         "effects.viscosity.entrainment",
-                        format!("is {alpha}; give the top-hat entrainment coefficient, 0 < alpha < 1 (about 0.1)"),
+                        format!(
+                            "is {alpha}; give the top-hat entrainment coefficient, 0 < alpha <= {MAX_ENTRAINMENT} (about 0.1): a larger one spreads the flow too widely for the slender-flow argument nu_T comes from"
+                        ),
                     ));
                 }
                 let Some(src) = source else {
@@ -1270,6 +1311,12 @@ impl Validator<'_> {
                             2.0 * h,
                             0.5 * height
                         ),
+                    ));
+                }
+                if sponge.is_some() {
+                    return Err(self.err(
+                        "effects.outlet",
+                        "and effects.sponge both act under the open top: the sponge brings to rest the flow the outlet lets out, so the box fills; keep one of them",
                     ));
                 }
                 if fill_hi[d - 1] < dom.max[d - 1] - 1e-12 {
