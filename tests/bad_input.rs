@@ -283,3 +283,15 @@ fn f32_refuses_domains_and_steps_it_cannot_resolve() {
         }
     }
 }
+
+/// A refusal echoes a huge or tiny number as the user would write it (1e30), not as thirty digits.
+#[test]
+fn refusals_show_extreme_numbers_with_an_exponent() {
+    let path = manifest_path("cases/jet_2d_quick.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    for (key, value, shown) in [("source.velocity", 1e30, "is 1e30"), ("particles.h_over_dx", 1e-9, "is 1e-9")] {
+        let text = plumesph::scene::override_key(&text, key, toml::Value::Float(value)).unwrap();
+        let err = Case::from_text(&path, &text).err().unwrap_or_else(|| panic!("{key} = {value} accepted")).to_string();
+        assert!(err.contains(shown) && !err.contains("0000000"), "{err}");
+    }
+}

@@ -188,6 +188,23 @@ pub struct Case {
 /// t = 2 at 0.6, and both stop on the density guard at 0.7 (after 1,943 and 463 steps).
 pub const MAX_CFL: f64 = 0.6;
 
+/// A user's number in a message: as written for everyday magnitudes, with an exponent beyond them
+/// (1e30, not thirty-one digits), and a `{:.N}` precision kept either way.
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        let everyday = v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs());
+        match (everyday, f.precision()) {
+            (true, Some(p)) => write!(f, "{v:.p$}"),
+            (true, None) => write!(f, "{v}"),
+            (false, Some(p)) => write!(f, "{v:.p$e}"),
+            (false, None) => write!(f, "{v:e}"),
+        }
+    }
+}
+
 /// The largest entrainment coefficient a scene may give (see `viscosity`: the slender-flow limit).
 pub const MAX_ENTRAINMENT: f64 = 0.3;
 
@@ -701,7 +718,7 @@ impl Validator<'_> {
 
     fn positive(&self, key: &str, v: f64) -> Result<(), SceneError> {
         if !(v.is_finite() && v > 0.0) {
-            return Err(self.err(key, format!("is {v}; it must be a finite number > 0")));
+            return Err(self.err(key, format!("is {}; it must be a finite number > 0", Num(v))));
         }
         Ok(())
     }
@@ -711,7 +728,7 @@ impl Validator<'_> {
             return Err(self.err(key, format!("has {} components; a {d}-D scene needs {d}", v.len())));
         }
         if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-            return Err(self.err(key, format!("holds {x}; every component must be finite")));
+            return Err(self.err(key, format!("holds {}; every component must be finite", Num(*x))));
         }
         Ok(())
     }
@@ -741,12 +758,16 @@ impl Validator<'_> {
         self.positive("source.width", src.width)?;
         self.positive("source.velocity", src.velocity)?;
         if !src.buoyancy.is_finite() {
-            return Err(self.err("source.buoyancy", format!("is {}; give a finite value", src.buoyancy)));
+            return Err(self.err("source.buoyancy", format!("is {}; give a finite value", Num(src.buoyancy))));
         }
         if src.width < 2.0 * dx {
             return Err(self.err(
                 "source.width",
-                format!("is {}, less than two particle spacings (dx = {dx}); widen it or reduce dx", src.width),
+                format!(
+                    "is {}, less than two particle spacings (dx = {}); widen it or reduce dx",
+                    Num(src.width),
+                    Num(dx)
+                ),
             ));
         }
         for k in 0..d - 1 {
@@ -771,7 +792,7 @@ impl Validator<'_> {
                     "source.width",
                     format!(
                         "is {}, more than half the domain's width along axis {k} ({across}): a jet or plume needs ambient fluid beside it to entrain; widen the domain to many source widths or narrow the source",
-                        src.width
+                        Num(src.width)
                     ),
                 ));
             }
@@ -834,7 +855,8 @@ impl Validator<'_> {
                     return Err(self.err(
                         "effects.viscosity.entrainment",
                         format!(
-                            "is {alpha}; give the top-hat entrainment coefficient, 0 < alpha <= {MAX_ENTRAINMENT} (about 0.1): a larger one spreads the flow too widely for the slender-flow argument nu_T comes from"
+                            "is {}; give the top-hat entrainment coefficient, 0 < alpha <= {MAX_ENTRAINMENT} (about 0.1): a larger one spreads the flow too widely for the slender-flow argument nu_T comes from",
+                            Num(alpha)
                         ),
                     ));
                 }
@@ -849,7 +871,7 @@ impl Validator<'_> {
                     if !(prandtl.is_finite() && prandtl > 0.0) {
                         return Err(self.err(
                             "effects.buoyancy.prandtl",
-                            format!("is {prandtl}; give a turbulent Prandtl number > 0 (0.7-1 is usual)"),
+                            format!("is {}; give a turbulent Prandtl number > 0 (0.7-1 is usual)", Num(prandtl)),
                         ));
                     }
                     return self_similar_eddy_viscosity(src, alpha, dom.min[d - 1], prandtl)
@@ -861,7 +883,10 @@ impl Validator<'_> {
                 if !(z_ref.is_finite() && z_ref > 0.0 && z_ref <= height) {
                     return Err(self.err(
                         "effects.viscosity.reference_height",
-                        format!("is {z_ref}; give a height above the source within the domain (0 < z <= {height})"),
+                        format!(
+                            "is {}; give a height above the source within the domain (0 < z <= {height})",
+                            Num(z_ref)
+                        ),
                     ));
                 }
                 Ok((eddy_viscosity(d, src, alpha, z_ref), None))
@@ -907,7 +932,7 @@ impl Validator<'_> {
                 "particles.h_over_dx",
                 format!(
                     "is {}; h must not be smaller than dx, and above 4 the neighbour count explodes: give 1 to 4 (1.2-2 is usual)",
-                    p.h_over_dx
+                    Num(p.h_over_dx)
                 ),
             ));
         }
@@ -971,7 +996,7 @@ impl Validator<'_> {
         if !(fill.perturbation.is_finite() && (0.0..0.5).contains(&fill.perturbation)) {
             return Err(self.err(
                 "particles.fill.perturbation",
-                format!("is {}; give a fraction of dx in [0, 0.5)", fill.perturbation),
+                format!("is {}; give a fraction of dx in [0, 0.5)", Num(fill.perturbation)),
             ));
         }
 
@@ -1003,7 +1028,7 @@ impl Validator<'_> {
                 if !(m.is_finite() && m > 0.0 && m <= 0.3) {
                     return Err(self.err(
                         "fluid.mach",
-                        format!("is {m}; weakly compressible SPH needs a low Mach number, 0 < mach <= 0.3 (density varies as mach^2; 0.1 is usual)"),
+                        format!("is {}; weakly compressible SPH needs a low Mach number, 0 < mach <= 0.3 (density varies as mach^2; 0.1 is usual)", Num(m)),
                     ));
                 }
                 let Some(u) = fl.velocity_scale else {
@@ -1067,14 +1092,15 @@ impl Validator<'_> {
                 }
                 let gamma = ps.gamma.unwrap_or(spec::DEFAULT_GAMMA);
                 if !(gamma.is_finite() && (1.0..=10.0).contains(&gamma)) {
-                    return Err(
-                        self.err("effects.pressure.gamma", format!("is {gamma}; give 1 to 10 (7 for water-like Tait)"))
-                    );
+                    return Err(self.err(
+                        "effects.pressure.gamma",
+                        format!("is {}; give 1 to 10 (7 for water-like Tait)", Num(gamma)),
+                    ));
                 }
                 if !(ps.background_pressure.is_finite() && ps.background_pressure >= 0.0) {
                     return Err(self.err(
                         "effects.pressure.background_pressure",
-                        format!("is {}; give a finite value >= 0", ps.background_pressure),
+                        format!("is {}; give a finite value >= 0", Num(ps.background_pressure)),
                     ));
                 }
                 // A background pressure only offsets p, but rounding in p/rho^2 grows with it: beyond the
@@ -1084,7 +1110,7 @@ impl Validator<'_> {
                         "effects.pressure.background_pressure",
                         format!(
                             "is {}, more than the stiffness rho0 c0^2 = {:.4e}; a few per cent of it is usual (it only counters tensile instability)",
-                            ps.background_pressure,
+                            Num(ps.background_pressure),
                             fl.density * c0 * c0
                         ),
                     ));
@@ -1097,9 +1123,10 @@ impl Validator<'_> {
             Some(av) => {
                 for (key, v) in [("alpha", av.alpha), ("beta", av.beta)] {
                     if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
-                        return Err(
-                            self.err(&format!("effects.artificial_viscosity.{key}"), format!("is {v}; give 0 to 10"))
-                        );
+                        return Err(self.err(
+                            &format!("effects.artificial_viscosity.{key}"),
+                            format!("is {}; give 0 to 10", Num(v)),
+                        ));
                     }
                 }
                 Some((av.alpha, av.beta))
@@ -1124,7 +1151,7 @@ impl Validator<'_> {
                 if !(sh.coefficient.is_finite() && sh.coefficient > 0.0 && sh.coefficient <= 10.0) {
                     return Err(self.err(
                         "effects.particle_shifting.coefficient",
-                        format!("is {}; give 0 < A <= 10 (Lind et al. 2012 use 2)", sh.coefficient),
+                        format!("is {}; give 0 < A <= 10 (Lind et al. 2012 use 2)", Num(sh.coefficient)),
                     ));
                 }
                 Some(sh.coefficient)
@@ -1137,7 +1164,7 @@ impl Validator<'_> {
                 if !(dd.delta.is_finite() && dd.delta > 0.0 && dd.delta <= 1.0) {
                     return Err(self.err(
                         "effects.density_diffusion.delta",
-                        format!("is {}; give 0 < delta <= 1 (0.1 is usual: Molteni & Colagrossi 2009)", dd.delta),
+                        format!("is {}; give 0 < delta <= 1 (0.1 is usual: Molteni & Colagrossi 2009)", Num(dd.delta)),
                     ));
                 }
                 if pressure.is_none() {
@@ -1165,10 +1192,11 @@ impl Validator<'_> {
                 return Err(self.err(
                     "source.velocity",
                     format!(
-                        "is {}, Mach {:.3} against c0 = {c0}; weakly compressible SPH needs velocity <= 0.3 c0 (raise fluid.sound_speed to at least {:.4})",
-                        src.velocity,
-                        src.velocity / c0,
-                        src.velocity / 0.3
+                        "is {}, Mach {:.3} against c0 = {}; weakly compressible SPH needs velocity <= 0.3 c0 (raise fluid.sound_speed to at least {:.4})",
+                        Num(src.velocity),
+                        Num(src.velocity / c0),
+                        Num(c0),
+                        Num(src.velocity / 0.3)
                     ),
                 ));
             }
@@ -1191,10 +1219,12 @@ impl Validator<'_> {
                 return Err(self.err(
                     "source.buoyancy",
                     format!(
-                        "is {}: the plume's velocity scale is about {w:.4} (MTT with alpha = {alpha}), Mach {:.3} against c0 = {c0}; weakly compressible SPH needs <= 0.3 c0: raise the sound speed to at least {:.4} or lower the buoyancy",
-                        src.buoyancy,
-                        w / c0,
-                        w / 0.3
+                        "is {}: the plume's velocity scale is about {:.4} (MTT with alpha = {alpha}), Mach {:.3} against c0 = {}; weakly compressible SPH needs <= 0.3 c0: raise the sound speed to at least {:.4} or lower the buoyancy",
+                        Num(src.buoyancy),
+                        Num(w),
+                        Num(w / c0),
+                        Num(c0),
+                        Num(w / 0.3)
                     ),
                 ));
             }
@@ -1216,7 +1246,7 @@ impl Validator<'_> {
                 (None, Some(k)) => {
                     if !(k.is_finite() && k >= 0.0) {
                         return Err(
-                            self.err(&format!("{key}.diffusivity"), format!("is {k}; give a finite value >= 0"))
+                            self.err(&format!("{key}.diffusivity"), format!("is {}; give a finite value >= 0", Num(k)))
                         );
                     }
                     Ok(k)
@@ -1242,7 +1272,7 @@ impl Validator<'_> {
                 if !(n.is_finite() && n >= 0.0) {
                     return Err(self.err(
                         "effects.buoyancy.stratification",
-                        format!("is {n}; give the buoyancy frequency N >= 0 (0 for a uniform ambient)"),
+                        format!("is {}; give the buoyancy frequency N >= 0 (0 for a uniform ambient)", Num(n)),
                     ));
                 }
                 let kappa = scalar_diffusivity("effects.buoyancy", b.prandtl, "prandtl", b.diffusivity)?;
@@ -1271,7 +1301,7 @@ impl Validator<'_> {
                         "effects.sponge.thickness",
                         format!(
                             "is {}; give a layer 0 < d <= half the domain's height ({})",
-                            sp.thickness,
+                            Num(sp.thickness),
                             0.5 * height
                         ),
                     ));
@@ -1281,7 +1311,7 @@ impl Validator<'_> {
                         "effects.sponge.thickness",
                         format!(
                             "is {}, thinner than the kernel support 2h = {:.4}: no particle layer would feel it smoothly; give at least 2h",
-                            sp.thickness,
+                            Num(sp.thickness),
                             2.0 * h
                         ),
                     ));
@@ -1358,7 +1388,7 @@ impl Validator<'_> {
                 if init.velocity > 0.3 * c0 {
                     return Err(self.err(
                         "initial.velocity",
-                        format!("is {}, Mach {:.3} against c0 = {c0}; weakly compressible SPH needs velocity <= 0.3 c0 (raise the sound speed)", init.velocity, init.velocity / c0),
+                        format!("is {}, Mach {:.3} against c0 = {}; weakly compressible SPH needs velocity <= 0.3 c0 (raise the sound speed)", Num(init.velocity), Num(init.velocity / c0), Num(c0)),
                     ));
                 }
             }
@@ -1390,9 +1420,9 @@ impl Validator<'_> {
                 "time.snapshot_interval",
                 format!(
                     "is {}: the run would write {:.3e} snapshots to t = {}, more than {MAX_SNAPSHOTS}; give at least {:.3e}",
-                    t.snapshot_interval,
+                    Num(t.snapshot_interval),
                     t.end / t.snapshot_interval,
-                    t.end,
+                    Num(t.end),
                     t.end / MAX_SNAPSHOTS
                 ),
             ));
@@ -1402,7 +1432,7 @@ impl Validator<'_> {
                 "time.cfl",
                 format!(
                     "is {}; give 0 < cfl <= {MAX_CFL}: above it the leapfrog steps of these kernels grow the fastest acoustic modes (measured: Taylor-Green and the hydrostatic column stop at 0.7, docs/stability.md); 0.25 is usual",
-                    t.cfl
+                    Num(t.cfl)
                 ),
             ));
         }
@@ -1479,7 +1509,7 @@ impl Validator<'_> {
             if dt > limit {
                 return Err(self.err(
                     "time.dt",
-                    format!("is {dt}, above the stable limit {limit:.4e} set by {}; use a smaller dt or remove it for adaptive stepping", which.name()),
+                    format!("is {}, above the stable limit {limit:.4e} set by {}; use a smaller dt or remove it for adaptive stepping", Num(dt), which.name()),
                 ));
             }
         }
