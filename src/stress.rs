@@ -473,14 +473,15 @@ fn lowest_where(l: &Lowest, time: f64) -> String {
     format!("particle {} at [{}], t = {time:.3}", l.id, at.join(", "))
 }
 
-/// Mass injected and removed so far by a backend.
 /// What the stress driver reads of a solver beyond [`Stepper`].
 trait Probe {
+    /// Mass injected and removed so far.
     fn mass_flux(&self) -> (f64, f64);
     /// Particles injected plus removed.
     fn events(&self) -> u64;
     /// The lowest fluid particles (see [`track_lowest`]), read every step: a particle can dip into the
-    /// base and rise out again between two full samples.
+    /// base and rise out again between two full samples. (On the GPU a read-back per step, a cost of
+    /// this checker only: `run` reads nothing back between snapshots but the step's control values.)
     fn lowest(&self, case: &Case) -> Result<[Lowest; 2]>;
 }
 
@@ -517,7 +518,7 @@ impl<const D: usize> Probe for GpuSolver<'_, D> {
         let mut lowest = [Lowest::default(), Lowest::default()];
         let (pos, kind, id) = self.read_positions()?;
         for i in (0..pos.len()).filter(|&i| kind[i] == FLUID as u32) {
-            let x: Vec<f64> = pos[i][..D].iter().map(|&c| c as f64).collect();
+            let x: [f64; D] = std::array::from_fn(|k| pos[i][k] as f64);
             track_lowest(case, &mut lowest, &x, id[i] as u64);
         }
         Ok(lowest)
