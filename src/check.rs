@@ -117,6 +117,10 @@ pub fn report(case: &Case) -> String {
             let _ = writeln!(s, "warning: this machine has {:.1} MiB available: too little to run it here", mb(free));
         }
     }
+    // A run refuses these before it starts (run::make_solver); `check` says so ahead of it.
+    if let Err(why) = case.check_precision(4) {
+        let _ = writeln!(s, "warning: cannot run in f32 (the GPU path, --precision f32): {why}");
+    }
     let _ = writeln!(s, "stages per step:");
     for (i, st) in case.stages().iter().enumerate() {
         let _ = writeln!(s, "  {}. {st}", i + 1);

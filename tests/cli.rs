@@ -43,6 +43,22 @@ fn check_prints_particles_time_step_and_stages() {
     assert!(stdout.contains("stages per step:") && stdout.contains("1. kick"), "{stdout}");
 }
 
+/// A scene the f32 path cannot resolve (Mach 1e-4: a step moves the jet by less than f32 rounding
+/// near its 3 m domain) passes `check`, which warns that the GPU path will refuse it.
+#[test]
+fn check_warns_of_a_scene_the_gpu_path_would_refuse() {
+    let dir = TempDir::new("check-f32");
+    let scene = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/jet_2d_quick.toml")).unwrap();
+    let slow = dir.0.join("slow_jet.toml");
+    std::fs::write(&slow, scene.replace("mach = 0.1", "mach = 1e-4")).unwrap();
+    let out = plumesph(&["check", slow.to_str().unwrap()]);
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
+    assert!(stdout.contains("warning: cannot run in f32") && stdout.contains("third of that motion"), "{stdout}");
+    let shipped = text(&plumesph(&["check", "cases/jet_2d_quick.toml"]).stdout);
+    assert!(!shipped.contains("cannot run in f32"), "{shipped}");
+}
+
 #[test]
 fn check_refuses_a_bad_scene_on_stderr_without_panicking() {
     let out = plumesph(&["check", "tests/bad_scenes/cfl_above_one.toml"]);

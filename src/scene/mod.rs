@@ -554,7 +554,7 @@ impl Case {
         let motion = speed * self.longest_dt();
         if speed > 0.0 && resolution > motion / 3.0 {
             return Err(format!(
-                "{}: a step moves the flow (at {speed}) by {motion:.3e}, but {} positions {reach:.3e} from the origin are resolved to {resolution:.3e}, more than a third of that motion; raise fluid.mach or lower fluid.sound_speed (longer steps), or move the domain to the origin{}",
+                "{}: a step moves the flow (at {speed}) by {motion:.3e}, but {} positions {reach:.3e} from the origin are resolved to {resolution:.3e}, more than a third of that motion; raise fluid.mach or lower fluid.sound_speed (longer steps){}",
                 self.path.display(),
                 if real_bytes == 8 { "f64" } else { "f32" },
                 if real_bytes == 8 { "" } else { ", or run in f64 on the CPU (--backend cpu --precision f64)" }
