@@ -221,6 +221,15 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 format!("{lo:.3}-{hi:.3} (±10 %)"),
                 pass_if(s.spreading_half >= lo && s.spreading_half <= hi),
             ));
+            // Whether a sway of the jet, not its spreading, widens the mean profile.
+            c.push(check(
+                "spreading rate about each snapshot's centre",
+                s.spreading_half_centred,
+                format!("{a}-{b}"),
+                "-".into(),
+                Outcome::Info,
+            ));
+            c.push(check("rms sway / b_1/2", s.sway_over_b_half, "-".into(), "-".into(), Outcome::Info));
             c.push(check(
                 "alpha (top-hat)",
                 s.alpha,

@@ -156,6 +156,9 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
     assert!(rel(s.spreading_half, half) < 0.015, "db_1/2/dz {} against {half}", s.spreading_half);
     assert!(rel(s.spreading_top_hat, 4.0 * alpha) < 0.01, "db/dz {}", s.spreading_top_hat);
     assert!(s.virtual_origin.abs() < 0.02, "virtual origin {}", s.virtual_origin);
+    // A jet that does not sway: centred on itself it is the same jet.
+    assert!(s.sway_over_b_half < 1e-9, "sway {} of b_1/2", s.sway_over_b_half);
+    assert!(rel(s.spreading_half_centred, s.spreading_half) < 1e-9, "centred db_1/2/dz {}", s.spreading_half_centred);
 
     // Band by band over the fit range.
     let out = dir.join("analysis");
@@ -176,10 +179,90 @@ fn planar_gaussian_jet_gives_back_its_fluxes_widths_and_alpha() {
         let iqg = column(&head, "Q_gauss");
         assert!(rel(r[iqg], q(z)) < 0.015, "Q_gauss({z}) = {} against {}", r[iqg], q(z));
     }
-    for f in ["summary.csv", "timeseries.csv", "analysis.h5", "profile_Q.png", "profile_M.png", "profile_b.png"] {
+    // The radial profiles: on the lattice the bin on the axis of band j holds w at dx/2 from it.
+    let text = std::fs::read_to_string(out.join("radial.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("z,r,w,w_centred"));
+    let row: Vec<f64> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect::<Vec<f64>>())
+        .find(|r| (r[0] - 0.5).abs() < 1.5 * dx && r[1] < dx)
+        .unwrap();
+    let on_axis = w_c(row[0]) * (-(0.5 * dx / b_g(row[0])).powi(2)).exp();
+    assert!(rel(row[2], on_axis) < 0.005 && row[3] == row[2], "radial w at z = {}: {:?}", row[0], row);
+    for f in [
+        "summary.csv",
+        "timeseries.csv",
+        "analysis.h5",
+        "profile_Q.png",
+        "profile_M.png",
+        "profile_b.png",
+        "profile_similarity.png",
+    ] {
         assert!(out.join(f).is_file(), "no {f}");
     }
     assert!(!out.join("profile_F.png").exists(), "a jet has no buoyancy flux plot");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_swaying_jet_is_told_apart_from_a_wider_one() {
+    // The planar Gaussian jet of the test above, its centre at +a in one snapshot and -a in the next
+    // (a = 4 dx, sites stay on the lattice). The mean profile is the mixture of the two, wider than
+    // the jet; averaged about each snapshot's centre it is the jet again, and the sway is a.
+    // A box 2 wide, so that no swayed Gaussian reaches across the periodic seam (the unit box's would
+    // above z = 1).
+    let dx = 0.005;
+    let mut overrides = old_box(dx, 1.5);
+    overrides[1].1 = toml::Value::Array(vec![toml::Value::Float(2.0), toml::Value::Float(1.5)]);
+    overrides[2].1 = toml::Value::Array(vec![toml::Value::Float(1.0)]);
+    let scene = case_text("jet_2d_quick.toml", &overrides);
+    let (alpha, m0, xc, a) = (0.1, 0.05, 1.0, 4.0 * dx);
+    let pi = std::f64::consts::PI;
+    let b_g = |z: f64| 4.0 * alpha * z / (2.0 * pi).sqrt();
+    let w_c = |z: f64| 2.0 * (alpha * m0 * z).sqrt() / (pi.sqrt() * b_g(z));
+    let gauss = |x: f64, z: f64| {
+        let r = x.abs();
+        if r < 3.0 * b_g(z) { w_c(z) * (-(r / b_g(z)).powi(2)).exp() } else { 0.0 }
+    };
+    let dir = test_dir("sway");
+    write(&dir, 0, 0.0, &scene, dx, &lattice_2d(2.0, 1.5, dx, |_, _| (0.0, 0.0, 0.0)));
+    for (step, shift) in [(100, a), (200, -a)] {
+        let jet = lattice_2d(2.0, 1.5, dx, |x, z| (gauss(x - xc - shift, z), 0.0, 1.0));
+        write(&dir, step, step as f64 / 100.0, &scene, dx, &jet);
+    }
+    let options = AnalyseOptions { plots: false, ..AnalyseOptions::default() };
+    let s = analyse(&dir, &options).unwrap();
+    let half = 4.0 * alpha * (std::f64::consts::LN_2 / (2.0 * pi)).sqrt();
+    assert!(
+        rel(s.spreading_half_centred, half) < 0.015,
+        "centred db_1/2/dz {} against {half}",
+        s.spreading_half_centred
+    );
+
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, ib, ic, isw) =
+        (column(&head, "z"), column(&head, "b_half"), column(&head, "b_half_centred"), column(&head, "sway"));
+    let mut widened = 0;
+    for r in rows.iter().filter(|r| r[iz] >= 0.25 && r[iz] <= 1.2) {
+        let z = r[iz];
+        let bh = b_g(z) * std::f64::consts::LN_2.sqrt();
+        assert!(rel(r[ic], bh) < 0.01, "centred b_1/2({z}) = {} against {bh}", r[ic]);
+        assert!(rel(r[isw], a) < 1e-6, "sway({z}) = {} against {a}", r[isw]);
+        // The mixture's own half-width, from its value on the axis (bisection on the exact profile).
+        let mix = |x: f64| 0.5 * (gauss(x - a, z) + gauss(x + a, z));
+        let (mut lo, mut hi) = (0.0, 3.0 * b_g(z));
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if mix(mid) > 0.5 * mix(0.5 * dx) { lo = mid } else { hi = mid }
+        }
+        assert!(rel(r[ib], lo) < 0.02, "mean b_1/2({z}) = {} against the mixture's {lo}", r[ib]);
+        widened += usize::from(r[ib] > 1.05 * bh);
+    }
+    assert!(widened > 10, "the sway should widen the mean profile low down, where a/b_g is largest");
+    let expected = rows.iter().filter(|r| r[iz] >= s.fit_range.0 && r[iz] <= s.fit_range.1).map(|r| a / r[ic]);
+    let expected: Vec<f64> = expected.collect();
+    let mean = expected.iter().sum::<f64>() / expected.len() as f64;
+    assert!(rel(s.sway_over_b_half, mean) < 1e-6, "sway/b_1/2 {} against {mean}", s.sway_over_b_half);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -11,6 +11,9 @@ pub(crate) struct Fit {
     pub alpha_gauss: f64,
     pub spreading_top_hat: f64,
     pub spreading_half: f64,
+    /// d b_1/2/dz of the jet-centred profile, and the mean of sway/b_1/2 (centred) over the range.
+    pub spreading_half_centred: f64,
+    pub sway_over_b_half: f64,
     pub virtual_origin: f64,
     pub exponent_q: f64,
     pub exponent_m: f64,
@@ -42,6 +45,13 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
     let (zb, b) = pick(&p.b_top_hat);
     let (zh, bh) = pick(&p.b_half);
     let (zw, wc) = pick(&p.w_c);
+    let (zhc, bhc) = if p.b_half_centred.len() == p.z.len() { pick(&p.b_half_centred) } else { (vec![], vec![]) };
+    let sway_ratio: Vec<f64> = if p.sway.len() == p.z.len() {
+        let ratio: Vec<f64> = p.sway.iter().zip(&p.b_half_centred).map(|(s, b)| s / b).collect();
+        pick(&ratio).1
+    } else {
+        vec![]
+    };
     let (zf, f) = pick(&p.f);
     let (_, c) = pick(&p.c);
     // The Gaussian fluxes exist where the half-width does.
@@ -61,6 +71,8 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
         alpha_gauss: entrainment(&zg, &qg, &mg, dimension),
         spreading_top_hat: top_hat_line.map_or(f64::NAN, |(_, s)| s),
         spreading_half: linear(&zh, &bh).map_or(f64::NAN, |(_, s)| s),
+        spreading_half_centred: linear(&zhc, &bhc).map_or(f64::NAN, |(_, s)| s),
+        sway_over_b_half: deviation(&sway_ratio).0,
         virtual_origin,
         exponent_q: power_exponent(&z, &q),
         exponent_m: power_exponent(&z, &m),

@@ -5,9 +5,12 @@
 //!
 //! The run is read one snapshot at a time (a 3-D run does not fit in memory whole): each snapshot adds
 //! its fluid particles to the (height, radius) bins when it lies in the averaging window, and gives a
-//! few per-snapshot numbers (the top of the tracer, the intrusion's extent) for the time series.
+//! few per-snapshot numbers (the top of the tracer, the intrusion's extent) for the time series. The
+//! window's snapshots are read a second time for the jet-centred profiles (`meander`), whose centring
+//! region is the first pass's mean jet region.
 
 mod fits;
+mod meander;
 mod output;
 mod pictures;
 mod plots;
@@ -17,7 +20,7 @@ mod run_dir;
 mod stratified;
 pub mod theory;
 
-pub use profiles::Profiles;
+pub use profiles::{Profiles, Radial};
 pub use stratified::FrameStats;
 
 use crate::scene::Case;
@@ -131,6 +134,10 @@ pub struct Summary {
     pub spreading_top_hat: f64,
     /// d b_1/2/dz of the velocity half-width.
     pub spreading_half: f64,
+    /// d b_1/2/dz of the profile averaged about each snapshot's own centre (the jet's spreading
+    /// without its sway), and the mean over the fit range of the sway's rms over that half-width.
+    pub spreading_half_centred: f64,
+    pub sway_over_b_half: f64,
     /// Height above the source where the fitted top-hat width is zero (the virtual origin).
     pub virtual_origin: f64,
     /// Exponents of power laws z^n fitted to Q, M, F and w_c over the fit range (origin at the source).
@@ -203,6 +210,13 @@ impl Summary {
             row("alpha_gauss", self.alpha_gauss, "", "the same from the Gaussian profile's fluxes (core only)"),
             row("db_dz", self.spreading_top_hat, "", "spreading rate of the top-hat width"),
             row("db_half_dz", self.spreading_half, "", "spreading rate of the velocity half-width"),
+            row(
+                "db_half_centred_dz",
+                self.spreading_half_centred,
+                "",
+                "the same about each snapshot's own centre (sway left out)",
+            ),
+            row("sway_over_b_half", self.sway_over_b_half, "", "rms sway of the centre over the centred b_1/2"),
             row("virtual_origin", self.virtual_origin, length, "height where the fitted top-hat width is 0"),
             row("exponent_Q", self.exponent_q, "", "fitted n in Q ~ z^n"),
             row("exponent_M", self.exponent_m, "", "fitted n in M ~ z^n"),
@@ -320,6 +334,7 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let mut frames = Vec::with_capacity(run.entries.len());
     let mut window = (f64::INFINITY, f64::NEG_INFINITY);
     let mut window_snapshots = 0;
+    let mut in_window = Vec::new();
     for entry in &run.entries {
         let snap = run.read(entry)?;
         let frame = geometry.frame(&snap).with_context(|| format!("{}", run.path(entry).display()))?;
@@ -327,6 +342,7 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
         let t = snap.time;
         if t >= from - 1e-9 && t <= to + 1e-9 {
             bins.add(&frame);
+            in_window.push(entry);
             window = (window.0.min(t), window.1.max(t));
             window_snapshots += 1;
         }
@@ -342,7 +358,19 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
         );
     }
 
-    let profiles = bins.profiles();
+    let mut profiles = bins.profiles();
+    // Second pass over the window: the profiles about each snapshot's own centre (analyse::meander).
+    let mut meander = meander::Meander::new(&geometry);
+    for entry in in_window {
+        let snap = run.read(entry)?;
+        let frame = geometry.frame(&snap).with_context(|| format!("{}", run.path(entry).display()))?;
+        meander.add(&frame, &profiles.edge);
+    }
+    let radial = Radial::new(&bins, &meander.centred);
+    let centred = meander.centred.profiles();
+    profiles.b_half_centred = centred.b_half;
+    profiles.w_c_centred = centred.w_c;
+    profiles.sway = meander.sway();
     let summary = summarise(case, kind, &run, &profiles, &bins, &frames, window, window_snapshots, options);
     let mut summary = summary?;
     // An empty default range has had its own warning.
@@ -374,9 +402,10 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
             summary.front_arrival
         );
     }
-    files.extend(output::write_all(&out_dir, &profiles, &frames, &summary)?);
+    files.extend(output::write_all(&out_dir, &profiles, &radial, &frames, &summary)?);
     if options.plots {
         files.extend(plots::profile_plots(&out_dir, &profiles, &summary)?);
+        files.extend(plots::similarity_plot(&out_dir, &profiles, &radial, &summary)?);
         files.extend(plots::timeseries_plot(&out_dir, &frames, &summary)?);
     }
     summary.files = files;
@@ -486,6 +515,8 @@ fn summarise(
         alpha_gauss: fit.alpha_gauss,
         spreading_top_hat: fit.spreading_top_hat,
         spreading_half: fit.spreading_half,
+        spreading_half_centred: fit.spreading_half_centred,
+        sway_over_b_half: fit.sway_over_b_half,
         virtual_origin: fit.virtual_origin,
         exponent_q: fit.exponent_q,
         exponent_m: fit.exponent_m,

@@ -1,7 +1,7 @@
 //! The analysis as files: profiles.csv, summary.csv, timeseries.csv and analysis.h5 (all written to a
 //! temporary name and renamed, like the snapshots, so a reader never sees half a file).
 
-use super::{FrameStats, Profiles, Summary};
+use super::{FrameStats, Profiles, Radial, Summary};
 use crate::output::snapshot::write_atomic;
 use anyhow::{Context, Result, anyhow};
 use hdf5::types::VarLenUnicode;
@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 19] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 22] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -34,6 +34,9 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 19] {
         ("M_total", &p.m_total),
         ("budget", &p.budget),
         ("samples", &p.samples),
+        ("b_half_centred", &p.b_half_centred),
+        ("w_c_centred", &p.w_c_centred),
+        ("sway", &p.sway),
     ]
 }
 
@@ -48,8 +51,16 @@ fn series_columns(frames: &[FrameStats]) -> Vec<(&'static str, Vec<f64>)> {
     ]
 }
 
-pub(crate) fn write_all(dir: &Path, p: &Profiles, frames: &[FrameStats], s: &Summary) -> Result<Vec<PathBuf>> {
+pub(crate) fn write_all(
+    dir: &Path,
+    p: &Profiles,
+    radial: &Radial,
+    frames: &[FrameStats],
+    s: &Summary,
+) -> Result<Vec<PathBuf>> {
     let profiles: Vec<(&str, &[f64])> = profile_columns(p).to_vec();
+    let radial: Vec<(&str, &[f64])> =
+        vec![("z", &radial.z), ("r", &radial.r), ("w", &radial.w), ("w_centred", &radial.w_centred)];
     let series = series_columns(frames);
     let series_ref: Vec<(&str, &[f64])> = series.iter().map(|(n, v)| (*n, v.as_slice())).collect();
     let mut summary = String::from("quantity,value,unit,meaning\n");
@@ -58,6 +69,7 @@ pub(crate) fn write_all(dir: &Path, p: &Profiles, frames: &[FrameStats], s: &Sum
     }
     let files = [
         (dir.join("profiles.csv"), csv(&profiles)),
+        (dir.join("radial.csv"), csv(&radial)),
         (dir.join("timeseries.csv"), csv(&series_ref)),
         (dir.join("summary.csv"), summary),
     ];
@@ -68,7 +80,7 @@ pub(crate) fn write_all(dir: &Path, p: &Profiles, frames: &[FrameStats], s: &Sum
         written.push(path);
     }
     let h5 = dir.join("analysis.h5");
-    write_atomic(&h5, |tmp| write_h5(tmp, &profiles, &series_ref, s))
+    write_atomic(&h5, |tmp| write_h5(tmp, &profiles, &radial, &series_ref, s))
         .with_context(|| format!("cannot write {}", h5.display()))?;
     written.push(h5);
     Ok(written)
@@ -96,8 +108,14 @@ fn vlen(s: &str) -> Result<VarLenUnicode> {
 }
 
 /// analysis.h5: root attributes for the summary (f64; NaN where not measured), `format`, `kind` and
-/// the scene text; groups `profiles` and `timeseries` with one 1-D f64 dataset per column.
-fn write_h5(path: &Path, profiles: &[(&str, &[f64])], series: &[(&str, &[f64])], s: &Summary) -> Result<()> {
+/// the scene text; groups `profiles`, `radial` and `timeseries` with one 1-D f64 dataset per column.
+fn write_h5(
+    path: &Path,
+    profiles: &[(&str, &[f64])],
+    radial: &[(&str, &[f64])],
+    series: &[(&str, &[f64])],
+    s: &Summary,
+) -> Result<()> {
     let file = hdf5::File::create(path)?;
     file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(FORMAT)?)?;
     file.new_attr::<VarLenUnicode>().create("kind")?.write_scalar(&vlen(s.kind.name())?)?;
@@ -106,7 +124,7 @@ fn write_h5(path: &Path, profiles: &[(&str, &[f64])], series: &[(&str, &[f64])],
     for r in s.rows() {
         file.new_attr::<f64>().create(r.name)?.write_scalar(&r.value)?;
     }
-    for (group, columns) in [("profiles", profiles), ("timeseries", series)] {
+    for (group, columns) in [("profiles", profiles), ("radial", radial), ("timeseries", series)] {
         let g = file.create_group(group)?;
         for (name, v) in columns {
             g.new_dataset::<f64>().shape(v.len()).create(*name)?.write_raw(v)?;

@@ -1,7 +1,7 @@
 //! PNG plots of the profiles against height, each with the similarity theory beside the measurement,
 //! and of the time series (top and lateral extent of the marked fluid).
 
-use super::{FlowKind, FrameStats, Profiles, Summary, theory};
+use super::{FlowKind, FrameStats, Profiles, Radial, Summary, theory};
 use anyhow::{Result, anyhow, bail};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -78,7 +78,12 @@ pub(crate) fn profile_plots(dir: &Path, p: &Profiles, s: &Summary) -> Result<Vec
     let mut q = vec![measured("Q measured", z, &p.q, 0)];
     let mut m = vec![measured("M measured", z, &p.m, 0)];
     let mut w = vec![measured("w_c measured", z, &p.w_c, 0), measured("top-hat M/Q measured", z, &p.w_top_hat, 2)];
-    let mut b = vec![measured("b_1/2 measured", z, &p.b_half, 0), measured("top-hat b measured", z, &p.b_top_hat, 2)];
+    let mut b = vec![
+        measured("b_1/2 measured", z, &p.b_half, 0),
+        measured("top-hat b measured", z, &p.b_top_hat, 2),
+        measured("b_1/2 about each snapshot's centre", z, &p.b_half_centred, 3),
+        measured("sway (rms centre offset)", z, &p.sway, 1),
+    ];
     for (i, (label, a)) in alphas.iter().enumerate() {
         let a = *a;
         let c = 1 + 2 * i;
@@ -124,7 +129,7 @@ pub(crate) fn profile_plots(dir: &Path, p: &Profiles, s: &Summary) -> Result<Vec
     ];
     for (name, title, y, curves) in plots {
         let path = dir.join(name);
-        line_plot(&path, &title, "height above the source z", y, &curves, s.fit_range)?;
+        line_plot(&path, SeriesLabelPosition::UpperLeft, &title, "height above the source z", y, &curves, s.fit_range)?;
         files.push(path);
     }
     // Where the momentum goes: the full-width momentum flux, the pressure head relative to its value
@@ -143,7 +148,15 @@ pub(crate) fn profile_plots(dir: &Path, p: &Profiles, s: &Summary) -> Result<Vec
         ];
         let path = dir.join("profile_budget.png");
         let title = format!("vertical momentum budget {units}");
-        line_plot(&path, &title, "height above the source z", "momentum flux", &curves, s.fit_range)?;
+        line_plot(
+            &path,
+            SeriesLabelPosition::UpperLeft,
+            &title,
+            "height above the source z",
+            "momentum flux",
+            &curves,
+            s.fit_range,
+        )?;
         files.push(path);
     }
     if buoyant {
@@ -159,10 +172,81 @@ pub(crate) fn profile_plots(dir: &Path, p: &Profiles, s: &Summary) -> Result<Vec
             f.push(theory_curve("F0 = A w0 b0 (plume: constant)".into(), z, |_| f0, 1));
         }
         let path = dir.join("profile_F.png");
-        line_plot(&path, &format!("buoyancy flux F {units}"), "height above the source z", "F", &f, s.fit_range)?;
+        line_plot(
+            &path,
+            SeriesLabelPosition::UpperLeft,
+            &format!("buoyancy flux F {units}"),
+            "height above the source z",
+            "F",
+            &f,
+            s.fit_range,
+        )?;
         files.push(path);
     }
     Ok(files)
+}
+
+/// Self-similarity: w/w_c against r/b_1/2 at four heights spread over the fit range, with a Gaussian
+/// and the constant-eddy-viscosity similarity profile of the same half-width (planar: sech^2,
+/// Goertler; round: (1 + (2^(1/2) - 1) eta^2)^-2, Schlichting). Profiles of a self-similar flow fall
+/// on one curve; a return flow around the jet shows as negative w beyond it.
+pub(crate) fn similarity_plot(dir: &Path, p: &Profiles, radial: &Radial, s: &Summary) -> Result<Vec<PathBuf>> {
+    let (z0, z1) = s.fit_range;
+    let bands: Vec<usize> =
+        (0..p.z.len()).filter(|&j| p.z[j] >= z0 && p.z[j] <= z1 && p.b_half[j] > 0.0 && p.w_c[j] > 0.0).collect();
+    if bands.len() < 2 || radial.per_band == 0 {
+        return Ok(Vec::new());
+    }
+    register_font()?;
+    let mut curves = Vec::new();
+    for i in 0..4 {
+        let j = bands[(i * (bands.len() - 1)) / 3];
+        if curves.iter().any(|c: &Curve| c.label.ends_with(&format!("z = {:.3}", p.z[j]))) {
+            continue;
+        }
+        let rows = j * radial.per_band..(j + 1) * radial.per_band;
+        let points: Vec<(f64, f64)> = rows
+            .map(|k| (radial.r[k] / p.b_half[j], radial.w[k] / p.w_c[j]))
+            .filter(|(x, y)| *x <= 4.0 && y.is_finite())
+            .collect();
+        let label = format!("measured, z = {:.3}", p.z[j]);
+        curves.push(Curve { label, points, style: Style::Measured, colour: COLOURS[i] });
+    }
+    let eta: Vec<f64> = (0..=80).map(|i| 0.05 * i as f64).collect();
+    let black = RGBColor(0, 0, 0);
+    let grey = RGBColor(120, 120, 120);
+    let gauss = |x: f64| (-std::f64::consts::LN_2 * x * x).exp();
+    curves.push(Curve {
+        label: "Gaussian exp(-ln 2 eta^2)".into(),
+        points: eta.iter().map(|&x| (x, gauss(x))).collect(),
+        style: Style::Theory,
+        colour: black,
+    });
+    let (label, eddy): (&str, Box<dyn Fn(f64) -> f64>) = if s.dimension == 2 {
+        ("sech^2 (0.881 eta): constant eddy viscosity", Box::new(|x: f64| (0.881_373_587 * x).cosh().powi(-2)))
+    } else {
+        (
+            "(1 + 0.414 eta^2)^-2: constant eddy viscosity",
+            Box::new(|x: f64| (1.0 + (std::f64::consts::SQRT_2 - 1.0) * x * x).powi(-2)),
+        )
+    };
+    curves.push(Curve {
+        label: label.into(),
+        points: eta.iter().map(|&x| (x, eddy(x))).collect(),
+        style: Style::Theory,
+        colour: grey,
+    });
+    let path = dir.join("profile_similarity.png");
+    line_plot(
+        &path,
+        SeriesLabelPosition::UpperRight,
+        "self-similarity of the mean profile",
+        "eta = r / b_1/2",
+        "w / w_c",
+        &curves,
+        (1.0, f64::NAN),
+    )?;
+    Ok(vec![path])
 }
 
 /// Centred running mean over 5 points (fewer at the ends); NaN where a NaN is in the window.
@@ -196,12 +280,21 @@ pub(crate) fn timeseries_plot(dir: &Path, frames: &[FrameStats], s: &Summary) ->
         curves.push(theory_curve(format!("measured z_n = {:.3}", s.z_n), &t, |_| s.z_n, 0));
     }
     let path = dir.join("timeseries.png");
-    line_plot(&path, "marked fluid (tracer > 0.05)", "time t", "distance", &curves, s.window)?;
+    line_plot(
+        &path,
+        SeriesLabelPosition::UpperLeft,
+        "marked fluid (tracer > 0.05)",
+        "time t",
+        "distance",
+        &curves,
+        s.window,
+    )?;
     Ok(vec![path])
 }
 
 fn line_plot(
     path: &Path,
+    legend: SeriesLabelPosition,
     title: &str,
     x_label: &str,
     y_label: &str,
@@ -256,7 +349,7 @@ fn line_plot(
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
+            .position(legend)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font((FONT_NAME, 15))

@@ -218,6 +218,39 @@ pub struct Profiles {
     pub budget: Vec<f64>,
     /// Particle samples in the band, over all snapshots averaged.
     pub samples: Vec<f64>,
+    /// The jet-centred average (analyse::meander): the half-width and centreline velocity of the
+    /// profile averaged about each snapshot's own centre, and the rms distance of that centre from the
+    /// source axis (the sway). Filled by `analyse`; empty from [`Bins::profiles`] alone.
+    pub b_half_centred: Vec<f64>,
+    pub w_c_centred: Vec<f64>,
+    pub sway: Vec<f64>,
+}
+
+/// The mean vertical velocity per (height band, radial bin), about the source axis and about each
+/// snapshot's own centre (analyse::meander), one row per bin: the profiles' shape, for self-similarity.
+#[derive(Clone, Debug, Default)]
+pub struct Radial {
+    /// Radial bins per band: row j * per_band + k is bin k of band j.
+    pub per_band: usize,
+    pub z: Vec<f64>,
+    pub r: Vec<f64>,
+    pub w: Vec<f64>,
+    pub w_centred: Vec<f64>,
+}
+
+impl Radial {
+    pub(crate) fn new(mean: &Bins, centred: &Bins) -> Radial {
+        let mut out = Radial { per_band: mean.nr, ..Radial::default() };
+        for j in 0..mean.nz {
+            out.w.extend(mean.radial_w(j));
+            out.w_centred.extend(centred.radial_w(j));
+            for k in 0..mean.nr {
+                out.z.push(mean.z(j));
+                out.r.push(mean.r(k));
+            }
+        }
+        out
+    }
 }
 
 impl Bins {
@@ -234,8 +267,13 @@ impl Bins {
     }
 
     pub fn add(&mut self, frame: &Frame) {
+        self.add_samples(&frame.samples);
+    }
+
+    /// Adds one snapshot's fluid particles.
+    pub fn add_samples(&mut self, samples: &[Sample]) {
         self.frames += 1;
-        for s in &frame.samples {
+        for s in samples {
             if s.z.is_nan() || s.z < 0.0 {
                 continue;
             }
@@ -259,6 +297,12 @@ impl Bins {
 
     pub fn r(&self, k: usize) -> f64 {
         (k as f64 + 0.5) * self.dr
+    }
+
+    /// Mean w of each radial bin of band j (NaN where a bin is empty).
+    pub fn radial_w(&self, j: usize) -> Vec<f64> {
+        let row = &self.sums[j * self.nr..(j + 1) * self.nr];
+        row.iter().map(|b| if b[0] > 0.0 { b[1] / b[0] } else { f64::NAN }).collect()
     }
 
     /// The tracer volume (sum of V c) of bin (j, k), summed over the snapshots averaged.
