@@ -16,6 +16,17 @@ use std::path::{Path, PathBuf};
 /// The scenes validated, in order (cases/<name>.toml).
 pub const SCENES: [&str; 3] = ["jet_2d_quick", "plume_2d_quick", "stratified_plume_2d_quick"];
 
+/// The jet is also run at twice its spacing (written to OUT/<this>.toml): its spreading rate carries
+/// a discretisation error that the pair removes by Richardson extrapolation, and the converged rate is
+/// what the literature's is compared with.
+pub const COARSE_JET: &str = "jet_2d_quick_2dx";
+
+/// Observed order of convergence of the jet's spreading rate in dx, from 2, 4 and 8 particles across
+/// the slot (d b_1/2/dz = 0.1438, 0.1273, 0.1217, session 13, docs/validation.md):
+/// p = log2((0.1438 - 0.1273)/(0.1273 - 0.1217)) = 1.56. The error behaves as an extra viscosity of
+/// the discretisation that falls with h.
+pub const JET_SPREADING_ORDER: f64 = 1.56;
+
 /// Tolerances of issue 4: fluxes theory holds constant within 10 %; rise and spreading heights within
 /// 20 % of MTT; the jet's spreading rate within 10 % of the literature band; the plume's exponent of M
 /// within 0.2, fitted about its virtual origin z_v (about the source, z_v shifts the apparent exponent
@@ -104,8 +115,11 @@ impl Report {
 /// Runs (or reuses) and analyses every scene, and checks the results.
 pub fn validate(opts: &ValidateOptions) -> Result<Report> {
     let mut report = Report { checks: Vec::new(), commands: Vec::new(), summaries: Vec::new() };
-    for scene in SCENES {
-        let path = opts.cases.join(format!("{scene}.toml"));
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
+    let jet = opts.cases.join(format!("{}.toml", SCENES[0]));
+    let coarse = write_coarse_jet(&jet, &opts.out)?;
+    let runs = SCENES.iter().map(|s| (*s, opts.cases.join(format!("{s}.toml")))).chain([(COARSE_JET, coarse)]);
+    for (scene, path) in runs {
         let case = Case::load(&path)?;
         let out = opts.out.join(scene);
         let until = opts.until.map(|t| format!(" --until {t}")).unwrap_or_default();
@@ -130,15 +144,63 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
         }
         let summary = analyse(&out, &AnalyseOptions::default())
             .with_context(|| format!("cannot analyse {scene} in {}", out.display()))?;
-        report.checks.extend(checks(scene, &summary));
+        if scene == COARSE_JET {
+            report.checks.extend(jet_convergence(&report.summaries[0], &summary));
+        } else {
+            report.checks.extend(checks(scene, &summary));
+        }
         report.summaries.push(summary);
     }
-    std::fs::create_dir_all(&opts.out)?;
     let md = opts.out.join("validation.md");
     let text = report.markdown();
     crate::output::snapshot::write_atomic(&md, |tmp| Ok(std::fs::write(tmp, &text)?))
         .with_context(|| format!("cannot write {}", md.display()))?;
     Ok(report)
+}
+
+/// The jet scene at twice its spacing, written beside the runs (its own file, so that its runs are its
+/// own and the printed command reproduces it). Returns its path.
+fn write_coarse_jet(jet: &Path, out: &Path) -> Result<PathBuf> {
+    let case = Case::load(jet)?;
+    let text = crate::scene::override_key(&case.text, "particles.spacing", toml::Value::Float(2.0 * case.dx))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", jet.display()))?;
+    let text = format!("# {} at twice its spacing, written by plumesph validate.\n{text}", jet.display());
+    let path = out.join(format!("{COARSE_JET}.toml"));
+    Case::from_text(&path, &text)?;
+    crate::output::snapshot::write_atomic(&path, |tmp| Ok(std::fs::write(tmp, &text)?))
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(path)
+}
+
+/// The jet's spreading rate at 2 dx, and its Richardson extrapolation to dx -> 0 with the observed
+/// order, b' + (b'(dx) - b'(2 dx))/(2^p - 1), against the literature.
+pub fn jet_convergence(fine: &Summary, coarse: &Summary) -> Vec<Check> {
+    let (a, b) = PLANAR_JET_SPREADING;
+    let (lo, hi) = (a * (1.0 - SPREADING_TOLERANCE), b * (1.0 + SPREADING_TOLERANCE));
+    let converged = richardson(fine.spreading_half, coarse.spreading_half, JET_SPREADING_ORDER);
+    let check = |quantity: &str, measured: f64, tolerance: String, outcome: Outcome| Check {
+        scene: COARSE_JET,
+        quantity: quantity.to_string(),
+        measured,
+        reference: format!("{a}-{b} (planar jet)"),
+        tolerance,
+        outcome,
+    };
+    vec![
+        check("spreading rate d b_1/2/dz at 2 dx", coarse.spreading_half, "-".into(), Outcome::Info),
+        check(
+            &format!("spreading rate extrapolated to dx -> 0 (Richardson, order {JET_SPREADING_ORDER})"),
+            converged,
+            format!("{lo:.3}-{hi:.3} (±10 %)"),
+            pass_if(converged >= lo && converged <= hi),
+        ),
+    ]
+}
+
+/// Richardson extrapolation to h -> 0 of a quantity measured at h (`fine`) and 2h (`coarse`) whose
+/// error goes as h^order.
+pub fn richardson(fine: f64, coarse: f64, order: f64) -> f64 {
+    fine + (fine - coarse) / (2f64.powf(order) - 1.0)
 }
 
 /// A finished run of this scene text in `dir`: its last snapshot reaches `t_end`.
@@ -214,12 +276,14 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             ));
             let (a, b) = PLANAR_JET_SPREADING;
             let (lo, hi) = (a * (1.0 - SPREADING_TOLERANCE), b * (1.0 + SPREADING_TOLERANCE));
+            // At a finite spacing the rate carries the discretisation's first-order excess; the check is
+            // on its extrapolation to dx -> 0 (jet_convergence).
             c.push(check(
-                "spreading rate d b_1/2/dz",
+                "spreading rate d b_1/2/dz (at dx; checked extrapolated, below)",
                 s.spreading_half,
                 format!("{a}-{b} (planar jet)"),
                 format!("{lo:.3}-{hi:.3} (±10 %)"),
-                pass_if(s.spreading_half >= lo && s.spreading_half <= hi),
+                Outcome::Info,
             ));
             // Whether a sway of the jet, not its spreading, widens the mean profile.
             c.push(check(
@@ -292,6 +356,14 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             ));
             c.push(check("alpha (integral fluxes, co-flow included)", s.alpha, "-".into(), "-".into(), Outcome::Info));
             c.push(check("spreading rate d b_1/2/dz", s.spreading_half, "-".into(), "-".into(), Outcome::Info));
+            c.push(check(
+                "spreading rate about each snapshot's centre",
+                s.spreading_half_centred,
+                "-".into(),
+                "-".into(),
+                Outcome::Info,
+            ));
+            c.push(check("rms sway / b_1/2", s.sway_over_b_half, "-".into(), "-".into(), Outcome::Info));
         }
         crate::analyse::FlowKind::StratifiedPlume => {
             c.push(check(
@@ -373,4 +445,21 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
         ));
     }
     c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn richardson_removes_the_leading_error_term() {
+        // f(h) = L + C h^p is extrapolated exactly. With a term in h^2 besides, the first-order
+        // extrapolation leaves -2 h^2 of it: 6 % of the error at h here.
+        let (limit, c, p) = (0.119, 0.35, JET_SPREADING_ORDER);
+        let f = |h: f64| limit + c * h.powf(p);
+        assert!((richardson(f(0.0125), f(0.025), p) - limit).abs() < 1e-15);
+        let g = |h: f64| limit + c * h + h * h;
+        let (h, err) = (0.01, |v: f64| (v - limit).abs());
+        assert!(err(richardson(g(h), g(2.0 * h), 1.0)) < 0.1 * err(g(h)));
+    }
 }
