@@ -380,6 +380,9 @@ fn round_gaussian_jet_uses_the_no_pi_convention() {
     assert!(rel(s.spreading_top_hat, 2.0 * alpha) < 0.02, "db/dz {}", s.spreading_top_hat);
     assert!(rel(s.virtual_origin, z_v) < 0.05, "virtual origin {}", s.virtual_origin);
     assert!(rel(s.m_mean, m0) < 0.01, "M {}", s.m_mean);
+    // On the axis in both horizontal directions: no sway, and the centred profile is the mean one.
+    assert!(s.sway_over_b_half < 1e-9, "sway {} of b_1/2", s.sway_over_b_half);
+    assert!(rel(s.spreading_half_centred, s.spreading_half) < 1e-9, "centred {}", s.spreading_half_centred);
     let out = dir.join("analysis");
     let (head, rows) = read_profiles(&out);
     let (iz, iq, iw) = (column(&head, "z"), column(&head, "Q"), column(&head, "w_c"));
