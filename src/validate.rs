@@ -248,6 +248,19 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
     // circulation (docs/validation.md), reported beside the integral one.
     let gaussian_alpha =
         || check("alpha (Gaussian core, co-flow left out)", s.alpha_gauss, "-".into(), "-".into(), Outcome::Info);
+    // Whether a sway of the flow, not its spreading, widens the mean profile (analyse::meander).
+    let sway = |reference: String| {
+        [
+            check(
+                "spreading rate about each snapshot's centre",
+                s.spreading_half_centred,
+                reference,
+                "-".into(),
+                Outcome::Info,
+            ),
+            check("rms sway / b_1/2", s.sway_over_b_half, "-".into(), "-".into(), Outcome::Info),
+        ]
+    };
     let (eq, em, ew) = theory::exponents(s.dimension, s.kind != crate::analyse::FlowKind::Jet);
     let mut c = Vec::new();
     match s.kind {
@@ -276,8 +289,8 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             ));
             let (a, b) = PLANAR_JET_SPREADING;
             let (lo, hi) = (a * (1.0 - SPREADING_TOLERANCE), b * (1.0 + SPREADING_TOLERANCE));
-            // At a finite spacing the rate carries the discretisation's first-order excess; the check is
-            // on its extrapolation to dx -> 0 (jet_convergence).
+            // At a finite spacing the rate carries the discretisation's excess (order 1.56 in dx); the
+            // check is on its extrapolation to dx -> 0 (jet_convergence).
             c.push(check(
                 "spreading rate d b_1/2/dz (at dx; checked extrapolated, below)",
                 s.spreading_half,
@@ -285,15 +298,7 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 format!("{lo:.3}-{hi:.3} (±10 %)"),
                 Outcome::Info,
             ));
-            // Whether a sway of the jet, not its spreading, widens the mean profile.
-            c.push(check(
-                "spreading rate about each snapshot's centre",
-                s.spreading_half_centred,
-                format!("{a}-{b}"),
-                "-".into(),
-                Outcome::Info,
-            ));
-            c.push(check("rms sway / b_1/2", s.sway_over_b_half, "-".into(), "-".into(), Outcome::Info));
+            c.extend(sway(format!("{a}-{b}")));
             c.push(check(
                 "alpha (top-hat)",
                 s.alpha,
@@ -356,14 +361,7 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             ));
             c.push(check("alpha (integral fluxes, co-flow included)", s.alpha, "-".into(), "-".into(), Outcome::Info));
             c.push(check("spreading rate d b_1/2/dz", s.spreading_half, "-".into(), "-".into(), Outcome::Info));
-            c.push(check(
-                "spreading rate about each snapshot's centre",
-                s.spreading_half_centred,
-                "-".into(),
-                "-".into(),
-                Outcome::Info,
-            ));
-            c.push(check("rms sway / b_1/2", s.sway_over_b_half, "-".into(), "-".into(), Outcome::Info));
+            c.extend(sway("-".into()));
         }
         crate::analyse::FlowKind::StratifiedPlume => {
             c.push(check(
