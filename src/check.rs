@@ -31,7 +31,7 @@ pub fn report(case: &Case) -> String {
     );
     let _ = writeln!(s, "sound speed c0 = {}, reference density {}", case.c0, case.rho0);
     if let Some(src) = &case.source {
-        let a = src.area(d);
+        let a = src.area();
         let (q, m, f) = (a * src.velocity, a * src.velocity * src.velocity, a * src.velocity * src.buoyancy);
         let _ = writeln!(
             s,
@@ -43,6 +43,9 @@ pub fn report(case: &Case) -> String {
             src.buoyancy,
             (inflow / case.base_layers.max(1)) as f64 * src.velocity / case.dx
         );
+        if let Some(note) = src.resolution_note(d, case.dx) {
+            let _ = writeln!(s, "{note}");
+        }
     }
     if let Some(nu) = case.effects.viscosity {
         match case.entrainment {

@@ -165,6 +165,9 @@ pub fn run(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
     if opts.write_output && !opts.overwrite {
         ensure_own_directory(case, &opts.out_dir)?;
     }
+    if let Some(note) = case.source.as_ref().and_then(|s| s.resolution_note(case.dimension, case.dx)) {
+        eprintln!("{}: {note}", case.path.display());
+    }
     if let Some(ctx) = &opts.gpu {
         anyhow::ensure!(
             opts.precision == Precision::F32 || opts.precision_default,

@@ -39,7 +39,9 @@ impl Study {
     /// What the error column means.
     pub fn error_meaning(self) -> &'static str {
         match self {
-            Study::TaylorGreen => "|max|u| - U(t)| / U(t) at the end time, U(t) = U exp(-2 nu k^2 t)",
+            Study::TaylorGreen => {
+                "sum |u - u_exact| / sum |u_exact| over the particles at the end time, u_exact the Taylor-Green field of amplitude U(t) = U exp(-2 nu k^2 t) (error2: |max|u| - U(t)| / U(t))"
+            }
             Study::KernelInterpolation => {
                 "max |<f> - f| of f = prod sin(2 pi x_k) on the periodic unit box (error2: max |<grad f> - grad f| / 2 pi)"
             }
@@ -123,6 +125,14 @@ pub struct Outcome {
     pub error2: f64,
     /// Empty when the variant ran; otherwise why it failed (blow-up, no GPU, ...).
     pub failure: String,
+    /// What ran it: "cpu, N threads" or the GPU adapter's name; a table compares rows of one device only.
+    /// Empty in variant files written before it was recorded.
+    #[serde(default)]
+    pub device: String,
+    /// The study's `error_meaning` when it ran: a variant kept from a sweep whose error meant something
+    /// else is run again rather than mixed into the table.
+    #[serde(default)]
+    pub error_meaning: String,
     pub scene_text: String,
 }
 
@@ -389,10 +399,12 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Report> {
     let mut todo = Vec::new();
     for (i, v) in variants.iter().enumerate() {
         let file = vdir.join(format!("{}.toml", v.key));
-        let done = std::fs::read_to_string(&file)
-            .ok()
-            .and_then(|t| toml::from_str::<Outcome>(&t).ok())
-            .filter(|o| o.scene_text == v.scene_text && o.backend == v.backend.name() && o.study == sweep.study.name());
+        let done = std::fs::read_to_string(&file).ok().and_then(|t| toml::from_str::<Outcome>(&t).ok()).filter(|o| {
+            o.scene_text == v.scene_text
+                && o.backend == v.backend.name()
+                && o.study == sweep.study.name()
+                && o.error_meaning == sweep.study.error_meaning()
+        });
         match done {
             Some(o) => results[i] = Some(o),
             None => todo.push(i),
@@ -506,6 +518,11 @@ fn measure(
         error: f64::NAN,
         error2: f64::NAN,
         failure: String::new(),
+        device: match v.backend {
+            Backend::Gpu => String::new(), // named once the adapter is open
+            _ => format!("cpu, {} threads", rayon::current_num_threads()),
+        },
+        error_meaning: sweep.study.error_meaning().into(),
         scene_text: v.scene_text.clone(),
     };
     let result = match sweep.study {
@@ -622,12 +639,14 @@ fn advance_to(s: &mut impl Stepper, t: f64) -> Result<()> {
 }
 
 /// Max-velocity decay error of a Taylor-Green run at the end time against U exp(-2 nu k^2 t).
-fn tg_error(case: &Case, snap: &crate::output::Snapshot, t: f64) -> f64 {
-    let vel = snap.fields.iter().find(|f| f.name == "velocity").expect("snapshots hold velocity");
-    let max_speed =
-        vel.data.chunks(vel.components).map(|u| u.iter().map(|c| c * c).sum::<f64>().sqrt()).fold(0.0, f64::max);
-    let u = crate::init::taylor_green_amplitude(case, t);
-    (max_speed - u).abs() / u
+/// (L1 error of the velocity field, max|u| error) of a Taylor-Green snapshot: `verify::taylor_green_state_errors`.
+fn tg_errors(case: &Case, snap: &crate::output::Snapshot, t: f64) -> (f64, f64) {
+    let field = |name: &str| snap.fields.iter().find(|f| f.name == name).expect("snapshots hold position and velocity");
+    let (pos, vel) = (field("position"), field("velocity"));
+    let states =
+        pos.data.chunks(pos.components).zip(vel.data.chunks(vel.components)).map(|(x, u)| ([x[0], x[1]], [u[0], u[1]]));
+    let (max_u, l1) = crate::verify::taylor_green_state_errors(case, states, t);
+    (l1, max_u)
 }
 
 fn gpu_context(
@@ -666,6 +685,7 @@ fn taylor_green_study(
         Backend::CpuF32 => cpu::<f32>(case, t, o)?,
         Backend::Gpu => {
             let ctx = gpu_context(opts, gpu)?;
+            o.device = ctx.info.name.clone();
             let c = crate::run::make_solver::<f32, 2>(case, None)?;
             let mut g = crate::gpu::solver::GpuSolver::<2>::from_cpu_until(&ctx, &c, t)?;
             drop(c);
@@ -680,7 +700,7 @@ fn taylor_green_study(
         }
     };
     o.particle_steps = o.particles as f64 * o.steps as f64;
-    o.error = tg_error(case, &snap, t);
+    (o.error, o.error2) = tg_errors(case, &snap, t);
     Ok(())
 }
 
@@ -702,7 +722,9 @@ fn free_shear_study(
         Backend::CpuF32 => ro.precision = crate::run::Precision::F32,
         Backend::Gpu => {
             ro.precision = crate::run::Precision::F32;
-            ro.gpu = Some(gpu_context(opts, gpu)?);
+            let ctx = gpu_context(opts, gpu)?;
+            o.device = ctx.info.name.clone();
+            ro.gpu = Some(ctx);
         }
     }
     ro.precision_default = false;
@@ -786,7 +808,7 @@ pub fn pareto(points: &[(f64, f64)]) -> Vec<usize> {
         .collect()
 }
 
-pub const CSV_HEADER: &str = "study,backend,settings,dx,h_over_dx,particles,steps,particle_steps,wall_s,memory_bytes,error,error2,pareto,failure";
+pub const CSV_HEADER: &str = "study,backend,device,settings,dx,h_over_dx,particles,steps,particle_steps,wall_s,memory_bytes,error,error2,pareto,failure";
 
 fn write_outputs(
     sweep: &Sweep,
@@ -802,7 +824,7 @@ fn write_outputs(
     let settings = |o: &Outcome| o.settings.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ");
     let mut csv = format!("{CSV_HEADER}\n");
     let mut md = format!(
-        "# Sweep {} ({}, base scene {})\n\nerror: {}\n\n| backend | settings | dx | h/dx | particles | steps | particle-steps | wall s | memory MB | error | error2 | Pareto |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Sweep {} ({}, base scene {})\n\nerror: {}\n\n| backend | device | settings | dx | h/dx | particles | steps | particle-steps | wall s | memory MB | error | error2 | Pareto |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         sweep.name,
         sweep.study.name(),
         sweep.scene_path.display(),
@@ -812,9 +834,10 @@ fn write_outputs(
         let on = front.contains(&i);
         writeln!(
             csv,
-            "{},{},{},{:.6e},{:.4},{},{},{:.6e},{:.4},{},{:.6e},{:.6e},{},{}",
+            "{},{},{},{},{:.6e},{:.4},{},{},{:.6e},{:.4},{},{:.6e},{:.6e},{},{}",
             o.study,
             o.backend,
+            o.device.replace(',', ";"),
             settings(o),
             o.dx,
             o.h_over_dx,
@@ -830,8 +853,9 @@ fn write_outputs(
         )?;
         writeln!(
             md,
-            "| {} | {} | {:.4} | {:.2} | {} | {} | {:.3e} | {:.3} | {:.2} | {} | {} | {} |",
+            "| {} | {} | {} | {:.4} | {:.2} | {} | {} | {:.3e} | {:.3} | {:.2} | {} | {} | {} |",
             o.backend,
+            if o.device.is_empty() { "-" } else { &o.device },
             settings(o),
             o.dx,
             o.h_over_dx,

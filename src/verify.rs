@@ -92,31 +92,42 @@ pub struct TaylorGreenRow {
     pub l1_error: f64,
 }
 
+/// The errors of a Taylor-Green state at time t against the analytic field: (|max|u| - U(t)| / U(t),
+/// sum_i |u_i - u_exact(x_i)| / sum_i |u_exact(x_i)|). The first is one particle's statistic and, on a
+/// shifted run, as sensitive to round-off as that particle's path (docs/verification.md); the L1 error
+/// averages over all particles and is the one that falls steadily with resolution.
+pub fn taylor_green_state_errors(
+    case: &crate::scene::Case,
+    states: impl Iterator<Item = ([f64; 2], [f64; 2])>,
+    t: f64,
+) -> (f64, f64) {
+    use crate::init::{taylor_green, taylor_green_amplitude};
+    let u_exact = taylor_green_amplitude(case, t);
+    let amp = u_exact / case.profile_velocity;
+    let (mut max_speed, mut num, mut den) = (0.0f64, 0.0, 0.0);
+    for (x, u) in states {
+        let (u0, _) = taylor_green(case, x[0], x[1]);
+        let exact = [u0[0] * amp, u0[1] * amp];
+        max_speed = max_speed.max((u[0] * u[0] + u[1] * u[1]).sqrt());
+        num += (u[0] - exact[0]).abs() + (u[1] - exact[1]).abs();
+        den += exact[0].abs() + exact[1].abs();
+    }
+    ((max_speed - u_exact).abs() / u_exact, num / den)
+}
+
 /// Runs a Taylor-Green scene and measures its errors against the analytic decay at the given times.
 pub fn taylor_green_errors(
     case: &crate::scene::Case,
     times: &[f64],
 ) -> Result<Vec<TaylorGreenRow>, crate::cpu::solver::BlowUp> {
-    use crate::init::{initial_particles, taylor_green, taylor_green_amplitude};
+    use crate::init::initial_particles;
     let mut s = crate::cpu::Solver::<f64, 2>::new(case, initial_particles::<f64, 2>(case))?;
     let mut rows = Vec::new();
     for &t in times {
         s.advance_to(t)?;
-        let amp = taylor_green_amplitude(case, t) / case.profile_velocity;
-        let (mut max_speed, mut num, mut den) = (0.0f64, 0.0, 0.0);
-        for (x, u) in s.state.pos.iter().zip(&s.state.vel) {
-            let (u0, _) = taylor_green(case, x[0], x[1]);
-            let exact = [u0[0] * amp, u0[1] * amp];
-            max_speed = max_speed.max((u[0] * u[0] + u[1] * u[1]).sqrt());
-            num += (u[0] - exact[0]).abs() + (u[1] - exact[1]).abs();
-            den += exact[0].abs() + exact[1].abs();
-        }
-        let u_exact = taylor_green_amplitude(case, t);
-        rows.push(TaylorGreenRow {
-            time: t,
-            amplitude_error: (max_speed - u_exact).abs() / u_exact,
-            l1_error: num / den,
-        });
+        let states = s.state.pos.iter().zip(&s.state.vel).map(|(x, u)| ([x[0], x[1]], [u[0], u[1]]));
+        let (amplitude_error, l1_error) = taylor_green_state_errors(case, states, t);
+        rows.push(TaylorGreenRow { time: t, amplitude_error, l1_error });
     }
     Ok(rows)
 }

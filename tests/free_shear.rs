@@ -48,6 +48,49 @@ fn injection_rate_is_exact_and_counts_balance() {
     assert_eq!(ids.len(), s.len());
 }
 
+/// The source injects through the base's lattice columns inside the slot or disc, so the fluxes a run
+/// has are those of the resolved area (columns x dx^(d-1)), which `Source::area` returns and the eddy
+/// viscosity and the analysis use. Checked against the inflow buffer that `init` builds, for spacings
+/// that divide the slot (4 and 3 across: no note) and that do not (2.8 across: 2 columns, -29 %), and
+/// for the 3-D disc 6 spacings across (32 sites against 9 pi = 28.3: +13 %).
+#[test]
+fn the_source_injects_through_the_lattice_columns_it_covers() {
+    let cases = [
+        ("jet_2d_quick.toml", 0.0125, 4, false),
+        ("jet_2d_quick.toml", 1.0 / 60.0, 3, false),
+        ("jet_2d_quick.toml", 1.0 / 56.0, 2, true),
+        ("plume_3d_quick.toml", 0.02, 32, true),
+    ];
+    for (name, dx, columns, noted) in cases {
+        let case = variant(name, &[("particles.spacing", Value::Float(dx))]);
+        let src = case.source.as_ref().unwrap();
+        let d = case.dimension;
+        let buffer = match d {
+            2 => initial_particles::<f64, 2>(&case).kind.iter().filter(|&&k| k == INFLOW).count(),
+            _ => initial_particles::<f64, 3>(&case).kind.iter().filter(|&&k| k == INFLOW).count(),
+        };
+        assert_eq!(buffer, src.columns * case.base_layers, "{name} at dx = {dx}: the buffer is the counted columns");
+        assert_eq!(src.columns, columns, "{name} at dx = {dx}");
+        let covered = columns as f64 * dx.powi(d as i32 - 1);
+        let area = if d == 2 { covered } else { covered / std::f64::consts::PI };
+        assert!((src.area() / area - 1.0).abs() < 1e-12, "{name} at dx = {dx}: area {}", src.area());
+        let note = src.resolution_note(d, dx);
+        assert_eq!(note.is_some(), noted, "{name} at dx = {dx}: {note:?}");
+    }
+    // The eddy viscosity of the 2-columns slot is that of the flux it injects, Q0 = 2 dx w0.
+    let coarse = variant(
+        "jet_2d_quick.toml",
+        &[
+            ("particles.spacing", Value::Float(1.0 / 56.0)),
+            ("effects.viscosity.profile", Value::String("self_similar".into())),
+        ],
+    );
+    let src = coarse.source.as_ref().unwrap();
+    let q0 = 2.0 / 56.0 * src.velocity;
+    let nu0 = coarse.effects.viscosity.unwrap();
+    assert!((nu0 / (coarse.entrainment.unwrap() * q0 / 6.0) - 1.0).abs() < 1e-12, "nu_T at the source {nu0}");
+}
+
 #[test]
 fn tracer_is_conserved_without_diffusion() {
     let dt = 2.5e-4;

@@ -44,7 +44,7 @@ fn sweep_file_errors_name_the_file_and_key() {
 
 #[test]
 fn shipped_sweeps_are_valid() {
-    for name in ["kernel_interpolation", "taylor_green", "jet_2d", "stratified_plume_2d"] {
+    for name in ["kernel_interpolation", "taylor_green", "taylor_green_backends", "jet_2d", "stratified_plume_2d"] {
         let path = common::case_path(&format!("sweeps/{name}.toml"));
         let s = Sweep::load(&path).unwrap_or_else(|e| panic!("{e:#}"));
         assert!(s.variants().unwrap().len() >= 2, "{name}");
@@ -70,6 +70,12 @@ fn taylor_green_sweep_writes_tables_and_plot_falls_with_resolution_and_resumes()
     assert_eq!(csv.lines().count(), 3, "{csv}");
     let o = &report.outcomes;
     assert!(o.iter().all(|o| o.failure.is_empty()), "{:?}", o.iter().map(|o| &o.failure).collect::<Vec<_>>());
+    let threads = format!("cpu, {} threads", rayon::current_num_threads());
+    assert!(o.iter().all(|o| o.device == threads), "each row names its device: {:?}", o[0].device);
+    assert!(
+        csv.lines().nth(1).unwrap().starts_with(&format!("taylor_green,cpu-f64,{},", threads.replace(',', ";"))),
+        "{csv}"
+    );
     let (coarse, fine) = if o[0].dx > o[1].dx { (&o[0], &o[1]) } else { (&o[1], &o[0]) };
     assert!(fine.error < coarse.error, "error should fall with resolution: {} -> {}", coarse.error, fine.error);
     assert!(fine.particle_steps > coarse.particle_steps && fine.memory_bytes > coarse.memory_bytes);
@@ -78,12 +84,58 @@ fn taylor_green_sweep_writes_tables_and_plot_falls_with_resolution_and_resumes()
     let again = run(&sweep, &opts).unwrap();
     assert_eq!((again.ran, again.skipped), (0, 2));
     assert_eq!(again.outcomes[0].error, report.outcomes[0].error);
+    // A variant kept from a build whose error meant something else is run again, not mixed in.
+    let kept = opts.out.join("variants").join(format!("{}.toml", report.outcomes[0].key));
+    let text = std::fs::read_to_string(&kept).unwrap();
+    let mut stale: toml::Table = toml::from_str(&text).unwrap();
+    stale.insert("error_meaning".into(), "max |u| error".into());
+    std::fs::write(&kept, toml::to_string(&stale).unwrap()).unwrap();
+    let redone = run(&sweep, &opts).unwrap();
+    assert_eq!((redone.ran, redone.skipped), (1, 1));
     let path = write_sweep(
         &dir,
         "scene = \"SCENE\"\nstudy = \"taylor_green\"\nuntil = 0.1\n[axes]\n\"particles.spacing\" = [0.0625, 0.05]\n",
     );
     let third = run(&Sweep::load(&path).unwrap(), &opts).unwrap();
     assert_eq!((third.ran, third.skipped), (1, 1));
+}
+
+/// A sweep's gpu rows run the f32 algorithm of the cpu-f32 rows on the adapter and name it. Without
+/// particle shifting (whose particle paths amplify round-off: docs/verification.md) the GPU and the f32
+/// CPU velocities agree to 3e-4 U after 200 steps (tests/gpu_run.rs), so their L1 errors, means of
+/// |u - u_exact| over mean |u_exact| = 0.81 U, agree to 3e-4 / 0.81 ~ 4e-4 over this shorter run, far
+/// below the error itself (a few 1e-2 here): a GPU row measures the same accuracy, only its time differs.
+#[test]
+fn gpu_rows_of_a_sweep_name_the_adapter_and_match_the_cpu_f32_error() {
+    let ctx = match plumesph::gpu::GpuContext::new(None) {
+        Ok(c) => c,
+        Err(e) => return eprintln!("GPU TEST DID NOT RUN: {e:#}"),
+    };
+    let dir = common::temp_dir("sweep-gpu");
+    let scene = common::case_path("taylor_green_2d.toml");
+    let text = plumesph::scene::remove_key(&std::fs::read_to_string(&scene).unwrap(), "effects.particle_shifting");
+    std::fs::write(dir.join("tg.toml"), text.unwrap()).unwrap();
+    let path = dir.join("s.toml");
+    std::fs::write(
+        &path,
+        "scene = \"tg.toml\"\nstudy = \"taylor_green\"\nuntil = 0.1\n[axes]\n\"particles.spacing\" = [0.0625]\nbackend = [\"cpu-f32\", \"gpu\"]\n",
+    )
+    .unwrap();
+    let opts = SweepOptions { out: dir.join("out"), jobs: 1, progress: false, adapter: None };
+    let report = run(&Sweep::load(&path).unwrap(), &opts).unwrap();
+    let row = |b: &str| report.outcomes.iter().find(|o| o.backend == b).unwrap();
+    let (cpu, gpu) = (row("cpu-f32"), row("gpu"));
+    assert!(cpu.failure.is_empty() && gpu.failure.is_empty(), "{} / {}", cpu.failure, gpu.failure);
+    assert_eq!(gpu.device, ctx.info.name);
+    assert!(cpu.device.starts_with("cpu, "), "{}", cpu.device);
+    assert!(
+        gpu.error > 1e-3 && (gpu.error - cpu.error).abs() < 4e-4,
+        "gpu {} against cpu-f32 {}",
+        gpu.error,
+        cpu.error
+    );
+    let md = std::fs::read_to_string(opts.out.join("results.md")).unwrap();
+    assert!(md.contains(&format!("| gpu | {} |", ctx.info.name)), "{md}");
 }
 
 /// On a regular periodic lattice the interpolation error of a smooth function is the kernel's smoothing

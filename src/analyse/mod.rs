@@ -426,7 +426,7 @@ fn summarise(
 ) -> Result<Summary> {
     let d = case.dimension;
     let src = case.source.as_ref().expect("checked by RunDir::open");
-    let area = src.area(d);
+    let area = src.area();
     let n = case.effects.buoyancy.as_ref().map_or(0.0, |b| b.stratification);
     let height = case.hi[d - 1] - case.lo[d - 1];
 

@@ -14,7 +14,7 @@ use super::Source;
 /// nu_T for a source at height z_ref above it. Sources with buoyancy use the pure-plume solution (far
 /// from the source buoyancy dominates); without buoyancy the pure jet's.
 pub fn eddy_viscosity(dimension: usize, source: &Source, alpha: f64, z_ref: f64) -> f64 {
-    let area = source.area(dimension);
+    let area = source.area();
     let w0 = source.velocity;
     let f0 = (area * w0 * source.buoyancy).abs();
     let m0 = area * w0 * w0;
@@ -65,10 +65,12 @@ pub fn self_similar_eddy_viscosity(
     z_source: f64,
     prandtl: f64,
 ) -> Result<(f64, EddyProfile), String> {
-    let q0 = source.width * source.velocity;
+    // The slot's resolved width (whole columns of dx): the fluxes the run injects.
+    let width = source.area();
+    let q0 = width * source.velocity;
     let f0 = (q0 * source.buoyancy).abs();
     if f0 == 0.0 {
-        let z_virtual = source.width / (4.0 * alpha);
+        let z_virtual = width / (4.0 * alpha);
         return Ok((alpha * q0 / 6.0, EddyProfile { z_source, z_virtual, exponent: 0.5 }));
     }
     let c = planar_plume_coefficient(prandtl);
