@@ -40,7 +40,7 @@ impl Study {
     pub fn error_meaning(self) -> &'static str {
         match self {
             Study::TaylorGreen => {
-                "sum |u - u_exact| / sum |u_exact| over the particles at the end time, u_exact the Taylor-Green field of amplitude U(t) = U exp(-2 nu k^2 t) (error2: |max|u| - U(t)| / U(t))"
+                "sum over particles and components of |u - u_exact| / the same sum of |u_exact| at the end time, u_exact the Taylor-Green field of amplitude U(t) = U exp(-2 nu k^2 t) (error2: |max|u| - U(t)| / U(t))"
             }
             Study::KernelInterpolation => {
                 "max |<f> - f| of f = prod sin(2 pi x_k) on the periodic unit box (error2: max |<grad f> - grad f| / 2 pi)"
@@ -121,7 +121,8 @@ pub struct Outcome {
     /// Solver memory estimate (CPU: Case::memory_estimate; GPU: buffer_bytes), not measured RSS.
     pub memory_bytes: u64,
     pub error: f64,
-    /// A second error where the study has one (gradient; relative to the finest run), else NaN.
+    /// A second error where the study has one (kernel: gradient; Taylor-Green: max|u|; jet and plume:
+    /// relative to the finest run), else NaN.
     pub error2: f64,
     /// Empty when the variant ran; otherwise why it failed (blow-up, no GPU, ...).
     pub failure: String,
@@ -403,7 +404,7 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Report> {
             o.scene_text == v.scene_text
                 && o.backend == v.backend.name()
                 && o.study == sweep.study.name()
-                && o.error_meaning == sweep.study.error_meaning()
+                && (o.error_meaning == sweep.study.error_meaning() || kept_from_before_meanings(o, sweep.study))
         });
         match done {
             Some(o) => results[i] = Some(o),
@@ -492,6 +493,12 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Report> {
     let orders = convergence_orders(&outcomes);
     let files = write_outputs(sweep, &opts.out, &outcomes, &orders)?;
     Ok(Report { outcomes, ran: todo.len(), skipped, orders, files })
+}
+
+/// Variant files written before the error definition was stored hold none; of the studies only
+/// Taylor-Green's error has changed since (from max|u| to L1), so the others' results still hold.
+fn kept_from_before_meanings(o: &Outcome, study: Study) -> bool {
+    o.error_meaning.is_empty() && study != Study::TaylorGreen
 }
 
 /// Measures one variant. A variant that blows up or cannot run is an outcome with `failure` set, not
@@ -638,7 +645,6 @@ fn advance_to(s: &mut impl Stepper, t: f64) -> Result<()> {
     Ok(())
 }
 
-/// Max-velocity decay error of a Taylor-Green run at the end time against U exp(-2 nu k^2 t).
 /// (L1 error of the velocity field, max|u| error) of a Taylor-Green snapshot: `verify::taylor_green_state_errors`.
 fn tg_errors(case: &Case, snap: &crate::output::Snapshot, t: f64) -> (f64, f64) {
     let field = |name: &str| snap.fields.iter().find(|f| f.name == name).expect("snapshots hold position and velocity");

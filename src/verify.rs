@@ -93,9 +93,9 @@ pub struct TaylorGreenRow {
 }
 
 /// The errors of a Taylor-Green state at time t against the analytic field: (|max|u| - U(t)| / U(t),
-/// sum_i |u_i - u_exact(x_i)| / sum_i |u_exact(x_i)|). The first is one particle's statistic and, on a
-/// shifted run, as sensitive to round-off as that particle's path (docs/verification.md); the L1 error
-/// averages over all particles and is the one that falls steadily with resolution.
+/// sum_i |u_i - u_exact(x_i)| / sum_i |u_exact(x_i)|, |.| summed over the components). The first is one
+/// particle's statistic and, on a shifted run, as sensitive to round-off as that particle's path
+/// (docs/verification.md); the L1 error averages over all particles.
 pub fn taylor_green_state_errors(
     case: &crate::scene::Case,
     states: impl Iterator<Item = ([f64; 2], [f64; 2])>,

@@ -50,14 +50,16 @@ fn injection_rate_is_exact_and_counts_balance() {
 
 /// The source injects through the base's lattice columns inside the slot or disc, so the fluxes a run
 /// has are those of the resolved area (columns x dx^(d-1)), which `Source::area` returns and the eddy
-/// viscosity and the analysis use. Checked against the inflow buffer that `init` builds, for spacings
-/// that divide the slot (4 and 3 across: no note) and that do not (2.8 across: 2 columns, -29 %), and
-/// for the 3-D disc 6 spacings across (32 sites against 9 pi = 28.3: +13 %).
+/// viscosity and the analysis use. Checked against the inflow buffer that `init` builds: a slot 4 and
+/// 6 spacings wide centred between two sites (no note); 3 wide centred there, whose edge sites count
+/// (4 columns, +33 %, the note says to centre it on a site); 2.8 wide (2 columns, -29 %); and the 3-D
+/// disc 6 spacings across (32 sites against 9 pi = 28.3: +13 %).
 #[test]
 fn the_source_injects_through_the_lattice_columns_it_covers() {
     let cases = [
         ("jet_2d_quick.toml", 0.0125, 4, false),
-        ("jet_2d_quick.toml", 1.0 / 60.0, 3, false),
+        ("jet_2d_quick.toml", 0.05 / 6.0, 6, false),
+        ("jet_2d_quick.toml", 1.0 / 60.0, 4, true),
         ("jet_2d_quick.toml", 1.0 / 56.0, 2, true),
         ("plume_3d_quick.toml", 0.02, 32, true),
     ];
@@ -76,7 +78,19 @@ fn the_source_injects_through_the_lattice_columns_it_covers() {
         assert!((src.area() / area - 1.0).abs() < 1e-12, "{name} at dx = {dx}: area {}", src.area());
         let note = src.resolution_note(d, dx);
         assert_eq!(note.is_some(), noted, "{name} at dx = {dx}: {note:?}");
+        if columns == 4 && noted {
+            assert!(note.unwrap().contains("on a site"), "a slot 3 spacings wide is told to sit on a site");
+        }
     }
+    // Centred on a site, the slot 3 spacings wide holds its 3 columns.
+    let on_site = variant(
+        "jet_2d_quick.toml",
+        &[
+            ("particles.spacing", Value::Float(1.0 / 60.0)),
+            ("source.centre", Value::Array(vec![Value::Float(90.5 / 60.0)])),
+        ],
+    );
+    assert_eq!(on_site.source.as_ref().unwrap().columns, 3);
     // The eddy viscosity of the 2-columns slot is that of the flux it injects, Q0 = 2 dx w0.
     let coarse = variant(
         "jet_2d_quick.toml",

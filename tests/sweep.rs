@@ -92,6 +92,11 @@ fn taylor_green_sweep_writes_tables_and_plot_falls_with_resolution_and_resumes()
     std::fs::write(&kept, toml::to_string(&stale).unwrap()).unwrap();
     let redone = run(&sweep, &opts).unwrap();
     assert_eq!((redone.ran, redone.skipped), (1, 1));
+    // So is one from before the definition was stored: Taylor-Green's error changed since.
+    let mut old: toml::Table = toml::from_str(&std::fs::read_to_string(&kept).unwrap()).unwrap();
+    old.remove("error_meaning");
+    std::fs::write(&kept, toml::to_string(&old).unwrap()).unwrap();
+    assert_eq!(run(&sweep, &opts).unwrap().ran, 1);
     let path = write_sweep(
         &dir,
         "scene = \"SCENE\"\nstudy = \"taylor_green\"\nuntil = 0.1\n[axes]\n\"particles.spacing\" = [0.0625, 0.05]\n",
@@ -102,9 +107,10 @@ fn taylor_green_sweep_writes_tables_and_plot_falls_with_resolution_and_resumes()
 
 /// A sweep's gpu rows run the f32 algorithm of the cpu-f32 rows on the adapter and name it. Without
 /// particle shifting (whose particle paths amplify round-off: docs/verification.md) the GPU and the f32
-/// CPU velocities agree to 3e-4 U after 200 steps (tests/gpu_run.rs), so their L1 errors, means of
-/// |u - u_exact| over mean |u_exact| = 0.81 U, agree to 3e-4 / 0.81 ~ 4e-4 over this shorter run, far
-/// below the error itself (a few 1e-2 here): a GPU row measures the same accuracy, only its time differs.
+/// CPU velocities agree to 3e-4 U per component after 200 steps (tests/gpu_run.rs), so their L1 errors,
+/// sums over both components of |u - u_exact| over the same of |u_exact| (2 x 0.405 U per particle),
+/// agree to 2 x 3e-4 / 0.81 = 7.4e-4 over this shorter run, far below the error itself (0.1 here;
+/// measured difference below 1e-5): a GPU row measures the same accuracy, only its time differs.
 #[test]
 fn gpu_rows_of_a_sweep_name_the_adapter_and_match_the_cpu_f32_error() {
     let ctx = match plumesph::gpu::GpuContext::new(None) {
@@ -129,7 +135,7 @@ fn gpu_rows_of_a_sweep_name_the_adapter_and_match_the_cpu_f32_error() {
     assert_eq!(gpu.device, ctx.info.name);
     assert!(cpu.device.starts_with("cpu, "), "{}", cpu.device);
     assert!(
-        gpu.error > 1e-3 && (gpu.error - cpu.error).abs() < 4e-4,
+        gpu.error > 1e-3 && (gpu.error - cpu.error).abs() < 7.5e-4,
         "gpu {} against cpu-f32 {}",
         gpu.error,
         cpu.error

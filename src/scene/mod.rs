@@ -202,21 +202,18 @@ impl Source {
         let n = across.round().max(2.0);
         let (shape, fix) = if dimension == 3 {
             ("disc", "a finer spacing resolves it better".to_string())
-        } else if (across - n).abs() < 1e-6 {
-            let place =
-                if n as usize % 2 == 1 { "on a site for an odd count" } else { "between two sites for an even count" };
-            (
-                "slot",
-                format!("the width is {n:.0} spacings: centre the slot {place} (sites at domain.min + (i + 1/2) dx)"),
-            )
         } else {
-            (
-                "slot",
-                format!(
-                    "a spacing that divides the width, width / n, resolves it (n = {n:.0}: dx = {})",
-                    Num(self.width / n)
-                ),
-            )
+            // A slot n dx wide holds n columns unless its edges fall on sites, which happens for an odd
+            // n centred between two sites or an even n centred on one.
+            let spacing = if (across - n).abs() < 1e-6 {
+                format!("the width is {n:.0} spacings")
+            } else {
+                format!("a spacing that divides the width (width / n, e.g. {} for n = {n:.0})", Num(self.width / n))
+            };
+            let fix = format!(
+                "{spacing} resolves it when the slot's edges fall between sites (sites at domain.min + (i + 1/2) dx): centre it on a site for an odd count, between two for an even one"
+            );
+            ("slot", fix)
         };
         Some(format!(
             "note: the {shape} of width {} holds {} lattice column(s) of dx = {}, so it injects through {:+.1} % of its nominal area; Q0, M0, F0, the eddy viscosity and the analysis use the injected fluxes; {fix}",
@@ -1296,7 +1293,8 @@ impl Validator<'_> {
             let w = if d == 2 {
                 (f0 / (2.0 * alpha)).cbrt()
             } else {
-                let z = 5.0 * (0.5 * src.width) / (6.0 * alpha);
+                // r0 of the resolved disc (area() is r^2 in the top-hat convention).
+                let z = 5.0 * src.area().sqrt() / (6.0 * alpha);
                 5.0 / (6.0 * alpha) * (0.9 * alpha * f0).cbrt() / z.cbrt()
             };
             if w > 0.3 * c0 {
