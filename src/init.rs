@@ -25,6 +25,18 @@ impl SplitMix64 {
     }
 }
 
+/// Lattice sites along one axis of [lo, hi]: the whole cells of dx it holds. In f64, so that the count
+/// of a tiny spacing can be checked before it is used (its usize would saturate); the 1e-9 keeps a
+/// length that is a whole number of spacings from losing a site to round-off.
+pub fn sites_along(lo: f64, hi: f64, dx: f64) -> f64 {
+    ((hi - lo) / dx + 1e-9).floor()
+}
+
+/// The coordinate of lattice site i along an axis starting at lo: the centre of cell i.
+pub fn site(lo: f64, i: usize, dx: f64) -> f64 {
+    lo + (i as f64 + 0.5) * dx
+}
+
 /// Lattice sites of a box: the centres of cells of side dx, counts[k] per axis, axis 0 fastest.
 pub fn lattice<const D: usize>(lo: &[f64], counts: &[usize], dx: f64) -> Vec<[f64; D]> {
     let total: usize = counts.iter().product();
@@ -33,7 +45,7 @@ pub fn lattice<const D: usize>(lo: &[f64], counts: &[usize], dx: f64) -> Vec<[f6
             std::array::from_fn(|k| {
                 let i = idx % counts[k];
                 idx /= counts[k];
-                lo[k] + (i as f64 + 0.5) * dx
+                site(lo[k], i, dx)
             })
         })
         .collect()
@@ -127,8 +139,7 @@ pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D
     if case.base_layers > 0 {
         let mut lo = case.lo.clone();
         lo[v] -= case.base_layers as f64 * case.dx;
-        let mut counts: Vec<usize> =
-            (0..D).map(|k| ((case.hi[k] - case.lo[k]) / case.dx + 1e-9).floor() as usize).collect();
+        let mut counts: Vec<usize> = (0..D).map(|k| sites_along(case.lo[k], case.hi[k], case.dx) as usize).collect();
         counts[v] = case.base_layers;
         let sites = lattice::<D>(&lo, &counts, case.dx);
         let inside = |x: &[f64; D]| case.source.as_ref().filter(|s| s.contains(&x[..v]));

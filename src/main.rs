@@ -254,6 +254,15 @@ fn main_inner() -> Result<()> {
             if let Some(u) = until {
                 scene.check_end_time(u, "--until").map_err(anyhow::Error::msg)?;
             }
+            if let Some(r) = &restart {
+                // Before the adapters are probed: a mistyped path is the likeliest restart error.
+                anyhow::ensure!(
+                    r.is_file(),
+                    "--restart {}: {}; give a snapshot of the run (its --out directory's snap_*.h5)",
+                    r.display(),
+                    if r.is_dir() { "is a directory" } else { "no such file" }
+                );
+            }
             if let Some(n) = threads {
                 anyhow::ensure!(n > 0, "--threads 0: give at least 1");
                 rayon::ThreadPoolBuilder::new()

@@ -8,7 +8,7 @@
 use crate::cpu::{FLUID, Solver};
 use crate::gpu::GpuContext;
 use crate::gpu::solver::GpuSolver;
-use crate::init::initial_particles;
+use crate::init::{initial_particles, site};
 use crate::output::Snapshot;
 use crate::run::{RunOptions, Stepper};
 use crate::scene::{Case, Eos, EosKind, override_key};
@@ -121,7 +121,7 @@ pub struct StressCase {
 /// docs/stability.md). Capped at 90 % of the guard's 30 %.
 pub fn density_bound(case: &Case, velocity_scale: f64) -> f64 {
     let v = case.vertical();
-    let bottom = case.grid_lo()[v] + 0.5 * case.dx;
+    let bottom = site(case.grid_lo()[v], 0, case.dx);
     let hydrostatic = (case.hydrostatic_profile().density(bottom) / case.rho0 - 1.0).abs();
     let start = case
         .source

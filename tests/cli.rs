@@ -202,7 +202,9 @@ fn commands_refuse_scenes_and_settings_they_cannot_use() {
     let out = dir.0.join("out");
     let out = out.to_str().unwrap();
     let tg = "cases/taylor_green_2d.toml";
-    let cases: [(&[&str], &str); 9] = [
+    let missing = dir.0.join("no_such_snapshot.h5");
+    let missing = missing.to_str().unwrap();
+    let cases: [(&[&str], &str); 11] = [
         (&["sweep", sweep.to_str().unwrap()], "`study` = \"jet\" needs a jet scene"),
         (&["sweep", far.to_str().unwrap()], "until 1000000000"),
         (&["verify-taylor-green", "cases/plume_2d_quick.toml", "--particles", "16"], "needs a Taylor-Green scene"),
@@ -213,6 +215,9 @@ fn commands_refuse_scenes_and_settings_they_cannot_use() {
         (&["run", tg, "--backend", "cpu", "--until", "1e10", "--out", out], "more than 1e10"),
         (&["run", tg, "--backend", "cpu", "--until", "1e5", "--out", out], "snapshots"),
         (&["run", tg, "--backend", "cpu", "--adapter", "llvmpipe", "--out", out], "--backend cpu runs no GPU"),
+        // Refused before the adapters are probed (no --backend: auto would look for a GPU first).
+        (&["run", tg, "--restart", missing, "--out", out], "no such file; give a snapshot"),
+        (&["run", tg, "--restart", dir.0.to_str().unwrap(), "--out", out], "is a directory; give a snapshot"),
     ];
     for (args, expected) in cases {
         let out = plumesph(args);

@@ -6,6 +6,7 @@ pub mod spec;
 
 pub use eddy::{EddyProfile, eddy_viscosity, planar_plume_coefficient, self_similar_eddy_viscosity};
 
+use crate::init::{site, sites_along};
 use crate::kernel::KernelKind;
 use spec::SceneSpec;
 pub use spec::{EddyProfileKind, EosKind, ProfileKind};
@@ -165,13 +166,13 @@ impl Source {
     fn lattice_columns(&self, lo: &[f64], hi: &[f64], dx: f64) -> usize {
         let ranges: Vec<std::ops::Range<usize>> = (0..lo.len())
             .map(|k| {
-                let n = ((hi[k] - lo[k]) / dx + 1e-9).floor() as usize;
+                let n = sites_along(lo[k], hi[k], dx) as usize;
                 let first = ((self.centre[k] - 0.5 * self.width - lo[k]) / dx - 1.0).floor().max(0.0) as usize;
                 let last = (((self.centre[k] + 0.5 * self.width - lo[k]) / dx + 1.0).ceil().max(0.0) as usize).min(n);
                 first.min(last)..last
             })
             .collect();
-        let coordinate = |k: usize, i: usize| lo[k] + (i as f64 + 0.5) * dx;
+        let coordinate = |k: usize, i: usize| site(lo[k], i, dx);
         match ranges.len() {
             1 => ranges[0].clone().filter(|&i| self.contains(&[coordinate(0, i)])).count(),
             _ => ranges[0]
@@ -382,20 +383,23 @@ impl Case {
 
     /// Lattice sites per axis of the fluid fill.
     pub fn fill_counts(&self) -> Vec<usize> {
-        (0..self.dimension).map(|k| ((self.fill_hi[k] - self.fill_lo[k]) / self.dx + 1e-9).floor() as usize).collect()
+        (0..self.dimension).map(|k| sites_along(self.fill_lo[k], self.fill_hi[k], self.dx) as usize).collect()
     }
 
     pub fn fluid_count(&self) -> usize {
         self.fill_counts().iter().product()
     }
 
+    /// Lattice sites of one horizontal layer of the domain (a base or outlet layer).
+    pub fn sites_across(&self) -> usize {
+        (0..self.vertical()).map(|k| sites_along(self.lo[k], self.hi[k], self.dx) as usize).product()
+    }
+
     pub fn base_count(&self) -> usize {
         if self.base_layers == 0 {
             return 0;
         }
-        let v = self.vertical();
-        let across: usize = (0..v).map(|k| ((self.hi[k] - self.lo[k]) / self.dx + 1e-9).floor() as usize).product();
-        across * self.base_layers
+        self.sites_across() * self.base_layers
     }
 
     /// Particles of the initial fill that start in the outlet's buffer (the lattice's layers at or above
@@ -405,7 +409,7 @@ impl Case {
         let v = self.vertical();
         let counts = self.fill_counts();
         let bottom = self.hi[v] - o.depth;
-        let layers = (0..counts[v]).filter(|&k| self.fill_lo[v] + (k as f64 + 0.5) * self.dx >= bottom).count();
+        let layers = (0..counts[v]).filter(|&k| site(self.fill_lo[v], k, self.dx) >= bottom).count();
         counts.iter().enumerate().filter(|&(k, _)| k != v).map(|(_, c)| c).product::<usize>() * layers
     }
 
@@ -458,7 +462,7 @@ impl Case {
         match self.profile {
             ProfileKind::Hydrostatic => {
                 let v = self.vertical();
-                let lowest = if self.base_layers > 0 { self.grid_lo()[v] + 0.5 * self.dx } else { self.fill_lo[v] };
+                let lowest = if self.base_layers > 0 { site(self.grid_lo()[v], 0, self.dx) } else { self.fill_lo[v] };
                 self.hydrostatic_profile().density(lowest)
             }
             ProfileKind::TaylorGreen => self.density_at_excess(0.5 * self.rho0 * self.profile_velocity.powi(2)),
@@ -581,11 +585,7 @@ impl Case {
     /// An outlet lets ambient in where the flow comes down, about as much as leaves elsewhere (the
     /// volume under its fixed pressure stays), so it adds one buffer's worth of slots for the swings.
     pub fn capacity(&self, particles: usize, duration: f64) -> usize {
-        let outlet = self.effects.outlet.map_or(0, |o| {
-            let v = self.vertical();
-            let across: usize = (0..v).map(|k| ((self.hi[k] - self.lo[k]) / self.dx + 1e-9).floor() as usize).product();
-            across * o.layers
-        });
+        let outlet = self.effects.outlet.map_or(0, |o| self.sites_across() * o.layers);
         let Some(src) = &self.source else { return particles + outlet };
         let columns = self.inflow_count() / self.base_layers.max(1);
         let per_column = (src.velocity * duration.max(0.0) / self.dx).ceil() as usize + 1;
@@ -1567,7 +1567,7 @@ impl Validator<'_> {
         if let (Some(g), true, true) = (&case.effects.body_force, base_layers > 0, case.effects.pressure.is_some()) {
             let v = d - 1;
             // The guard watches fluid particles only: the lowest fluid lattice site.
-            let bottom = case.fill_lo[v] + 0.5 * dx;
+            let bottom = site(case.fill_lo[v], 0, dx);
             let deviation = case.hydrostatic_profile().density(bottom) / case.rho0 - 1.0;
             let limit = crate::cpu::solver::MAX_DENSITY_DEVIATION;
             if -g[v] > 0.0 && !(deviation <= limit) {
@@ -1596,9 +1596,8 @@ impl Validator<'_> {
             }
         }
         // Counted in f64: the usize count of a tiny dx saturates and its product overflows.
-        let sites = |lo: &[f64], hi: &[f64], axes: usize| -> f64 {
-            (0..axes).map(|k| ((hi[k] - lo[k]) / dx + 1e-9).floor()).product()
-        };
+        let sites =
+            |lo: &[f64], hi: &[f64], axes: usize| -> f64 { (0..axes).map(|k| sites_along(lo[k], hi[k], dx)).product() };
         let base = if base_layers > 0 { sites(&dom.min, &dom.max, d - 1) * base_layers as f64 } else { 0.0 };
         let n = sites(&case.fill_lo, &case.fill_hi, d) + base;
         const MAX_PARTICLES: usize = u32::MAX as usize / 2;
