@@ -250,6 +250,11 @@ impl Sweep {
             if values.is_empty() {
                 return Err(fail(path, &full, "is empty; give at least one value"));
             }
+            // A repeated value makes the same variant twice: one run, two rows, a zero-length
+            // convergence step.
+            if let Some(v) = values.iter().enumerate().find_map(|(i, v)| values[..i].contains(v).then_some(v)) {
+                return Err(fail(path, &full, format!("lists {v} twice; give each value once")));
+            }
             if key == "backend" {
                 backends = values
                     .iter()
@@ -634,7 +639,7 @@ pub fn interpolation_errors<const D: usize>(
 
 /// Advances a stepper to time t, shortening the last step to land on it.
 fn advance_to(s: &mut impl Stepper, t: f64) -> Result<()> {
-    let tol = 1e-12 * t.max(1.0);
+    let tol = 1e-12 * t;
     while s.time() < t - tol {
         let (stable, _) = s.dt();
         let dt = if s.time() + stable > t - tol { t - s.time() } else { stable };

@@ -35,6 +35,8 @@ fn sweep_file_errors_name_the_file_and_key() {
         ),
         ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\nbackend = [\"cpu-f16\"]\n", "backend"),
         ("scene = \"SCENE\"\nstudy = \"taylor_green\"\nmode = \"random\"\n", "`mode`"),
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\n\"particles.spacing\" = [0.05, 0.05]\n", "twice"),
+        ("scene = \"SCENE\"\nstudy = \"taylor_green\"\n[axes]\nbackend = [\"gpu\", \"cpu-f32\", \"gpu\"]\n", "twice"),
     ];
     for (text, key) in cases {
         let e = load_err(&dir, text);
