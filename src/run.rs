@@ -405,7 +405,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     let t_end = opts.until.unwrap_or(case.t_end);
     let interval = case.snapshot_interval;
     anyhow::ensure!(
-        t_end >= solver.time() - 1e-12 * t_end.abs().max(1.0),
+        t_end >= solver.time() - 1e-12 * t_end.abs(),
         "{}: --until {t_end} is before the start, t = {} (the restart snapshot's time): nothing to run; give a later --until",
         case.path.display(),
         solver.time()
@@ -432,9 +432,10 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     }
     // Snapshot times are whole multiples of the interval; steps are shortened to land on them.
     let mut next_snapshot = ((solver.time() / interval + 1e-9).floor() + 1.0) * interval;
-    // Rounding slack for landing on a snapshot time or the end; never more than a millionth of a step,
-    // so that a huge --until cannot stretch a step past its stable limit.
-    let tolerance = 1e-12 * t_end.max(1.0);
+    // Rounding slack for landing on a snapshot time or the end: relative to the end time (an absolute
+    // one would end a scene in small units, t_end = 1e-9 s, steps early) and never more than a
+    // millionth of a step, so that a huge --until cannot stretch a step past its stable limit.
+    let tolerance = 1e-12 * t_end;
     let slack = |stable: f64| tolerance.min(1e-6 * stable);
     let progress = Progress::new(opts.progress, solver.time(), t_end);
     let start_step = solver.step();

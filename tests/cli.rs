@@ -189,6 +189,18 @@ fn a_restart_to_a_time_before_its_snapshot_is_refused() {
     assert!(!out.status.success() && stderr.contains("--until 0.01 is before the start"), "{stderr}");
 }
 
+/// The end time's rounding slack is relative: a run in small units still takes its steps (an absolute
+/// 1e-12 ended this one, whose end is a fifth of that, before its first step).
+#[test]
+fn a_run_to_a_tiny_end_time_takes_its_step() {
+    let dir = TempDir::new("tiny-end");
+    let out_dir = dir.0.to_str().unwrap();
+    let out =
+        plumesph(&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--until", "2e-13", "--out", out_dir]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(snapshots_in(&dir.0).last().map(String::as_str), Some("snap_00000001.h5"), "{}", text(&out.stdout));
+}
+
 #[test]
 fn commands_refuse_scenes_and_settings_they_cannot_use() {
     let dir = TempDir::new("refusals");

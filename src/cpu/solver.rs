@@ -489,7 +489,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
 
     /// Advances to time t exactly (the last step shortened to land on it).
     pub fn advance_to(&mut self, t: f64) -> Result<(), BlowUp> {
-        let tolerance = 1e-12 * t.abs().max(1.0);
+        let tolerance = 1e-12 * t.abs();
         while self.time < t - tolerance {
             let dt = if self.time + self.dt > t - tolerance { t - self.time } else { self.dt };
             self.advance(dt)?;
