@@ -1,6 +1,6 @@
 //! `plumesph check`: what follows from a scene, before running it.
 
-use crate::scene::Case;
+use crate::scene::{Case, Num};
 use std::fmt::Write;
 
 pub fn report(case: &Case) -> String {
@@ -24,12 +24,12 @@ pub fn report(case: &Case) -> String {
     let _ = writeln!(
         s,
         "dimension {d}, dx = {}, h = {} (h/dx = {}), kernel {}",
-        case.dx,
-        case.h,
+        Num(case.dx),
+        Num(case.h),
         case.h / case.dx,
         case.kernel.name()
     );
-    let _ = writeln!(s, "sound speed c0 = {}, reference density {}", case.c0, case.rho0);
+    let _ = writeln!(s, "sound speed c0 = {}, reference density {}", Num(case.c0), Num(case.rho0));
     if let Some(src) = &case.source {
         let a = src.area();
         let (q, m, f) = (a * src.velocity, a * src.velocity * src.velocity, a * src.velocity * src.buoyancy);
@@ -37,10 +37,10 @@ pub fn report(case: &Case) -> String {
             s,
             "source: {} of width {} at {:?}, w0 = {}, b0 = {}; Q0 = {q:.4e}, M0 = {m:.4e}, F0 = {f:.4e} (top-hat, no pi); {:.4e} particles per unit time",
             if d == 2 { "slot" } else { "disc" },
-            src.width,
+            Num(src.width),
             src.centre,
-            src.velocity,
-            src.buoyancy,
+            Num(src.velocity),
+            Num(src.buoyancy),
             (inflow / case.base_layers.max(1)) as f64 * src.velocity / case.dx
         );
         if let Some(note) = src.resolution_note(d, case.dx) {
@@ -59,7 +59,7 @@ pub fn report(case: &Case) -> String {
                         s,
                         "eddy viscosity nu_T(z) = {nu:.4e} ((z + z_v)/z_v)^{} (self-similar, z above the source, virtual origin z_v = {:.4}) from entrainment alpha = {alpha}: {:.4e} at the top",
                         p.exponent,
-                        p.z_virtual,
+                        Num(p.z_virtual),
                         nu * p.factor(top)
                     );
                     if case.source.as_ref().is_some_and(|src| src.buoyancy < 0.0) {
@@ -79,9 +79,9 @@ pub fn report(case: &Case) -> String {
         let _ = writeln!(
             s,
             "sponge: the top {} of the domain (from {}), relaxation rate up to {}/time at the top",
-            sp.thickness,
-            case.hi[d - 1] - sp.thickness,
-            sp.rate
+            Num(sp.thickness),
+            Num(case.hi[d - 1] - sp.thickness),
+            Num(sp.rate)
         );
     }
     if let Some(dd) = &case.effects.density_diffusion {
@@ -106,7 +106,13 @@ pub fn report(case: &Case) -> String {
         if case.fixed_dt.is_some() { format!("{limit:?})") } else { limit.name().to_string() }
     );
     let steps = (case.t_end / dt).ceil();
-    let _ = writeln!(s, "end time {} (about {steps:.0} steps), snapshots every {}", case.t_end, case.snapshot_interval);
+    // Num: a scene in small units reads 2e-8, not 0.00000002.
+    let _ = writeln!(
+        s,
+        "end time {} (about {steps:.0} steps), snapshots every {}",
+        Num(case.t_end),
+        Num(case.snapshot_interval)
+    );
     let mb = |b: usize| b as f64 / (1024.0 * 1024.0);
     let _ = writeln!(
         s,
