@@ -10,7 +10,7 @@ use crate::output::Snapshot;
 use crate::output::snapshot::{read_snapshot, write_snapshot};
 use crate::output::xdmf::{SeriesEntry, entry_for, scan_series, write_xdmf};
 use crate::real::Real;
-use crate::scene::{Case, DtLimit};
+use crate::scene::{Case, DtLimit, Num};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -85,7 +85,7 @@ impl std::fmt::Display for RunSummary {
             "{} particles, {} steps to t = {:.6}, {:.2} s wall, {:.3e} particle-steps/s",
             self.particles,
             self.steps,
-            self.time,
+            Num(self.time),
             self.wall_seconds,
             self.particle_steps_per_second()
         )?;
