@@ -2,7 +2,7 @@
 //! stops with a clear message (keeping the last good snapshot) if the state stops being finite.
 
 use crate::cpu::Solver;
-use crate::cpu::solver::BlowUp;
+use crate::cpu::solver::{BlowUp, end_slack};
 use crate::gpu::GpuContext;
 use crate::gpu::solver::GpuSolver;
 use crate::init::initial_particles;
@@ -405,7 +405,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     let t_end = opts.until.unwrap_or(case.t_end);
     let interval = case.snapshot_interval;
     anyhow::ensure!(
-        t_end >= solver.time() - 1e-12 * t_end.abs(),
+        t_end >= solver.time() - end_slack(t_end),
         "{}: --until {t_end} is before the start, t = {} (the restart snapshot's time): nothing to run; give a later --until",
         case.path.display(),
         solver.time()
@@ -432,10 +432,9 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     }
     // Snapshot times are whole multiples of the interval; steps are shortened to land on them.
     let mut next_snapshot = ((solver.time() / interval + 1e-9).floor() + 1.0) * interval;
-    // Rounding slack for landing on a snapshot time or the end: relative to the end time (an absolute
-    // one would end a scene in small units, t_end = 1e-9 s, steps early) and never more than a
+    // Rounding slack for landing on a snapshot time or the end (`end_slack`), never more than a
     // millionth of a step, so that a huge --until cannot stretch a step past its stable limit.
-    let tolerance = 1e-12 * t_end;
+    let tolerance = end_slack(t_end);
     let slack = |stable: f64| tolerance.min(1e-6 * stable);
     let progress = Progress::new(opts.progress, solver.time(), t_end);
     let start_step = solver.step();

@@ -639,7 +639,7 @@ pub fn interpolation_errors<const D: usize>(
 
 /// Advances a stepper to time t, shortening the last step to land on it.
 fn advance_to(s: &mut impl Stepper, t: f64) -> Result<()> {
-    let tol = 1e-12 * t;
+    let tol = crate::cpu::solver::end_slack(t);
     while s.time() < t - tol {
         let (stable, _) = s.dt();
         let dt = if s.time() + stable > t - tol { t - s.time() } else { stable };

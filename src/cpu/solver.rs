@@ -489,7 +489,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
 
     /// Advances to time t exactly (the last step shortened to land on it).
     pub fn advance_to(&mut self, t: f64) -> Result<(), BlowUp> {
-        let tolerance = 1e-12 * t.abs();
+        let tolerance = end_slack(t);
         while self.time < t - tolerance {
             let dt = if self.time + self.dt > t - tolerance { t - self.time } else { self.dt };
             self.advance(dt)?;
@@ -667,4 +667,10 @@ pub fn escape_cause(axis: usize, dimension: usize, below: bool) -> String {
             "it left through a side (axis {axis}) that is not periodic: this solver has no side walls, so fluid that reaches one leaves; set domain.periodic[{axis}] = true or widen the domain"
         )
     }
+}
+
+/// How close to an end time counts as there (its rounding slack): relative to the time, so that a scene
+/// in small units (t_end = 1e-9 s) takes all its steps, which an absolute slack would cut short.
+pub fn end_slack(t: f64) -> f64 {
+    1e-12 * t.abs()
 }
