@@ -5,7 +5,7 @@
 //! Run: cargo bench --bench throughput
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use plumesph::bench::scene;
+use plumesph::commands::bench::scene;
 use plumesph::cpu::Solver;
 use plumesph::init::initial_particles;
 

@@ -1,10 +1,11 @@
 //! Initial particles for a scene: the fluid lattice (optionally perturbed), the fixed base below the
 //! domain, and the named initial profile. Particle volume is dx^d, so mass = density * dx^d.
 
+use crate::cpu::Particles;
 use crate::cpu::eos::EquationOfState;
-use crate::cpu::{FIXED, FLUID, INFLOW, OUTLET, Particles, Scalars};
 use crate::real::Real;
 use crate::scene::{Case, ProfileKind};
+use crate::step::{FIXED, FLUID, INFLOW, OUTLET, Scalars};
 use std::f64::consts::PI;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, reproducible generator for lattice perturbations.

@@ -2,20 +2,15 @@
 //! reference solver built from the same stages the GPU path runs.
 
 pub mod analyse;
-pub mod bench;
-pub mod check;
+pub mod commands;
 pub mod cpu;
 pub mod gpu;
 pub mod init;
 pub mod kernel;
+pub mod memory;
 pub mod output;
 pub mod plan;
 pub mod real;
 pub mod run;
-pub mod savings;
 pub mod scene;
-pub mod stage_clock;
-pub mod stress;
-pub mod sweep;
-pub mod validate;
-pub mod verify;
+pub mod step;

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use plumesph::analyse::AnalyseOptions;
-use plumesph::bench::{BenchBackend, BenchOptions, BenchPrecision};
+use plumesph::commands::bench::{BenchBackend, BenchOptions, BenchPrecision};
 use plumesph::run::{Precision, RunOptions, run};
 use plumesph::scene::Case;
 use std::path::PathBuf;
@@ -84,10 +84,10 @@ enum Command {
     /// each holds per particle; prints a markdown table (docs/performance.md says how to read it).
     Bench {
         /// Particle counts, rounded to n^d (e.g. 10k,100k,1m or 5000).
-        #[arg(long, value_delimiter = ',', value_parser = plumesph::bench::parse_size, default_value = "10k,100k,1m")]
+        #[arg(long, value_delimiter = ',', value_parser = plumesph::commands::bench::parse_size, default_value = "10k,100k,1m")]
         sizes: Vec<usize>,
         /// Dimensions to measure.
-        #[arg(long, value_delimiter = ',', value_parser = plumesph::bench::parse_dimension, default_value = "2,3")]
+        #[arg(long, value_delimiter = ',', value_parser = plumesph::commands::bench::parse_dimension, default_value = "2,3")]
         dims: Vec<usize>,
         #[arg(long, value_enum, default_value = "both")]
         backend: BenchBackend,
@@ -185,7 +185,7 @@ enum Command {
         long: bool,
         /// gpu: each case the GPU path supports runs there, the others on the CPU (the table says which).
         #[arg(long, value_enum, default_value = "cpu")]
-        backend: plumesph::stress::StressBackend,
+        backend: plumesph::commands::stress::StressBackend,
         /// Pick the GPU adapter whose name contains this text.
         #[arg(long)]
         adapter: Option<String>,
@@ -193,7 +193,7 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
         /// Set a scene key in every case, e.g. `--set effects.density_diffusion={delta=0.1}` (repeatable).
-        #[arg(long, value_parser = plumesph::stress::parse_set)]
+        #[arg(long, value_parser = plumesph::commands::stress::parse_set)]
         set: Vec<(String, toml::Value)>,
         /// Remove a scene key or table in every case, e.g. `--unset effects.particle_shifting`.
         #[arg(long)]
@@ -319,7 +319,7 @@ fn main_inner() -> Result<()> {
             plumesph::run::ensure_memory(&scene, 8, "lower --particles")?;
             let steps = (scene.t_end / 0.1).round().max(1.0) as usize;
             let times: Vec<f64> = (1..=steps).map(|k| scene.t_end * k as f64 / steps as f64).collect();
-            let rows = plumesph::verify::taylor_green_errors(&scene, &times)
+            let rows = plumesph::commands::verify::taylor_green_errors(&scene, &times)
                 .map_err(|b| anyhow::anyhow!("the run blew up: {b}"))?;
             println!("| t | max-u error | L1 error of u |  ({particles}^2 particles, {})", case.display());
             println!("|---|---|---|");
@@ -382,7 +382,7 @@ fn main_inner() -> Result<()> {
             savings,
         } => {
             set_threads(threads)?;
-            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::bench::BenchBackend::Cpu)?;
+            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::commands::bench::BenchBackend::Cpu)?;
             let mut opts = BenchOptions::new(backend, precision);
             opts.sizes = sizes;
             opts.dims = dims;
@@ -408,22 +408,22 @@ fn main_inner() -> Result<()> {
                 }
             }
             if let Some(scene) = savings {
-                return plumesph::savings::run(&Case::load(&scene)?, &opts, &mut std::io::stdout());
+                return plumesph::commands::savings::run(&Case::load(&scene)?, &opts, &mut std::io::stdout());
             }
-            let rows = plumesph::bench::run(&opts, &mut std::io::stdout())?;
-            plumesph::bench::write_stages(&mut std::io::stdout(), &rows, opts.steps)?;
+            let rows = plumesph::commands::bench::run(&opts, &mut std::io::stdout())?;
+            plumesph::commands::bench::write_stages(&mut std::io::stdout(), &rows, opts.steps)?;
             if let Some(path) = csv {
-                plumesph::bench::write_csv(&path, &rows)?;
+                plumesph::commands::bench::write_csv(&path, &rows)?;
             }
             anyhow::ensure!(!rows.is_empty(), "no case was measured (see the messages above)");
             Ok(())
         }
         Command::Sweep { sweep, out, jobs, threads, adapter } => {
             set_threads(threads)?;
-            let sw = plumesph::sweep::Sweep::load(&sweep)?;
+            let sw = plumesph::commands::sweep::Sweep::load(&sweep)?;
             let out = out.unwrap_or_else(|| PathBuf::from("runs/sweep").join(&sw.name));
-            let opts = plumesph::sweep::SweepOptions { out: out.clone(), jobs, progress: true, adapter };
-            let report = plumesph::sweep::run(&sw, &opts)?;
+            let opts = plumesph::commands::sweep::SweepOptions { out: out.clone(), jobs, progress: true, adapter };
+            let report = plumesph::commands::sweep::run(&sw, &opts)?;
             println!("{} variants: {} ran, {} already done", report.outcomes.len(), report.ran, report.skipped);
             for (label, order, n) in &report.orders {
                 println!("observed order with resolution ({label}, {n} runs): {order:.2}");
@@ -456,7 +456,7 @@ fn main_inner() -> Result<()> {
         }
         Command::Check { case, plan } => {
             let scene = Case::load(&case)?;
-            print!("{}", plumesph::check::report(&scene));
+            print!("{}", plumesph::commands::check::report(&scene));
             if plan {
                 print!("{}", plumesph::plan::report(&scene));
             }
@@ -481,13 +481,20 @@ fn main_inner() -> Result<()> {
         }
         Command::Stress { long, backend, adapter, only, set, unset, cases, out, threads } => {
             set_threads(threads)?;
-            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::stress::StressBackend::Cpu)?;
+            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::commands::stress::StressBackend::Cpu)?;
             let mut overrides: Vec<(String, Option<toml::Value>)> = unset.into_iter().map(|k| (k, None)).collect();
             overrides.extend(set.into_iter().map(|(k, v)| (k, Some(v))));
-            let opts =
-                plumesph::stress::StressOptions { cases, out: out.clone(), long, backend, adapter, only, overrides };
-            let results = plumesph::stress::run(&opts, &mut std::io::stderr())?;
-            let table = plumesph::stress::markdown(&results);
+            let opts = plumesph::commands::stress::StressOptions {
+                cases,
+                out: out.clone(),
+                long,
+                backend,
+                adapter,
+                only,
+                overrides,
+            };
+            let results = plumesph::commands::stress::run(&opts, &mut std::io::stderr())?;
+            let table = plumesph::commands::stress::markdown(&results);
             print!("{table}");
             std::fs::write(out.join("stress.md"), &table)
                 .with_context(|| format!("cannot write {}", out.join("stress.md").display()))?;
@@ -500,8 +507,9 @@ fn main_inner() -> Result<()> {
                 anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
             }
             set_threads(threads)?;
-            let opts = plumesph::validate::ValidateOptions { cases, out: out.clone(), until, reuse, progress: true };
-            let report = plumesph::validate::validate(&opts)?;
+            let opts =
+                plumesph::commands::validate::ValidateOptions { cases, out: out.clone(), until, reuse, progress: true };
+            let report = plumesph::commands::validate::validate(&opts)?;
             print!("{}", report.markdown());
             println!("table written to {}", out.join("validation.md").display());
             let failed = report.failed();

@@ -150,7 +150,7 @@ pub fn report(case: &Case) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "plan for {}:", case.path.display());
     let _ = writeln!(s, "stages per step:");
-    for (i, st) in case.stages().iter().enumerate() {
+    for (i, st) in crate::step::Plan::of(case).describe(case).iter().enumerate() {
         let _ = writeln!(s, "  {}. {st}", i + 1);
     }
     let _ = writeln!(s, "CPU rates pass: {}", cpu_rates_variant(case));

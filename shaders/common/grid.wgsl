@@ -9,8 +9,9 @@ struct Grid {
     counts: vec4<u32>,
 }
 
-// How many cells away a neighbour can be (cells are at least h wide, the support is 2h).
-const REACH: i32 = 2;
+// REACH, how many cells away a neighbour can be (cells are at least h wide, the support is 2h), comes
+// from src/step/layout.rs.
+//#include common/layout.wgsl
 
 fn cell_coords(grid: Grid, x: vec4<f32>) -> vec3<u32> {
     let c = floor((x.xyz - grid.lo.xyz) * grid.inv_cell.xyz);

@@ -1,4 +1,4 @@
-// The GPU particle layout, one vec4 per quantity (the CPU twin keeps the same numbers in
+// The GPU particle layout, one vec4 per quantity (the CPU twin keeps the same numbers in arrays,
 // src/cpu/particles.rs):
 //   pos:   xyz position, w mass
 //   vel:   xyz velocity, w density
@@ -10,8 +10,5 @@
 //          zw their predictions; dscal: xy their rates
 // The buffers hold a fixed number of slots (the capacity): removed particles become free slots,
 // which the sort moves to the end (a sentinel cell after the grid's) and injection fills.
-const FLUID: u32 = 0u;
-const FIXED: u32 = 1u;
-const INFLOW: u32 = 2u;
-const FREE: u32 = 3u;
-const OUTLET: u32 = 4u;
+// The kind codes FLUID, FIXED, INFLOW, FREE, OUTLET come from src/step/layout.rs.
+//#include common/layout.wgsl

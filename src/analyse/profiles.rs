@@ -19,9 +19,9 @@
 //! is constant with height in a steady jet in a periodic box (no walls to take momentum; g the
 //! reference gravity whose hydrostatic pressure p/rho + g z cancels).
 
-use crate::cpu::particles::FLUID;
 use crate::output::Snapshot;
 use crate::scene::Case;
+use crate::step::FLUID;
 use anyhow::{Result, anyhow, ensure};
 
 /// How particles map to bins: the source axis, the periodic images, the bin sizes.

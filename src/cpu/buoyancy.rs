@@ -5,8 +5,9 @@
 //! D(b_a + b)/Dt = kappa lap b (a resting ambient, b = 0, stays at rest). Evaluated with the predicted
 //! w and b, like every other rate (integrate.rs).
 
-use super::particles::{FLUID, Rates};
+use super::particles::Rates;
 use crate::real::{Real, Vector};
+use crate::step::layout::FLUID;
 use rayon::prelude::*;
 
 pub struct BuoyancyInput<'a, T, const D: usize> {

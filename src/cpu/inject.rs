@@ -19,9 +19,10 @@
 //! step's reduction, and used by the next step's injection (the GPU twin reads it at the same point).
 //! Particles that cross the top of the domain (an open top) are removed.
 
-use super::particles::{FIXED, FLUID, INFLOW, OUTLET, Particles};
+use super::particles::Particles;
 use crate::real::{Real, Vector};
 use crate::scene::Case;
+use crate::step::layout::{FIXED, FLUID, INFLOW, OUTLET};
 
 /// The predicted values that travel with each particle between the prediction and the rates pass.
 #[derive(Clone, Debug, Default)]
@@ -50,7 +51,7 @@ pub struct Inflow<T, const D: usize> {
 }
 
 impl<T: Real, const D: usize> Inflow<T, D> {
-    pub fn new(case: &Case, scalars: super::particles::Scalars) -> Option<Self> {
+    pub fn new(case: &Case, scalars: crate::step::Scalars) -> Option<Self> {
         let src = case.source.as_ref()?;
         let v = D - 1;
         let mut record = vec![T::ZERO; scalars.count()];

@@ -15,8 +15,9 @@
 //! fluid's; inflow particles' density rate is zero (the `inject` stage gives them the ambient's).
 
 use super::inject::Predicted;
-use super::particles::{FIXED, OUTLET, Particles, Rates};
+use super::particles::{Particles, Rates};
 use crate::real::{Real, Vector};
+use crate::step::layout::{FIXED, OUTLET};
 use rayon::prelude::*;
 
 pub fn kick<T: Real, const D: usize>(s: &mut Particles<T, D>, rates: &Rates<T, D>, half_dt: T) {

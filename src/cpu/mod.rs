@@ -3,7 +3,9 @@
 
 pub mod bin;
 pub mod buoyancy;
+pub mod control;
 pub mod eos;
+pub mod gather;
 pub mod grid;
 pub mod inject;
 pub mod integrate;
@@ -16,5 +18,5 @@ pub mod shift;
 pub mod solver;
 pub mod sponge;
 
-pub use particles::{FIXED, FLUID, FREE_SLOT, INFLOW, OUTLET, Particles, Rates, Scalars};
+pub use particles::{Particles, Rates};
 pub use solver::Solver;

@@ -40,10 +40,11 @@
 
 use super::grid::Grid;
 use super::inject::Predicted;
-use super::particles::{FLUID, OUTLET, Particles};
+use super::particles::Particles;
 use crate::kernel::Kernel;
 use crate::real::{Real, Vector, dot};
 use crate::scene::Case;
+use crate::step::layout::{FLUID, OUTLET};
 use rayon::prelude::*;
 
 /// The outlet's geometry and the ambient density its particles carry.

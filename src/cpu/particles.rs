@@ -2,18 +2,7 @@
 //! form the GPU buffers mirror.
 
 use crate::real::{Real, Vector};
-
-/// Fluid particles move; fixed (base) particles take part in density and pressure but never move;
-/// inflow particles (the source's buffer in the base) move at the inflow velocity, unaffected by forces,
-/// and become fluid as they cross the top of the base.
-pub const FLUID: u8 = 0;
-pub const FIXED: u8 = 1;
-pub const INFLOW: u8 = 2;
-/// A particle slot that holds no particle (the GPU path's buffers have a fixed number of slots).
-pub const FREE_SLOT: u8 = 3;
-/// Outlet particles (the buffer under an open top) move with the fluid's velocity one h below the
-/// buffer, unaffected by forces, and carry the ambient's density (`cpu::outlet`).
-pub const OUTLET: u8 = 4;
+use crate::step::layout::FLUID;
 
 #[derive(Clone, Debug, Default)]
 pub struct Particles<T, const D: usize> {
@@ -27,27 +16,6 @@ pub struct Particles<T, const D: usize> {
     /// empty for a scene with neither.
     pub scalars: Vec<T>,
     pub scalar_count: usize,
-}
-
-/// Which transported scalars a scene carries, and where each sits in a particle's scalar record.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Scalars {
-    pub buoyancy: Option<usize>,
-    pub tracer: Option<usize>,
-}
-
-impl Scalars {
-    pub fn new(buoyancy: bool, tracer: bool) -> Self {
-        Scalars { buoyancy: buoyancy.then_some(0), tracer: tracer.then_some(buoyancy as usize) }
-    }
-
-    pub fn of(case: &crate::scene::Case) -> Self {
-        Scalars::new(case.effects.buoyancy.is_some(), case.effects.tracer.is_some())
-    }
-
-    pub fn count(&self) -> usize {
-        self.buoyancy.is_some() as usize + self.tracer.is_some() as usize
-    }
 }
 
 impl<T: Real, const D: usize> Particles<T, D> {

@@ -51,9 +51,10 @@
 //! must; the two agree to round-off (tests/gpu_stages.rs).
 
 use super::grid::{Grid, REACH};
-use super::particles::{FLUID, INFLOW, Neighbour, OUTLET, Rates, ShiftGradients};
+use super::particles::{Neighbour, Rates, ShiftGradients};
 use crate::kernel::{CubicSpline, Kernel, KernelKind, Shape, WendlandC2};
 use crate::real::{Real, Vector, dot};
+use crate::step::layout::{FLUID, INFLOW, OUTLET};
 use rayon::prelude::*;
 
 /// Parameters of the rates stage, in the working precision.

@@ -1,10 +1,6 @@
-//! Stage `scatter`: the last pass of the counting sort. Places every particle at its cell's next free
+//! Stage `scatter`: the third pass of the counting sort. Gives every particle its cell's next free
 //! slot (stable: particles keep their relative order within a cell, so the result does not depend on
-//! the thread count), then gathers the particle arrays into that order.
-
-use super::particles::Particles;
-use crate::real::Real;
-use rayon::prelude::*;
+//! the thread count); stage `gather` then moves the particle arrays into that order.
 
 /// `order[slot]` = index of the particle that goes to `slot`. `next` is scratch of the cell count.
 pub fn scatter_order(cell: &[u32], start: &[u32], next: &mut [u32], order: &mut [u32]) {
@@ -14,31 +10,4 @@ pub fn scatter_order(cell: &[u32], start: &[u32], next: &mut [u32], order: &mut 
         order[*slot as usize] = i as u32;
         *slot += 1;
     }
-}
-
-/// Gathers one array into the order given.
-pub fn gather_one<V: Copy + Send + Sync>(src: &[V], order: &[u32], dst: &mut [V]) {
-    dst.par_iter_mut().zip(order.par_iter()).with_min_len(4096).for_each(|(d, &o)| *d = src[o as usize]);
-}
-
-/// Gathers `src` into `dst` in the order given.
-pub fn gather<T: Real, const D: usize>(src: &Particles<T, D>, order: &[u32], dst: &mut Particles<T, D>) {
-    gather_one(&src.pos, order, &mut dst.pos);
-    gather_one(&src.vel, order, &mut dst.vel);
-    gather_one(&src.rho, order, &mut dst.rho);
-    gather_one(&src.mass, order, &mut dst.mass);
-    gather_one(&src.kind, order, &mut dst.kind);
-    gather_one(&src.id, order, &mut dst.id);
-    gather_strided(&src.scalars, src.scalar_count, order, &mut dst.scalars);
-}
-
-/// Gathers records of `stride` values each.
-pub fn gather_strided<V: Copy + Send + Sync>(src: &[V], stride: usize, order: &[u32], dst: &mut [V]) {
-    if stride == 0 {
-        return;
-    }
-    dst.par_chunks_mut(stride).zip(order.par_iter()).with_min_len(4096).for_each(|(d, &o)| {
-        let o = o as usize * stride;
-        d.copy_from_slice(&src[o..o + stride]);
-    });
 }

@@ -5,8 +5,9 @@
 //! disordered patch cannot throw particles across the kernel.
 
 use super::integrate::Wrap;
-use super::particles::{FLUID, Particles, ShiftGradients};
+use super::particles::{Particles, ShiftGradients};
 use crate::real::{Real, dot};
+use crate::step::layout::FLUID;
 use rayon::prelude::*;
 
 pub fn shift<T: Real, const D: usize>(

@@ -1,28 +1,36 @@
 //! The CPU solver: owns the particle state and every scratch buffer (allocated once, so the time loop
-//! allocates nothing) and runs one kick-drift-kick step as a fixed sequence of stages.
+//! allocates nothing) and runs one kick-drift-kick step as the scene's plan (`step::Plan`) says.
 
 use super::bin::bin;
 use super::buoyancy::{BuoyancyInput, buoyancy};
+use super::control::{control, locate};
 use super::eos::{DiffusionReference, EquationOfState, diffusion_density, eos};
+use super::gather::{gather, gather_one, gather_strided};
 use super::grid::Grid;
 use super::inject::{Inflow, Predicted, base_excess, inject, leaves_at_top, remove};
 use super::integrate::{Wrap, drift, kick, predict};
 use super::outlet::{Outlet, OutletInput, outlet, outlet_transfer};
-use super::particles::{FIXED, FLUID, INFLOW, Neighbour, OUTLET, Particles, Rates, Scalars};
+use super::particles::{Neighbour, Particles, Rates};
 use super::rates::{EddyFactor, RatesInput, RatesParams, Terms, rates};
 use super::scan::scan;
-use super::scatter::{gather, gather_one, gather_strided, scatter_order};
+use super::scatter::scatter_order;
 use super::shift::shift;
 use super::sponge::{SpongeInput, SpongeParams, sponge};
 use crate::kernel::Kernel;
 use crate::output::{Field, Snapshot};
-use crate::real::{Real, Vector, dot};
+use crate::real::{Real, Vector};
 use crate::scene::{Case, DtLimit};
-use crate::stage_clock::StageClock;
-use rayon::prelude::*;
+use crate::step::guard::{self, BlowUp};
+use crate::step::layout::{FIXED, FLUID, INFLOW, OUTLET, Scalars};
+use crate::step::{Plan, Stage, StageClock, Stepper};
+
+// Until the scene module takes the limit: its validation reads it here.
+pub use crate::step::MAX_DENSITY_DEVIATION;
 
 pub struct Solver<T: Real, const D: usize> {
     pub case: Case,
+    /// The stages of a step, in order.
+    plan: Plan,
     terms: Terms,
     params: RatesParams<T, D>,
     eos: Option<EquationOfState<T>>,
@@ -78,25 +86,6 @@ pub struct Solver<T: Real, const D: usize> {
     pub clock: StageClock,
 }
 
-/// What the step guard found: a non-finite value, or a density so far from rho0 that the flow is no
-/// longer weakly compressible (c0 too low for it).
-#[derive(Debug, Clone)]
-pub struct BlowUp {
-    pub quantity: &'static str,
-    pub particle_id: u64,
-    pub detail: String,
-}
-
-impl std::fmt::Display for BlowUp {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "particle {} has {} {}", self.particle_id, self.quantity, self.detail)
-    }
-}
-
-/// Largest |rho/rho0 - 1| the guard accepts. Weakly compressible SPH assumes about 1 % (Monaghan 2005,
-/// sec. 4: variations of order Mach^2); 30 % means the scene's c0 is far too low for its flow.
-pub const MAX_DENSITY_DEVIATION: f64 = 0.3;
-
 impl<T: Real, const D: usize> Solver<T, D> {
     /// A solver at t = 0 for the initial particles; computes the initial rates and time step.
     pub fn new(case: &Case, particles: Particles<T, D>) -> Result<Self, BlowUp> {
@@ -105,10 +94,9 @@ impl<T: Real, const D: usize> Solver<T, D> {
         s.pred.vel.copy_from_slice(&s.state.vel);
         s.pred.rho.copy_from_slice(&s.state.rho);
         s.pred.scalars.copy_from_slice(&s.state.scalars);
-        s.sort();
-        s.apply_outlet();
-        s.compute_rates();
-        s.control_dt()?;
+        for stage in s.plan.clone().start() {
+            s.run(stage, 0.0)?;
+        }
         Ok(s)
     }
 
@@ -200,7 +188,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
         // Snapshots from before the outlet existed have no such counter.
         s.entered = snap.counter("entered").unwrap_or(0);
         s.next_id = counter("next_id")?;
-        s.control_dt().map_err(|b| {
+        s.control().map_err(|b| {
             anyhow::anyhow!(
                 "the snapshot's state fails this scene's step guard ({b}); was the snapshot written by this scene (same fluid, domain and sound speed)?"
             )
@@ -230,6 +218,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
         let predicted =
             |n: usize| Predicted { vel: vec![[T::ZERO; D]; n], rho: vec![T::ZERO; n], scalars: vec![T::ZERO; n * ns] };
         Solver {
+            plan: Plan::of(case),
             terms: Terms {
                 pressure: e.pressure.is_some(),
                 artificial_viscosity: e.artificial_viscosity.is_some(),
@@ -318,27 +307,6 @@ impl<T: Real, const D: usize> Solver<T, D> {
         &self.start
     }
 
-    /// Counting sort by cell: bin, scan, scatter (the state and the predicted values).
-    fn sort(&mut self) {
-        self.resize_scratch();
-        bin(&self.grid, &self.state.pos, &mut self.cell, &mut self.count);
-        self.clock.lap("bin");
-        scan(&self.count, &mut self.start);
-        self.clock.lap("scan");
-        scatter_order(&self.cell, &self.start, &mut self.next, &mut self.order);
-        self.clock.lap("scatter");
-        gather(&self.state, &self.order, &mut self.sorted);
-        std::mem::swap(&mut self.state, &mut self.sorted);
-        let ns = self.scalars.count();
-        gather_one(&self.pred.vel, &self.order, &mut self.pred_sorted.vel);
-        gather_one(&self.pred.rho, &self.order, &mut self.pred_sorted.rho);
-        gather_strided(&self.pred.scalars, ns, &self.order, &mut self.pred_sorted.scalars);
-        std::mem::swap(&mut self.pred, &mut self.pred_sorted);
-        self.clock.lap("gather");
-    }
-
-    /// Matches every per-particle scratch array to the particle count, which injection and removal
-    /// change (amortised: capacity is kept).
     fn resize_scratch(&mut self) {
         let n = self.state.len();
         if self.sorted.len() == n {
@@ -366,34 +334,149 @@ impl<T: Real, const D: usize> Solver<T, D> {
         self.order.resize(n, 0);
     }
 
-    /// The outlet's buffer particles take the fluid's velocity one h below it and the ambient's
-    /// density (`cpu::outlet`), before the rates use them.
-    fn apply_outlet(&mut self) {
-        if let Some(o) = &self.outlet {
-            let input = OutletInput { outlet: o, kernel: &self.params.kernel, grid: &self.grid, start: &self.start };
-            outlet(&input, &mut self.state, &mut self.pred, &mut self.outlet_scratch);
-            self.clock.lap("outlet");
+    /// The stages of a step, in order.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// One kick-drift-kick step of length dt: the plan's stages in order.
+    pub fn advance(&mut self, dt: f64) -> Result<(), BlowUp> {
+        self.clock.begin_step();
+        for k in 0..self.plan.stages().len() {
+            let stage = self.plan.stages()[k];
+            if stage == Stage::Control {
+                // The step is taken: the guard judges the state at its end.
+                self.time += dt;
+                self.step += 1;
+            }
+            let result = self.run(stage, dt);
+            self.clock.lap(stage);
+            result?;
+        }
+        Ok(())
+    }
+
+    /// Advances to time t exactly (the last step shortened to land on it: `step::advance_to`).
+    pub fn advance_to(&mut self, t: f64) -> Result<(), BlowUp> {
+        crate::step::advance_to(self, t).expect("the CPU solver has no device to fail")
+    }
+
+    /// Runs one stage of a step of length dt (the CPU twin of shaders/NAME.wgsl, `Stage::name`).
+    fn run(&mut self, stage: Stage, dt: f64) -> Result<(), BlowUp> {
+        let half = T::from_f64(0.5 * dt);
+        match stage {
+            Stage::KickDrift => {
+                kick(&mut self.state, &self.rates, half);
+                predict(&self.state, &self.rates, half, &mut self.pred);
+                drift(&mut self.state, T::from_f64(dt), &self.wrap);
+            }
+            Stage::Inject => self.inject(),
+            Stage::OutletTransfer => self.outlet_transfer(),
+            Stage::Remove => self.remove(),
+            Stage::Bin => {
+                self.resize_scratch();
+                bin(&self.grid, &self.state.pos, &mut self.cell, &mut self.count);
+            }
+            Stage::Scan => scan(&self.count, &mut self.start),
+            Stage::Scatter => scatter_order(&self.cell, &self.start, &mut self.next, &mut self.order),
+            Stage::Gather => self.gather(),
+            Stage::Outlet => self.outlet(),
+            Stage::Eos => {
+                eos(self.eos.as_ref(), &self.state, &self.pred.vel, &self.pred.rho, &mut self.neighbours);
+                if let Some(reference) = &self.diffusion_reference {
+                    diffusion_density(reference, &self.state.pos, &self.pred.rho, &mut self.diffusion_density);
+                }
+            }
+            Stage::Rates => {
+                let input = RatesInput {
+                    params: &self.params,
+                    grid: &self.grid,
+                    start: &self.start,
+                    kind: &self.state.kind,
+                    neighbours: &self.neighbours,
+                    scalars: &self.pred.scalars,
+                    diffusion_density: &self.diffusion_density,
+                };
+                rates(self.terms, &input, &mut self.rates);
+            }
+            Stage::Buoyancy => self.buoyancy(),
+            Stage::Sponge => self.sponge(),
+            Stage::Kick => kick(&mut self.state, &self.rates, half),
+            Stage::Shift => {
+                if let Some(a) = self.case.effects.particle_shifting {
+                    let h = self.params.kernel.h;
+                    let coefficient = T::from_f64(a * dt * self.max_speed) * h;
+                    shift(&mut self.state, &self.rates.shift, coefficient, h, &self.wrap);
+                }
+            }
+            Stage::Control => self.control()?,
+        }
+        Ok(())
+    }
+
+    fn inject(&mut self) {
+        if let Some(inflow) = &self.inflow {
+            let before = self.state.len();
+            self.injected +=
+                inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing) as u64;
+            // Each injection appends one new inflow particle with the mass of the one that became fluid.
+            self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
         }
     }
 
-    /// Equation of state and the rates pass, with the predicted velocity and density.
-    fn compute_rates(&mut self) {
-        eos(self.eos.as_ref(), &self.state, &self.pred.vel, &self.pred.rho, &mut self.neighbours);
-        if let Some(reference) = &self.diffusion_reference {
-            diffusion_density(reference, &self.state.pos, &self.pred.rho, &mut self.diffusion_density);
+    fn outlet_transfer(&mut self) {
+        if let Some(o) = &self.outlet {
+            let entered = outlet_transfer(
+                &mut self.state,
+                &mut self.pred,
+                o,
+                (&self.grid, &self.start),
+                &mut self.next_id,
+                &mut self.crossing,
+            );
+            self.entered += entered.count as u64;
+            self.entered_mass += entered.mass;
         }
-        self.clock.lap("eos");
-        let input = RatesInput {
-            params: &self.params,
-            grid: &self.grid,
-            start: &self.start,
-            kind: &self.state.kind,
-            neighbours: &self.neighbours,
-            scalars: &self.pred.scalars,
-            diffusion_density: &self.diffusion_density,
-        };
-        rates(self.terms, &input, &mut self.rates);
-        self.clock.lap("rates");
+    }
+
+    fn remove(&mut self) {
+        if let Some(top) = self.open_top {
+            // The particles `remove` takes (fluid or outlet at or above the top), weighed before they go.
+            let v = D - 1;
+            let st = &self.state;
+            let leaving: f64 = (0..st.len())
+                .filter(|&i| leaves_at_top(st.kind[i]) && st.pos[i][v] >= top)
+                .map(|i| st.mass[i].to_f64())
+                .sum();
+            let removed = remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
+            self.removed += removed;
+            if removed > 0 {
+                self.removed_mass += leaving;
+            }
+        }
+    }
+
+    /// The state and the predicted values into cell order.
+    fn gather(&mut self) {
+        gather(&self.state, &self.order, &mut self.sorted);
+        std::mem::swap(&mut self.state, &mut self.sorted);
+        let ns = self.scalars.count();
+        gather_one(&self.pred.vel, &self.order, &mut self.pred_sorted.vel);
+        gather_one(&self.pred.rho, &self.order, &mut self.pred_sorted.rho);
+        gather_strided(&self.pred.scalars, ns, &self.order, &mut self.pred_sorted.scalars);
+        std::mem::swap(&mut self.pred, &mut self.pred_sorted);
+    }
+
+    /// The outlet's buffer particles take the fluid's velocity one h below it and the ambient's
+    /// density (`cpu::outlet`), before the rates use them.
+    fn outlet(&mut self) {
+        if let Some(o) = &self.outlet {
+            let input = OutletInput { outlet: o, kernel: &self.params.kernel, grid: &self.grid, start: &self.start };
+            outlet(&input, &mut self.state, &mut self.pred, &mut self.outlet_scratch);
+        }
+    }
+
+    fn buoyancy(&mut self) {
         if let (Some(index), Some(b)) = (self.scalars.buoyancy, &self.case.effects.buoyancy) {
             let input = BuoyancyInput {
                 kind: &self.state.kind,
@@ -404,8 +487,10 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 n_squared: T::from_f64(b.stratification * b.stratification),
             };
             buoyancy(&input, &mut self.rates);
-            self.clock.lap("buoyancy");
         }
+    }
+
+    fn sponge(&mut self) {
         if let Some(sp) = &self.case.effects.sponge {
             let top = self.case.hi[D - 1];
             let input = SpongeInput {
@@ -422,170 +507,19 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 buoyancy: self.scalars.buoyancy,
             };
             sponge(&input, &mut self.rates);
-            self.clock.lap("sponge");
         }
     }
 
-    /// One kick-drift-kick step of length dt.
-    pub fn advance(&mut self, dt: f64) -> Result<(), BlowUp> {
-        self.clock.begin_step();
-        let half = T::from_f64(0.5 * dt);
-        kick(&mut self.state, &self.rates, half);
-        predict(&self.state, &self.rates, half, &mut self.pred);
-        drift(&mut self.state, T::from_f64(dt), &self.wrap);
-        self.clock.lap("kick, drift");
-        if let Some(inflow) = &self.inflow {
-            let before = self.state.len();
-            self.injected +=
-                inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing) as u64;
-            // Each injection appends one new inflow particle with the mass of the one that became fluid.
-            self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
-            self.clock.lap("inject");
-        }
-        if let Some(o) = &self.outlet {
-            let entered = outlet_transfer(
-                &mut self.state,
-                &mut self.pred,
-                o,
-                (&self.grid, &self.start),
-                &mut self.next_id,
-                &mut self.crossing,
-            );
-            self.entered += entered.count as u64;
-            self.entered_mass += entered.mass;
-            self.clock.lap("outlet transfer");
-        }
-        if let Some(top) = self.open_top {
-            // The particles `remove` takes (fluid or outlet at or above the top), weighed before they go.
-            let v = D - 1;
-            let st = &self.state;
-            let leaving: f64 = (0..st.len())
-                .filter(|&i| leaves_at_top(st.kind[i]) && st.pos[i][v] >= top)
-                .map(|i| st.mass[i].to_f64())
-                .sum();
-            let removed = remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
-            self.removed += removed;
-            if removed > 0 {
-                self.removed_mass += leaving;
-            }
-            self.clock.lap("remove");
-        }
-        self.sort();
-        self.apply_outlet();
-        self.compute_rates();
-        kick(&mut self.state, &self.rates, half);
-        self.clock.lap("kick");
-        if let Some(a) = self.case.effects.particle_shifting {
-            let h = self.params.kernel.h;
-            shift(&mut self.state, &self.rates.shift, T::from_f64(a * dt * self.max_speed) * h, h, &self.wrap);
-            self.clock.lap("shift");
-        }
-        self.time += dt;
-        self.step += 1;
-        let control = self.control_dt();
-        self.clock.lap("control");
-        control
-    }
-
-    /// Advances to time t exactly (the last step shortened to land on it).
-    pub fn advance_to(&mut self, t: f64) -> Result<(), BlowUp> {
-        let tolerance = end_slack(t);
-        while self.time < t - tolerance {
-            let dt = if self.time + self.dt > t - tolerance { t - self.time } else { self.dt };
-            self.advance(dt)?;
-        }
-        Ok(())
-    }
-
-    /// Next time step from the largest fluid speed and acceleration; also the guard against non-finite
-    /// values, in the same pass (max ignores NaN, so finiteness is tested on its own).
-    fn control_dt(&mut self) -> Result<(), BlowUp> {
-        let s = &self.state;
-        let inv_rho0 = 1.0 / self.case.rho0;
-        let (box_lo, box_hi) = &self.guard_box;
-        let (v2, a2, rho_max, (dev, dev_i), bad) = (0..s.len())
-            .into_par_iter()
-            .with_min_len(4096)
-            .map(|i| {
-                let v2 = dot(&s.vel[i], &s.vel[i]);
-                let a2 = dot(&self.rates.acc[i], &self.rates.acc[i]);
-                let rho = s.rho[i].to_f64();
-                let fluid = s.kind[i] == FLUID;
-                let inside = !fluid || (0..D).all(|k| s.pos[i][k] >= box_lo[k] && s.pos[i][k] <= box_hi[k]);
-                let finite = v2.is_finite()
-                    && a2.is_finite()
-                    && rho.is_finite()
-                    && s.pos[i].iter().all(|x| x.is_finite())
-                    && inside;
-                // Inflow particles move too: their speed enters the acoustic limit.
-                let (v2, a2) = if s.kind[i] != FIXED { (v2.to_f64(), a2.to_f64()) } else { (0.0, 0.0) };
-                let dev = if fluid { (rho * inv_rho0 - 1.0).abs() } else { 0.0 };
-                (v2, a2, rho, (dev, i), if finite { None } else { Some(i) })
-            })
-            .reduce(
-                || (0.0, 0.0, 0.0, (0.0, 0), None),
-                |a, b| (a.0.max(b.0), a.1.max(b.1), a.2.max(b.2), if b.3.0 > a.3.0 { b.3 } else { a.3 }, a.4.or(b.4)),
-            );
-        if let Some(i) = bad {
-            let x = &s.pos[i];
-            if x.iter().all(|c| c.is_finite()) && (0..D).any(|k| x[k] < box_lo[k] || x[k] > box_hi[k]) {
-                let out = (0..D).find(|&k| x[k] < box_lo[k] || x[k] > box_hi[k]).unwrap_or(D - 1);
-                return Err(BlowUp {
-                    quantity: "position",
-                    particle_id: s.id[i],
-                    detail: format!(
-                        "{:?} outside the domain and its base (the guard box is {:?} to {:?}): {}",
-                        x.map(|c| c.to_f64()),
-                        box_lo.iter().map(|v| v.to_f64()).collect::<Vec<_>>(),
-                        box_hi.iter().map(|v| v.to_f64()).collect::<Vec<_>>(),
-                        escape_cause(out, D, x[out] < box_lo[out])
-                    ),
-                });
-            }
-            let quantity = if !s.pos[i].iter().all(|x| x.is_finite()) {
-                "position"
-            } else if !s.rho[i].is_finite() {
-                "density"
-            } else if !dot(&s.vel[i], &s.vel[i]).is_finite() {
-                "velocity"
-            } else {
-                "acceleration"
-            };
-            return Err(BlowUp { quantity, particle_id: s.id[i], detail: "that is not finite".into() });
-        }
-        if dev > MAX_DENSITY_DEVIATION {
-            return Err(BlowUp {
-                quantity: "density",
-                particle_id: s.id[dev_i],
-                detail: format!(
-                    "{:.4e} at {:.4?}, {:.0} % from rho0 = {} (the guard allows {:.0} %): {}",
-                    s.rho[dev_i].to_f64(),
-                    s.pos[dev_i].map(|x| x.to_f64()),
-                    100.0 * dev,
-                    self.case.rho0,
-                    100.0 * MAX_DENSITY_DEVIATION,
-                    // Far below rho0 the continuity sum also falls when a particle loses its
-                    // neighbours (a void opening around it), so the message names both causes.
-                    if s.rho[dev_i].to_f64() < self.case.rho0 {
-                        format!(
-                            "the particle has lost most of its neighbours (a void), or the flow is too fast for c0 = {}; raise the sound speed, or add density diffusion or particle shifting",
-                            self.case.c0
-                        )
-                    } else {
-                        format!("the flow is too fast or too deep for c0 = {}; raise the sound speed", self.case.c0)
-                    }
-                ),
-            });
-        }
+    /// The step's reductions (`cpu::control`), the guard and the next time step (`step::guard`).
+    fn control(&mut self) -> Result<(), BlowUp> {
+        let reduction = control(&self.state, &self.rates, &self.guard_box, self.case.rho0);
+        let (dt, limit, max_speed) =
+            guard::check(&self.case, &reduction, &mut |at| locate(&self.state, self.case.rho0, at))?;
         if let Some(inflow) = &mut self.inflow {
             inflow.excess = base_excess(&self.state, inflow);
         }
-        let (dt, limit) = match self.case.fixed_dt {
-            Some(dt) => (dt, DtLimit::Fixed),
-            None => self.case.stable_dt(v2.sqrt(), a2.sqrt(), rho_max),
-        };
         self.dt = dt;
-        self.max_speed = v2.sqrt();
+        self.max_speed = max_speed;
         self.dt_limit = limit;
         Ok(())
     }
@@ -656,21 +590,23 @@ fn check_restart_particles<T: Real, const D: usize>(p: &Particles<T, D>) -> anyh
     Ok(())
 }
 
-/// Why a particle left the guard box along `axis` (low side if `below`), and the fix.
-pub fn escape_cause(axis: usize, dimension: usize, below: bool) -> String {
-    if axis == dimension - 1 && below {
-        "it went through the base; lower the time step (cfl) or raise the sound speed".to_string()
-    } else if axis == dimension - 1 {
-        "it left through the top, which is not open: set domain.open_top = true or make the domain taller".to_string()
-    } else {
-        format!(
-            "it left through a side (axis {axis}) that is not periodic: this solver has no side walls, so fluid that reaches one leaves; set domain.periodic[{axis}] = true or widen the domain"
-        )
+impl<T: Real, const D: usize> Stepper for Solver<T, D> {
+    fn time(&self) -> f64 {
+        self.time
     }
-}
-
-/// How close to an end time counts as there (its rounding slack): relative to the time, so that a scene
-/// in small units (t_end = 1e-9 s) takes all its steps, which an absolute slack would cut short.
-pub fn end_slack(t: f64) -> f64 {
-    1e-12 * t.abs()
+    fn step(&self) -> u64 {
+        self.step
+    }
+    fn dt(&self) -> (f64, DtLimit) {
+        (self.dt, self.dt_limit)
+    }
+    fn particles(&self) -> usize {
+        self.len()
+    }
+    fn advance(&mut self, dt: f64) -> anyhow::Result<Result<(), BlowUp>> {
+        Ok(Solver::advance(self, dt))
+    }
+    fn snapshot(&self) -> anyhow::Result<Snapshot> {
+        Ok(Solver::snapshot(self))
+    }
 }

@@ -10,8 +10,9 @@
 //! the top removed it, draining the box by 7 % in 6 s). The tracer is not touched. Evaluated with the
 //! predicted w and b, like every rate.
 
-use super::particles::{FLUID, Rates};
+use super::particles::Rates;
 use crate::real::{Real, Vector};
+use crate::step::layout::FLUID;
 use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug)]

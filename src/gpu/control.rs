@@ -18,7 +18,7 @@ pub struct ControlResult {
     /// Lowest index of a fluid particle outside the guard box.
     pub outside: Option<u32>,
     /// The run's counters (src/gpu/inject.rs: next id, injected, removed, live, slots needed).
-    pub counters: [u32; super::inject::COUNTERS],
+    pub counters: [u32; crate::step::layout::counter::COUNT],
 }
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
@@ -109,7 +109,7 @@ impl GpuControl {
         .with_groups((1, 1));
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("control read-back"),
-            size: (24 + 4 * super::inject::COUNTERS as u64).next_multiple_of(8),
+            size: (24 + 4 * crate::step::layout::counter::COUNT as u64).next_multiple_of(8),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -138,12 +138,18 @@ impl GpuControl {
         drop(pass);
         encoder.copy_buffer_to_buffer(&self.result, 0, &self.staging, 0, 16);
         encoder.copy_buffer_to_buffer(&self.bad, 0, &self.staging, 16, 8);
-        encoder.copy_buffer_to_buffer(&self.counters, 0, &self.staging, 24, 4 * super::inject::COUNTERS as u64);
+        encoder.copy_buffer_to_buffer(
+            &self.counters,
+            0,
+            &self.staging,
+            24,
+            4 * crate::step::layout::counter::COUNT as u64,
+        );
     }
 
     /// Reads the 64 bytes of the result (waits for the step's commands).
     pub fn read(&self, ctx: &GpuContext) -> Result<ControlResult> {
-        let bytes = ctx.map_read(&self.staging, 24 + 4 * super::inject::COUNTERS as u64)?;
+        let bytes = ctx.map_read(&self.staging, 24 + 4 * crate::step::layout::counter::COUNT as u64)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes[..16]);
         let index = |at: usize| {
             let i = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);

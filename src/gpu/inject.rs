@@ -18,26 +18,6 @@ struct InjectUniform {
     ambient: Vec4,
 }
 
-/// Places in the counters buffer (shaders/inject.wgsl).
-pub const NEXT_ID: usize = 0;
-pub const INJECTED: usize = 1;
-pub const REMOVED: usize = 2;
-pub const LIVE: usize = 3;
-pub const NEEDED: usize = 4;
-/// Mass injected and removed, each a 64-bit integer (low, high word) in units of [`mass_unit`].
-pub const INJECTED_MASS: usize = 5;
-pub const REMOVED_MASS: usize = 7;
-/// The base's excess density over the ambient's (f32 bits), which the buffer adds (`cpu::inject::base_excess`).
-pub const BASE_EXCESS: usize = 9;
-/// This step's injections (the outlet's replacements take the slots after them), the particles that
-/// entered through the outlet and their mass (64-bit, as above), and the step's outlet crossings
-/// (shaders/outlet.wgsl).
-pub const STEP_INJECTED: usize = 10;
-pub const ENTERED: usize = 11;
-pub const ENTERED_MASS: usize = 12;
-pub const CROSSINGS: usize = 14;
-pub const COUNTERS: usize = 15;
-
 /// The unit of the GPU's mass tallies: 2^-20 of the largest initial particle mass, so that a
 /// particle's mass rounds to 2^-21 of itself and 2^44 particles' worth fit in 64 bits.
 pub fn mass_unit(largest_mass: f64) -> f64 {

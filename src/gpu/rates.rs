@@ -53,7 +53,7 @@ impl RatesUniform {
                 body[k] = *v as f32;
             }
         }
-        let s = crate::cpu::Scalars::of(case);
+        let s = crate::step::Scalars::of(case);
         let (mut kappa, mut follows) = (Vec4::ZERO, 0u32);
         if let (Some(i), Some(b)) = (s.buoyancy, &case.effects.buoyancy) {
             kappa[i] = b.diffusivity as f32;

@@ -2,7 +2,12 @@
 //! from shaders/ (kernel functions, grid, dispatch helpers are written once and included, never
 //! copied). The sources are compiled into the binary.
 
-const SOURCES: &[(&str, &str)] = &[
+/// The module generated from `step::layout` (kinds, counters, REACH): the Rust definitions are the
+/// only ones.
+pub const LAYOUT: &str = "common/layout.wgsl";
+
+/// The shader files, by their path under shaders/.
+pub const SOURCES: &[(&str, &str)] = &[
     ("common/dispatch.wgsl", include_str!("../../shaders/common/dispatch.wgsl")),
     ("common/grid.wgsl", include_str!("../../shaders/common/grid.wgsl")),
     ("common/particle.wgsl", include_str!("../../shaders/common/particle.wgsl")),
@@ -37,6 +42,10 @@ fn append(name: &str, out: &mut String, included: &mut Vec<String>) {
         return;
     }
     included.push(name.to_string());
+    if name == LAYOUT {
+        out.push_str(&crate::step::layout::wgsl());
+        return;
+    }
     let embedded = SOURCES
         .iter()
         .find(|(n, _)| *n == name)

@@ -1,5 +1,5 @@
 //! The GPU solver: the particles stay in GPU buffers for the whole run; one step records the stages
-//! in the order of the CPU solver's `advance` (src/cpu/solver.rs) and reads back only the control
+//! of the scene's plan (`step::Plan`, the list the CPU solver runs too) and reads back only the control
 //! reduction and the run's counters (64 bytes). Snapshots read the particle buffers back.
 //! The buffers hold a fixed number of slots (`Case::capacity`): injection fills free slots, removal
 //! frees them, and the sort keeps the particles in the first slots (shaders/common/particle.wgsl).
@@ -7,7 +7,7 @@
 use super::GpuContext;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
 use super::control::{BaseLayer, ControlBuffers, ControlResult, GpuControl};
-use super::inject::{self as counter, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
+use super::inject::{self as tally, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
 use super::outlet::{GpuOutlet, OutletBuffers, OutletSpec};
 use super::rates::{GpuRates, RatesBuffers};
@@ -15,23 +15,26 @@ use super::scan::GpuScan;
 use super::shift::{GpuShift, ShiftUniform};
 use super::sort::{GpuBin, GpuGather, GpuScatter, GridUniform};
 use super::sponge::{GpuSponge, SpongeBuffers};
+use crate::cpu::Solver;
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
-use crate::cpu::solver::{BlowUp, MAX_DENSITY_DEVIATION, escape_cause};
-use crate::cpu::{FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars, Solver};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
-use crate::stage_clock::StageClock;
+use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
+use crate::step::layout::{FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars, counter};
+use crate::step::{Plan, Stage, StageClock, Stepper};
 use anyhow::{Context, Result, ensure};
 use glam::{UVec4, Vec4};
 
 pub struct GpuSolver<'a, const D: usize> {
     ctx: &'a GpuContext,
     pub case: Case,
+    /// The stages of a step, in order.
+    plan: Plan,
     /// Particle slots in every particle buffer.
     slots: u32,
     /// The run's counters as last read back (next id, injected, removed, live particles, slots needed).
-    counters: [u32; counter::COUNTERS],
+    counters: [u32; counter::COUNT],
     counters_buffer: wgpu::Buffer,
     /// The unit of the mass tallies in the counters (`inject::mass_unit`).
     mass_unit: f64,
@@ -193,19 +196,19 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let start = upload("start", bytemuck::cast_slice(&starts));
         let order = ctx.storage_buffer("order", slots as u64 * 4);
         let p_term = ctx.storage_buffer("p_term", slots as u64 * 4);
-        let mut counters = [0u32; counter::COUNTERS];
+        let mut counters = [0u32; counter::COUNT];
         counters[counter::NEXT_ID] = cpu.next_id as u32;
         counters[counter::INJECTED] = cpu.injected as u32;
         counters[counter::REMOVED] = cpu.removed as u32;
         counters[counter::LIVE] = n as u32;
-        let mass_unit = counter::mass_unit(st.mass.iter().map(|m| *m as f64).fold(0.0, f64::max));
+        let mass_unit = tally::mass_unit(st.mass.iter().map(|m| *m as f64).fold(0.0, f64::max));
         counters[counter::ENTERED] = cpu.entered as u32;
         for (at, mass) in [
             (counter::INJECTED_MASS, cpu.injected_mass),
             (counter::REMOVED_MASS, cpu.removed_mass),
             (counter::ENTERED_MASS, cpu.entered_mass),
         ] {
-            counters[at..at + 2].copy_from_slice(&counter::mass_words(mass, mass_unit));
+            counters[at..at + 2].copy_from_slice(&tally::mass_words(mass, mass_unit));
         }
         let counters_buffer = upload("counters", bytemuck::cast_slice(&counters));
         let step_u = StepUniform {
@@ -367,6 +370,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         )?;
         let solver = GpuSolver {
             ctx,
+            plan: Plan::of(&case),
             slots,
             counters,
             counters_buffer,
@@ -412,83 +416,83 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         Ok(solver)
     }
 
-    /// One kick-drift-kick step of length dt, as `Solver::advance`.
+    /// The stages of a step, in order.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// One kick-drift-kick step of length dt: the plan's stages recorded in order into one submission,
+    /// then the control reduction read back.
     pub fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         let ctx = self.ctx;
         self.clock.begin_step();
         self.integrate.set_dt(ctx, dt as f32);
         let mut e = ctx.device.create_command_encoder(&Default::default());
-        self.integrate.record_first_half(&mut e);
-        self.lap(&mut e, "kick, drift")?;
-        if let Some(inject) = &self.inject {
-            inject.record(&mut e);
-            self.lap(&mut e, "inject")?;
-        }
-        if let Some(outlet) = &self.outlet {
-            outlet.record_transfer(&mut e);
-            self.lap(&mut e, "outlet transfer")?;
-        }
-        if let Some(remove) = &self.remove {
-            remove.record(&mut e);
-            self.lap(&mut e, "remove")?;
-        }
-        self.bin.record(&mut e);
-        self.lap(&mut e, "bin")?;
-        self.scan.record(&mut e);
-        // The first free slot after this sort: where the next step's injections go.
-        e.copy_buffer_to_buffer(&self.work[2], self.live_offset, &self.counters_buffer, 4 * counter::LIVE as u64, 4);
-        self.lap(&mut e, "scan")?;
-        self.scatter.record(&mut e);
-        self.lap(&mut e, "scatter")?;
-        for g in &self.gathers {
-            g.record(&mut e);
-        }
-        let primary = [&self.pos, &self.vel, &self.pred, &self.kind, &self.id];
-        let scal = self.scalars.as_ref().map(|[s, _, _]| s);
-        for (src, dst) in self.sorted.iter().zip(primary.into_iter().chain(scal)) {
-            e.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
-        }
-        self.lap(&mut e, "gather")?;
-        if let Some(outlet) = &self.outlet {
-            outlet.record(&mut e);
-            self.lap(&mut e, "outlet")?;
-        }
-        self.rates.record_eos(&mut e);
-        self.lap(&mut e, "eos")?;
-        self.rates.record_rates(&mut e);
-        self.lap(&mut e, "rates")?;
-        if let Some(b) = &self.buoyancy {
-            b.record(&mut e);
-            self.lap(&mut e, "buoyancy")?;
-        }
-        if let Some(s) = &self.sponge {
-            s.record(&mut e);
-            self.lap(&mut e, "sponge")?;
-        }
-        self.integrate.record_kick(&mut e);
-        self.lap(&mut e, "kick")?;
-        if let (Some((shift, _)), Some(a)) = (&self.shift, self.case.effects.particle_shifting) {
-            shift.set_coefficient(ctx, (a * dt * self.max_speed * self.case.h) as f32);
-            shift.record(&mut e);
-            self.lap(&mut e, "shift")?;
+        for k in 0..self.plan.stages().len() {
+            let stage = self.plan.stages()[k];
+            if stage == Stage::Control {
+                break;
+            }
+            self.record(stage, dt, &mut e);
+            self.lap(&mut e, stage)?;
         }
         self.control.record(ctx, &mut e);
         ctx.queue.submit([e.finish()]);
         self.time += dt;
         self.step += 1;
         let c = self.control.read(ctx)?;
-        self.clock.lap("control");
-        match self.apply_control(c) {
-            Err(mut b) => {
-                self.name_the_particle(&mut b)?;
-                Ok(Err(b))
+        self.clock.lap(Stage::Control);
+        self.apply_control(c)
+    }
+
+    /// Records one stage of a step of length dt (shaders/NAME.wgsl, `Stage::name`).
+    fn record(&self, stage: Stage, dt: f64, e: &mut wgpu::CommandEncoder) {
+        match stage {
+            Stage::KickDrift => self.integrate.record_first_half(e),
+            Stage::Inject => self.inject.iter().for_each(|s| s.record(e)),
+            Stage::OutletTransfer => self.outlet.iter().for_each(|s| s.record_transfer(e)),
+            Stage::Remove => self.remove.iter().for_each(|s| s.record(e)),
+            Stage::Bin => self.bin.record(e),
+            Stage::Scan => {
+                self.scan.record(e);
+                // The first free slot after this sort: where the next step's injections go.
+                e.copy_buffer_to_buffer(
+                    &self.work[2],
+                    self.live_offset,
+                    &self.counters_buffer,
+                    4 * counter::LIVE as u64,
+                    4,
+                );
             }
-            ok => Ok(ok),
+            Stage::Scatter => self.scatter.record(e),
+            Stage::Gather => {
+                for g in &self.gathers {
+                    g.record(e);
+                }
+                let primary = [&self.pos, &self.vel, &self.pred, &self.kind, &self.id];
+                let scal = self.scalars.as_ref().map(|[s, _, _]| s);
+                for (src, dst) in self.sorted.iter().zip(primary.into_iter().chain(scal)) {
+                    e.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
+                }
+            }
+            Stage::Outlet => self.outlet.iter().for_each(|s| s.record(e)),
+            Stage::Eos => self.rates.record_eos(e),
+            Stage::Rates => self.rates.record_rates(e),
+            Stage::Buoyancy => self.buoyancy.iter().for_each(|s| s.record(e)),
+            Stage::Sponge => self.sponge.iter().for_each(|s| s.record(e)),
+            Stage::Kick => self.integrate.record_kick(e),
+            Stage::Shift => {
+                if let (Some((shift, _)), Some(a)) = (&self.shift, self.case.effects.particle_shifting) {
+                    shift.set_coefficient(self.ctx, (a * dt * self.max_speed * self.case.h) as f32);
+                    shift.record(e);
+                }
+            }
+            Stage::Control => self.control.record(self.ctx, e),
         }
     }
 
     /// With the stage clock on: submits what `e` holds, waits for the device and ends the stage's lap.
-    fn lap(&mut self, e: &mut wgpu::CommandEncoder, stage: &'static str) -> Result<()> {
+    fn lap(&mut self, e: &mut wgpu::CommandEncoder, stage: Stage) -> Result<()> {
         if self.clock.is_on() {
             let done = std::mem::replace(e, self.ctx.device.create_command_encoder(&Default::default()));
             self.ctx.queue.submit([done.finish()]);
@@ -498,92 +502,68 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         Ok(())
     }
 
-    /// On a stop only: the step's reduction names a slot index (position, non-finite value) or no
-    /// particle (density); one read-back of the id, kind and velocity buffers turns that into the
-    /// particle's id, as the CPU's guard names it. No step pays for it.
-    fn name_the_particle(&self, b: &mut BlowUp) -> Result<()> {
+    /// The step guard (`step::guard::check`) on the step's reduction, and the next time step. Only a
+    /// stop reads more than the reduction back: the particle it names.
+    fn apply_control(&mut self, c: ControlResult) -> Result<Result<(), BlowUp>> {
+        let needed = c.counters[counter::NEEDED];
+        if needed == 0 {
+            self.counters = c.counters;
+        }
+        let reduction = Reduction {
+            max_speed_sq: c.max_speed_sq as f64,
+            max_accel_sq: c.max_accel_sq as f64,
+            max_density: c.max_density as f64,
+            max_density_deviation: c.max_density_deviation as f64,
+            deviation_slot: None,
+            outside: c.outside.map(|i| i as usize),
+            non_finite: c.non_finite.map(|i| (i as usize, NonFinite::Unknown)),
+            slots_needed: needed as u64,
+            slots: self.slots as u64,
+        };
+        let mut failed = None;
+        let verdict = guard::check(&self.case, &reduction, &mut |at| {
+            self.locate(at).unwrap_or_else(|e| {
+                failed = Some(e);
+                Particle::default()
+            })
+        });
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        Ok(verdict.map(|(dt, limit, max_speed)| {
+            self.dt = dt;
+            self.dt_limit = limit;
+            self.max_speed = max_speed;
+        }))
+    }
+
+    /// On a stop only: one read-back of the id, kind, position and velocity buffers finds the particle
+    /// the guard names, as the CPU's arrays give it. No step pays for it.
+    fn locate(&self, at: Locate) -> Result<Particle> {
         let slots = self.slots as u64;
         let u32s = |buffer: &wgpu::Buffer| -> Result<Vec<u32>> {
             Ok(bytemuck::cast_slice(&self.ctx.read_back(buffer, slots * 4)?).to_vec())
         };
-        let ids = u32s(&self.id)?;
-        let slot = match b.quantity {
-            "position" | "a value" => Some(b.particle_id as usize),
-            "density" => {
+        let vec4s = |buffer: &wgpu::Buffer| -> Result<Vec<[f32; 4]>> {
+            Ok(bytemuck::cast_slice(&self.ctx.read_back(buffer, slots * 16)?).to_vec())
+        };
+        let (ids, pos, vel) = (u32s(&self.id)?, vec4s(&self.pos)?, vec4s(&self.vel)?);
+        let slot = match at {
+            Locate::Slot(i) => i,
+            Locate::LargestDensityDeviation => {
                 let kind = u32s(&self.kind)?;
-                let vel: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.vel, slots * 16)?).to_vec();
                 let deviation = |i: usize| (vel[i][3] as f64 / self.case.rho0 - 1.0).abs();
                 (0..kind.len().min(vel.len()))
                     .filter(|&i| kind[i] == FLUID as u32)
                     .max_by(|&i, &j| deviation(i).total_cmp(&deviation(j)))
+                    .unwrap_or(0)
             }
-            _ => None,
         };
-        // "position" is the guard box's stop here (a non-finite value is "a value").
-        if b.quantity == "position" {
-            let pos: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.pos, slots * 16)?).to_vec();
-            if let Some(x) = slot.and_then(|i| pos.get(i)) {
-                let (lo, hi) = self.case.guard_box();
-                let x: Vec<f64> = (0..D).map(|k| x[k] as f64).collect();
-                if let Some(k) = (0..D).find(|&k| x[k] < lo[k] || x[k] > hi[k]) {
-                    b.detail = format!("{x:?} {}: {}", b.detail, escape_cause(k, D, x[k] < lo[k]));
-                }
-            }
-        }
-        if let Some(id) = slot.and_then(|i| ids.get(i)) {
-            b.particle_id = *id as u64;
-        }
-        Ok(())
-    }
-
-    fn apply_control(&mut self, c: ControlResult) -> Result<(), BlowUp> {
-        let needed = c.counters[counter::NEEDED];
-        if needed > 0 {
-            return Err(BlowUp {
-                quantity: "count",
-                particle_id: 0,
-                detail: format!(
-                    "beyond the capacity: the step needed {needed} particle slots but the GPU buffers hold {} (sized for the run to its end time with nothing leaving through the top); run to an earlier --until, or use --backend cpu",
-                    self.slots
-                ),
-            });
-        }
-        self.counters = c.counters;
-        if let Some(i) = c.outside {
-            let (lo, hi) = self.case.guard_box();
-            return Err(BlowUp {
-                quantity: "position",
-                particle_id: i as u64,
-                // `name_the_particle` adds the position and which side it left through.
-                detail: format!("outside the domain and its base (the guard box is {lo:?} to {hi:?})"),
-            });
-        }
-        if let Some(i) = c.non_finite {
-            return Err(BlowUp { quantity: "a value", particle_id: i as u64, detail: "that is not finite".into() });
-        }
-        if c.max_density_deviation as f64 > MAX_DENSITY_DEVIATION {
-            return Err(BlowUp {
-                quantity: "density",
-                particle_id: 0,
-                detail: format!(
-                    "{:.0} % from rho0 (the guard allows {:.0} %): raise the sound speed",
-                    100.0 * c.max_density_deviation,
-                    100.0 * MAX_DENSITY_DEVIATION
-                ),
-            });
-        }
-        let (dt, limit) = match self.case.fixed_dt {
-            Some(dt) => (dt, DtLimit::Fixed),
-            None => self.case.stable_dt(
-                (c.max_speed_sq as f64).sqrt(),
-                (c.max_accel_sq as f64).sqrt(),
-                c.max_density as f64,
-            ),
-        };
-        self.dt = dt;
-        self.dt_limit = limit;
-        self.max_speed = (c.max_speed_sq as f64).sqrt();
-        Ok(())
+        Ok(Particle {
+            id: ids.get(slot).map_or(0, |&id| id as u64),
+            position: pos.get(slot).map_or(vec![f64::NAN; D], |x| (0..D).map(|k| x[k] as f64).collect()),
+            density: vel.get(slot).map_or(f64::NAN, |v| v[3] as f64),
+        })
     }
 
     /// Particles (the slots in use).
@@ -608,11 +588,11 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// Mass injected and removed since t = 0 (the GPU's integer tallies: each particle's mass to 2^-21
     /// of the largest initial mass).
     pub fn injected_mass(&self) -> f64 {
-        counter::mass_tally(&self.counters, counter::INJECTED_MASS, self.mass_unit)
+        tally::mass_tally(&self.counters, counter::INJECTED_MASS, self.mass_unit)
     }
 
     pub fn removed_mass(&self) -> f64 {
-        counter::mass_tally(&self.counters, counter::REMOVED_MASS, self.mass_unit)
+        tally::mass_tally(&self.counters, counter::REMOVED_MASS, self.mass_unit)
     }
 
     /// Particles that entered through the outlet since t = 0, and their mass (as `Solver::entered`).
@@ -621,7 +601,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     pub fn entered_mass(&self) -> f64 {
-        counter::mass_tally(&self.counters, counter::ENTERED_MASS, self.mass_unit)
+        tally::mass_tally(&self.counters, counter::ENTERED_MASS, self.mass_unit)
     }
 
     pub fn next_id(&self) -> u64 {
@@ -749,4 +729,25 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
 /// The entries of a per-slot array whose slots hold a particle.
 fn in_use<V>(v: Vec<V>, kind: &[u32]) -> Vec<V> {
     v.into_iter().zip(kind).filter(|(_, k)| **k != FREE_SLOT as u32).map(|(x, _)| x).collect()
+}
+
+impl<const D: usize> Stepper for GpuSolver<'_, D> {
+    fn time(&self) -> f64 {
+        self.time
+    }
+    fn step(&self) -> u64 {
+        self.step
+    }
+    fn dt(&self) -> (f64, DtLimit) {
+        (self.dt, self.dt_limit)
+    }
+    fn particles(&self) -> usize {
+        self.len()
+    }
+    fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
+        GpuSolver::advance(self, dt)
+    }
+    fn snapshot(&self) -> Result<Snapshot> {
+        GpuSolver::snapshot(self)
+    }
 }

@@ -1,0 +1,501 @@
+//! GPU stages against their CPU twins on the same input (issue 3, in progress): binning and scan
+//! must agree exactly. Runs on any adapter, lavapipe in CI; where there is none, each test says that
+//! it did not run.
+
+use plumesph::cpu::bin::bin;
+use plumesph::cpu::grid::Grid;
+use plumesph::cpu::scan::scan;
+use plumesph::gpu::GpuContext;
+use plumesph::gpu::scan::GpuScan;
+use plumesph::gpu::sort::{GpuBin, GridUniform};
+use std::sync::OnceLock;
+
+/// One device for all tests (opening one costs up to a second on lavapipe).
+fn gpu() -> Option<&'static GpuContext> {
+    static GPU: OnceLock<Option<GpuContext>> = OnceLock::new();
+    GPU.get_or_init(|| match GpuContext::new(None) {
+        Ok(g) => {
+            eprintln!("GPU tests on {}", g.describe());
+            Some(g)
+        }
+        Err(e) => {
+            eprintln!("GPU TEST DID NOT RUN: {e:#}");
+            None
+        }
+    })
+    .as_ref()
+}
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn unit(&mut self) -> f32 {
+        (self.next() >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+fn gpu_scan(g: &GpuContext, counts: &[u32]) -> Vec<u32> {
+    let n = counts.len() as u32;
+    let count = g.storage_buffer("counts", n as u64 * 4);
+    let start = g.storage_buffer("start", (n as u64 + 1) * 4);
+    g.queue.write_buffer(&count, 0, bytemuck::cast_slice(counts));
+    let scan = GpuScan::new(g, &count, &start, n).unwrap();
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    scan.record(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+    bytemuck::cast_slice(&g.read_back(&start, (n as u64 + 1) * 4).unwrap()).to_vec()
+}
+
+#[test]
+fn scan_matches_cpu_at_every_level_count() {
+    let Some(g) = gpu() else { return };
+    let mut rng = Rng(0x9E3779B97F4A7C15);
+    // 1 level, 2 levels (> 256), 3 levels (> 65536) and sizes that are not multiples of 256.
+    for n in [1usize, 255, 256, 257, 70_001, 300_000] {
+        let counts: Vec<u32> = (0..n).map(|_| (rng.next() % 9) as u32).collect();
+        let mut expected = vec![0; n + 1];
+        scan(&counts, &mut expected);
+        assert_eq!(gpu_scan(g, &counts), expected, "scan of {n} elements");
+    }
+}
+
+#[test]
+fn scan_with_more_than_65535_workgroups() {
+    let Some(g) = gpu() else { return };
+    // 65536 blocks of 256 need a 2-D dispatch and three scan levels.
+    let n = 65_536 * 256 + 1000;
+    if (n as u64 + 1) * 4 > g.limits.max_storage_buffer_binding_size as u64 {
+        eprintln!("GPU TEST DID NOT RUN: {} cannot bind {} MiB", g.info.name, n * 4 >> 20);
+        return;
+    }
+    let counts: Vec<u32> = (0..n as u32).map(|i| i % 5).collect();
+    let mut expected = vec![0; n + 1];
+    scan(&counts, &mut expected);
+    assert!(gpu_scan(g, &counts) == expected, "scan of {n} elements differs");
+}
+
+fn check_bin<const D: usize>(g: &GpuContext, n: usize, periodic: [bool; D]) {
+    let mut rng = Rng(12345 + n as u64);
+    // Positions over a box and a little outside it (clamped on non-periodic axes).
+    let lo = [0.0; D];
+    let hi: Vec<f64> = (0..D).map(|k| 1.0 + 0.5 * k as f64).collect();
+    let grid = Grid::<f32, D>::new(&lo, &hi, &periodic, 0.013);
+    let pos: Vec<[f32; D]> =
+        (0..n).map(|_| std::array::from_fn(|k| (rng.unit() * 1.1 - 0.05) * hi[k] as f32)).collect();
+    let mut cell = vec![0; n];
+    let mut count = vec![0; grid.cell_count()];
+    bin(&grid, &pos, &mut cell, &mut count);
+
+    let pos4: Vec<[f32; 4]> = pos.iter().map(|p| std::array::from_fn(|k| if k < D { p[k] } else { 0.0 })).collect();
+    let pos_buf = g.storage_buffer("pos", n as u64 * 16);
+    g.queue.write_buffer(&pos_buf, 0, bytemuck::cast_slice(&pos4));
+    let cell_buf = g.storage_buffer("cell", n as u64 * 4);
+    let cells = grid.cell_count();
+    // One more count for the free slots' sentinel cell (none here: every slot holds a fluid particle).
+    let count_buf = g.storage_buffer("count", (cells as u64 + 1) * 4);
+    let kind_buf = g.storage_buffer("kind", n as u64 * 4);
+    let stage = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    stage.record(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+    let gpu_cell: Vec<u32> = bytemuck::cast_slice(&g.read_back(&cell_buf, n as u64 * 4).unwrap()).to_vec();
+    let gpu_count: Vec<u32> = bytemuck::cast_slice(&g.read_back(&count_buf, cells as u64 * 4 + 4).unwrap()).to_vec();
+    assert!(gpu_cell == cell, "{D}-D bin of {n}: cell indices differ");
+    assert!(gpu_count[..cells] == count[..], "{D}-D bin of {n}: counts differ");
+    assert_eq!(gpu_count[cells], 0, "no free slots");
+
+    // Free slots (kind 3) go to the sentinel cell, whatever their position; the others stay.
+    let kinds: Vec<u32> = (0..n).map(|i| if i % 7 == 3 { plumesph::step::FREE_SLOT as u32 } else { 0 }).collect();
+    g.queue.write_buffer(&kind_buf, 0, bytemuck::cast_slice(&kinds));
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    stage.record(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+    let gpu_cell: Vec<u32> = bytemuck::cast_slice(&g.read_back(&cell_buf, n as u64 * 4).unwrap()).to_vec();
+    let gpu_count: Vec<u32> = bytemuck::cast_slice(&g.read_back(&count_buf, cells as u64 * 4 + 4).unwrap()).to_vec();
+    for i in 0..n {
+        let expected = if kinds[i] == 0 { cell[i] } else { cells as u32 };
+        assert_eq!(gpu_cell[i], expected, "{D}-D bin with free slots: particle {i}");
+    }
+    assert_eq!(gpu_count[cells] as usize, kinds.iter().filter(|&&k| k != 0).count(), "sentinel count");
+}
+
+#[test]
+fn bin_matches_cpu_2d_and_3d() {
+    let Some(g) = gpu() else { return };
+    check_bin::<2>(g, 10_000, [true, false]);
+    check_bin::<3>(g, 50_000, [true, true, false]);
+}
+
+#[test]
+fn bin_with_more_than_65535_workgroups() {
+    let Some(g) = gpu() else { return };
+    // 65536 workgroups of 64 particles need a 2-D dispatch.
+    check_bin::<2>(g, 65_536 * 64 + 77, [true, false]);
+}
+
+#[test]
+fn bin_scan_scatter_sort_like_the_cpu() {
+    let Some(g) = gpu() else { return };
+    use plumesph::cpu::scatter::scatter_order;
+    use plumesph::gpu::sort::GpuScatter;
+    let n = 100_000usize;
+    let mut rng = Rng(777);
+    let grid = Grid::<f32, 2>::new(&[0.0, 0.0], &[1.0, 1.0], &[true, true], 0.02);
+    let cells = grid.cell_count();
+    let pos: Vec<[f32; 2]> = (0..n).map(|_| [rng.unit(), rng.unit()]).collect();
+    let (mut cell, mut count, mut start, mut next, mut order) =
+        (vec![0; n], vec![0; cells], vec![0; cells + 1], vec![0; cells], vec![0; n]);
+    bin(&grid, &pos, &mut cell, &mut count);
+    scan(&count, &mut start);
+    scatter_order(&cell, &start, &mut next, &mut order);
+
+    let pos4: Vec<[f32; 4]> = pos.iter().map(|p| [p[0], p[1], 0.0, 0.0]).collect();
+    let pos_buf = g.storage_buffer("pos", n as u64 * 16);
+    g.queue.write_buffer(&pos_buf, 0, bytemuck::cast_slice(&pos4));
+    let cell_buf = g.storage_buffer("cell", n as u64 * 4);
+    let count_buf = g.storage_buffer("count", (cells as u64 + 1) * 4);
+    let kind_buf = g.storage_buffer("kind", n as u64 * 4);
+    let start_buf = g.storage_buffer("start", (cells as u64 + 1) * 4);
+    let order_buf = g.storage_buffer("order", n as u64 * 4);
+    let b = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
+    let s = GpuScan::new(g, &count_buf, &start_buf, cells as u32).unwrap();
+    let sc = GpuScatter::new(g, n as u32, cells as u32, &cell_buf, &start_buf, &order_buf).unwrap();
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    b.record(&mut encoder);
+    s.record(&mut encoder);
+    sc.record(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+    let gpu_start: Vec<u32> = bytemuck::cast_slice(&g.read_back(&start_buf, (cells as u64 + 1) * 4).unwrap()).to_vec();
+    let mut gpu_order: Vec<u32> = bytemuck::cast_slice(&g.read_back(&order_buf, n as u64 * 4).unwrap()).to_vec();
+    assert_eq!(gpu_start, start, "cell starts differ");
+    // The GPU's order within a cell depends on the atomics; each cell must hold the same particles.
+    for c in 0..cells {
+        let (a, b) = (start[c] as usize, start[c + 1] as usize);
+        gpu_order[a..b].sort();
+        assert_eq!(gpu_order[a..b], order[a..b], "cell {c} holds different particles");
+    }
+}
+
+#[test]
+fn gather_matches_cpu() {
+    let Some(g) = gpu() else { return };
+    use plumesph::cpu::gather::gather_one;
+    use plumesph::gpu::sort::GpuGather;
+    let n = 70_001usize;
+    let mut rng = Rng(4242);
+    let src: Vec<[f32; 4]> = (0..n).map(|_| [rng.unit(), rng.unit(), rng.unit(), rng.unit()]).collect();
+    // A random permutation (Fisher-Yates).
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    for i in (1..n).rev() {
+        order.swap(i, (rng.next() % (i as u64 + 1)) as usize);
+    }
+    let mut expected = vec![[0.0f32; 4]; n];
+    gather_one(&src, &order, &mut expected);
+    let src_buf = g.storage_buffer("src", n as u64 * 16);
+    let dst_buf = g.storage_buffer("dst", n as u64 * 16);
+    let order_buf = g.storage_buffer("order", n as u64 * 4);
+    g.queue.write_buffer(&src_buf, 0, bytemuck::cast_slice(&src));
+    g.queue.write_buffer(&order_buf, 0, bytemuck::cast_slice(&order));
+    let stage = GpuGather::new(g, n as u32, &order_buf, &src_buf, &dst_buf).unwrap();
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    stage.record(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+    let got: Vec<[f32; 4]> = bytemuck::cast_slice(&g.read_back(&dst_buf, n as u64 * 16).unwrap()).to_vec();
+    assert!(got == expected, "gathered arrays differ");
+}
+
+#[test]
+fn kick_predict_drift_match_cpu() {
+    let Some(g) = gpu() else { return };
+    use plumesph::cpu::inject::Predicted;
+    use plumesph::cpu::integrate::{Wrap, drift, kick, predict};
+    use plumesph::cpu::{Particles, Rates};
+    use plumesph::gpu::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
+    use plumesph::step::{FIXED, FLUID};
+    let n = 20_000usize;
+    let mut rng = Rng(99);
+    let mut s = Particles::<f32, 2>::with_len(n);
+    let mut r = Rates::<f32, 2>::with_len(n, false);
+    for i in 0..n {
+        s.pos[i] = [rng.unit(), rng.unit()];
+        s.vel[i] = [rng.unit() * 2.0 - 1.0, rng.unit() * 2.0 - 1.0];
+        s.rho[i] = 1.0 + 0.01 * rng.unit();
+        s.mass[i] = 1e-4;
+        s.kind[i] = if i % 10 == 0 { FIXED } else { FLUID };
+        r.acc[i] = if s.kind[i] == FLUID { [rng.unit() * 10.0 - 5.0, rng.unit() * 10.0 - 5.0] } else { [0.0; 2] };
+        r.drho[i] = rng.unit() - 0.5;
+    }
+    let dt = 0.02f32; // large, so that many particles cross the periodic seam
+    let wrap = Wrap { periodic: [true, false], lo: [0.0, 0.0], length: [1.0, 1.0] };
+    let to4 =
+        |a: &[[f32; 2]], w: &[f32]| -> Vec<[f32; 4]> { a.iter().zip(w).map(|(v, w)| [v[0], v[1], 0.0, *w]).collect() };
+    let buffer = |label: &str, data: &[u8]| {
+        let b = g.storage_buffer(label, data.len() as u64);
+        g.queue.write_buffer(&b, 0, data);
+        b
+    };
+    let pos = buffer("pos", bytemuck::cast_slice(&to4(&s.pos, &s.mass)));
+    let vel = buffer("vel", bytemuck::cast_slice(&to4(&s.vel, &s.rho)));
+    let acc = buffer("acc", bytemuck::cast_slice(&to4(&r.acc, &r.drho)));
+    let pred = g.storage_buffer("pred", n as u64 * 16);
+    let kinds: Vec<u32> = s.kind.iter().map(|&k| k as u32).collect();
+    let kind = buffer("kind", bytemuck::cast_slice(&kinds));
+    let base = StepUniform {
+        dt: glam::Vec4::ZERO,
+        lo: glam::Vec4::ZERO,
+        length: glam::Vec4::new(1.0, 1.0, 1.0, 0.0),
+        counts: glam::UVec4::new(n as u32, 0b01, 0, 0),
+    };
+    let stage = GpuIntegrate::new(
+        g,
+        base,
+        &ParticleBuffers { pos: &pos, vel: &vel, acc: &acc, pred: &pred, kind: &kind, scalars: None },
+    )
+    .unwrap();
+    stage.set_dt(g, dt);
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    stage.record_first_half(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+
+    let mut p = Predicted { vel: vec![[0.0f32; 2]; n], rho: vec![0.0f32; n], scalars: Vec::new() };
+    kick(&mut s, &r, 0.5 * dt);
+    predict(&s, &r, 0.5 * dt, &mut p);
+    let (vp, rp) = (p.vel, p.rho);
+    drift(&mut s, dt, &wrap);
+
+    let read4 =
+        |b: &wgpu::Buffer| -> Vec<[f32; 4]> { bytemuck::cast_slice(&g.read_back(b, n as u64 * 16).unwrap()).to_vec() };
+    let (gpos, gvel, gpred) = (read4(&pos), read4(&vel), read4(&pred));
+    // One rounding apart at most (the GPU may fuse a multiply-add): 2^-22 of the magnitude.
+    let close = |a: f32, b: f32, scale: f32| (a - b).abs() <= 2.5e-7 * scale.max(1.0);
+    for i in 0..n {
+        for k in 0..2 {
+            assert!(close(gvel[i][k], s.vel[i][k], 1.0), "vel[{i}][{k}]: {} vs {}", gvel[i][k], s.vel[i][k]);
+            assert!(close(gpred[i][k], vp[i][k], 1.0), "pred[{i}][{k}]");
+            assert!(close(gpos[i][k], s.pos[i][k], 1.0), "pos[{i}][{k}]: {} vs {}", gpos[i][k], s.pos[i][k]);
+        }
+        assert!(close(gvel[i][3], s.rho[i], 1.0) && close(gpred[i][3], rp[i], 1.0), "density of {i}");
+        assert_eq!(gpos[i][3], s.mass[i], "mass of {i} changed");
+    }
+}
+
+/// Runs the GPU eos + rates on a CPU f32 solver's sorted state and compares with the CPU's rates.
+fn check_rates<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case) {
+    check_rates_of::<D>(g, case, plumesph::init::initial_particles::<f32, D>(case));
+}
+
+/// The same on given particles.
+fn check_rates_of<const D: usize>(
+    g: &GpuContext,
+    case: &plumesph::scene::Case,
+    particles: plumesph::cpu::Particles<f32, D>,
+) {
+    use plumesph::cpu::Solver;
+    use plumesph::gpu::rates::{GpuRates, RatesBuffers};
+    let s = Solver::<f32, D>::new(case, particles).unwrap();
+    let st = &s.state;
+    let n = st.len();
+    let grid = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
+    let (mut cell, mut count, mut start) = (vec![0; n], vec![0; grid.cell_count()], vec![0; grid.cell_count() + 1]);
+    bin(&grid, &st.pos, &mut cell, &mut count);
+    scan(&count, &mut start);
+    assert!(cell.windows(2).all(|w| w[0] <= w[1]), "the solver's state is sorted by cell");
+    let vec4 = |v: &[f32; D], w: f32| -> [f32; 4] {
+        std::array::from_fn(|k| {
+            if k < D {
+                v[k]
+            } else if k == 3 {
+                w
+            } else {
+                0.0
+            }
+        })
+    };
+    let pos4: Vec<[f32; 4]> = (0..n).map(|i| vec4(&st.pos[i], st.mass[i])).collect();
+    let pred4: Vec<[f32; 4]> = (0..n).map(|i| vec4(&st.vel[i], st.rho[i])).collect();
+    let kinds: Vec<u32> = st.kind.iter().map(|&k| k as u32).collect();
+    let buffer = |label: &str, data: &[u8]| {
+        let b = g.storage_buffer(label, data.len() as u64);
+        g.queue.write_buffer(&b, 0, data);
+        b
+    };
+    let (start_b, pos_b, pred_b, kind_b) = (
+        buffer("start", bytemuck::cast_slice(&start)),
+        buffer("pos", bytemuck::cast_slice(&pos4)),
+        buffer("pred", bytemuck::cast_slice(&pred4)),
+        buffer("kind", bytemuck::cast_slice(&kinds)),
+    );
+    let p_term = g.storage_buffer("p_term", n as u64 * 4);
+    let acc = g.storage_buffer("acc", n as u64 * 16);
+    let b = RatesBuffers {
+        start: &start_b,
+        pos: &pos_b,
+        pred: &pred_b,
+        p_term: &p_term,
+        kind: &kind_b,
+        acc: &acc,
+        shift_grad: None,
+        scalars: None,
+    };
+    let stage = GpuRates::new(g, case, GridUniform::new(&grid, n as u32), &b).unwrap();
+    let mut encoder = g.device.create_command_encoder(&Default::default());
+    stage.record(&mut encoder);
+    g.queue.submit([encoder.finish()]);
+    let got: Vec<[f32; 4]> = bytemuck::cast_slice(&g.read_back(&acc, n as u64 * 16).unwrap()).to_vec();
+    // At rest under gravity the acceleration is the residual of pressure against gravity: measure its
+    // error on the scale of the terms that cancel, |g|, where that is larger.
+    let g_norm = case.effects.body_force.as_ref().map_or(0.0, |b| b.iter().map(|x| x * x).sum::<f64>().sqrt()) as f32;
+    let max_a = s.rates.acc.iter().flatten().fold(g_norm, |m, x| m.max(x.abs()));
+    let max_d = s.rates.drho.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+    let (mut worst_a, mut worst_d) = (0.0f32, 0.0f32);
+    for i in 0..n {
+        for k in 0..D {
+            worst_a = worst_a.max((got[i][k] - s.rates.acc[i][k]).abs() / max_a);
+        }
+        worst_d = worst_d.max((got[i][3] - s.rates.drho[i]).abs() / max_d);
+    }
+    eprintln!(
+        "GPU vs CPU f32 rates, {}: acceleration {worst_a:.2e}, density rate {worst_d:.2e} of the largest",
+        case.path.display()
+    );
+    // The same sums in another order in f32 (about 50-300 terms with cancellation), and powf against
+    // powi in the equation of state: 1e-4 of the largest value leaves 5x over the 2e-5 measured.
+    assert!(worst_a < 1e-4 && worst_d < 1e-4, "acceleration {worst_a}, density rate {worst_d}");
+}
+
+#[test]
+fn rates_match_cpu_taylor_green_and_hydrostatic() {
+    let Some(g) = gpu() else { return };
+    use plumesph::scene::{Case, override_key, remove_key};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    text = remove_key(&text, "effects.particle_shifting").unwrap();
+    text = override_key(&text, "particles.fill.perturbation", toml::Value::Float(0.2)).unwrap();
+    let mut av = toml::Table::new();
+    av.insert("alpha".into(), toml::Value::Float(0.1));
+    text = override_key(&text, "effects.artificial_viscosity", toml::Value::Table(av)).unwrap();
+    check_rates::<2>(g, &Case::from_text(&path, &text).unwrap());
+    let hs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+    check_rates::<2>(g, &Case::load(&hs).unwrap());
+}
+
+#[test]
+fn rates_match_cpu_with_density_diffusion() {
+    let Some(g) = gpu() else { return };
+    use plumesph::scene::{Case, override_key};
+    let dd = |text: &str, hydrostatic: bool| {
+        let mut t = toml::Table::new();
+        t.insert("delta".into(), toml::Value::Float(0.5));
+        t.insert("hydrostatic".into(), toml::Value::Boolean(hydrostatic));
+        override_key(text, "effects.density_diffusion", toml::Value::Table(t)).unwrap()
+    };
+    // Noisy densities (0.5 %), so that the diffusion is a large part of the density rate.
+    let noisy = |case: &Case, seed: u64| {
+        let mut p = plumesph::init::initial_particles::<f32, 2>(case);
+        let mut rng = Rng(seed);
+        for i in 0..p.len() {
+            if p.kind[i] == plumesph::step::FLUID {
+                p.rho[i] *= 1.0 + 0.01 * (rng.unit() - 0.5);
+            }
+        }
+        p
+    };
+    for hydrostatic in [true, false] {
+        let hs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml");
+        let text = dd(&std::fs::read_to_string(&hs).unwrap(), hydrostatic);
+        let text = override_key(&text, "particles.fill.perturbation", toml::Value::Float(0.2)).unwrap();
+        let case = Case::from_text(&hs, &text).unwrap();
+        check_rates_of::<2>(g, &case, noisy(&case, 5));
+    }
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml");
+    let text = plumesph::scene::remove_key(&std::fs::read_to_string(&path).unwrap(), "effects.particle_shifting");
+    let case = Case::from_text(&path, &dd(&text.unwrap(), true)).unwrap();
+    check_rates_of::<2>(g, &case, noisy(&case, 6));
+}
+
+#[test]
+fn control_reduction_matches_cpu() {
+    let Some(g) = gpu() else { return };
+    use plumesph::gpu::control::{ControlBuffers, GpuControl};
+    let n = 300_001usize; // several partial blocks, not a multiple of 256
+    let mut rng = Rng(31337);
+    let rho0 = 1000.0f32;
+    let vec =
+        |rng: &mut Rng, s: f32, w: f32| [s * (rng.unit() - 0.5), s * (rng.unit() - 0.5), s * (rng.unit() - 0.5), w];
+    let mut pos: Vec<[f32; 4]> = (0..n).map(|_| vec(&mut rng, 1.0, 1e-3)).collect();
+    // Two fluid particles outside the guard box: the guard reports the lower index.
+    pos[8][2] = -0.75;
+    pos[99_999][0] = 0.6;
+    let mut vel: Vec<[f32; 4]> = (0..n)
+        .map(|_| {
+            let rho = rho0 * (1.0 + 0.02 * (rng.unit() - 0.5));
+            vec(&mut rng, 2.0, rho)
+        })
+        .collect();
+    let acc: Vec<[f32; 4]> = (0..n).map(|_| vec(&mut rng, 50.0, 0.0)).collect();
+    let kind: Vec<u32> = (0..n).map(|i| (i % 7 == 0) as u32).collect();
+    // The base's top layer: fixed particles from z = 0.3 up, 0.5 +- 0.25 denser than a linear ambient.
+    let base = plumesph::gpu::control::BaseLayer { bottom: 0.3, vertical: 2, ambient: [0.1, 0.5, 1.0] };
+    let ambient = |z: f64| rho0 as f64 * (1.0 + 0.1 * (0.5 - z));
+    let in_layer = |i: usize, pos: &[[f32; 4]]| kind[i] == 1 && pos[i][2] >= 0.3;
+    for i in 0..n {
+        if in_layer(i, &pos) {
+            vel[i][3] = (ambient(pos[i][2] as f64) + 0.5 + 0.5 * (rng.unit() as f64 - 0.5)) as f32;
+        }
+    }
+    let run = |vel: &[[f32; 4]]| {
+        let buffer = |label: &str, data: &[u8]| {
+            let b = g.storage_buffer(label, data.len() as u64);
+            g.queue.write_buffer(&b, 0, data);
+            b
+        };
+        let (p, v, a, k) = (
+            buffer("pos", bytemuck::cast_slice(&pos)),
+            buffer("vel", bytemuck::cast_slice(vel)),
+            buffer("acc", bytemuck::cast_slice(&acc)),
+            buffer("kind", bytemuck::cast_slice(&kind)),
+        );
+        let counters = buffer("counters", &[0; 4 * plumesph::step::layout::counter::COUNT]);
+        // Positions lie in [-0.5, 0.5)^3; the guard box holds them, bar particles 8 and 99,999.
+        let guard = (vec![-0.5, -0.5, -0.5], vec![0.5, 0.5, 0.5]);
+        let stage = GpuControl::new(
+            g,
+            n as u32,
+            rho0,
+            &guard,
+            Some(&base),
+            &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k, counters: &counters },
+        )
+        .unwrap();
+        let mut encoder = g.device.create_command_encoder(&Default::default());
+        stage.record(g, &mut encoder);
+        g.queue.submit([encoder.finish()]);
+        stage.read(g).unwrap()
+    };
+    let got = run(&vel);
+    assert_eq!(got.outside, Some(8), "the lowest index of fluid outside the guard box");
+    let dot3 = |v: &[f32; 4]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    let fluid = |i: &usize| kind[*i] == 0;
+    let max = |it: &mut dyn Iterator<Item = f32>| it.fold(0.0f32, f32::max);
+    assert_eq!(got.max_speed_sq, max(&mut (0..n).filter(fluid).map(|i| dot3(&vel[i]))));
+    assert_eq!(got.max_accel_sq, max(&mut (0..n).filter(fluid).map(|i| dot3(&acc[i]))));
+    assert_eq!(got.max_density, max(&mut (0..n).map(|i| vel[i][3])));
+    let dev = max(&mut (0..n).filter(fluid).map(|i| (vel[i][3] * (1.0 / rho0) - 1.0).abs()));
+    assert!((got.max_density_deviation - dev).abs() <= 1e-7, "{} vs {dev}", got.max_density_deviation);
+    assert_eq!(got.non_finite, None);
+    // The layer's mean excess, summed in f32 on the GPU: each term carries at most 2 ulp of rho0
+    // (1.2e-4: the density and the ambient's value), and the mean of the terms no more; the tree sum
+    // of about 8,600 terms of size 10 adds at most a few 1e-6 to the mean: 1.5e-4 in all.
+    let layer: Vec<usize> = (0..n).filter(|&i| in_layer(i, &pos)).collect();
+    let want = layer.iter().map(|&i| vel[i][3] as f64 - ambient(pos[i][2] as f64)).sum::<f64>() / layer.len() as f64;
+    let excess = f32::from_bits(got.counters[plumesph::step::layout::counter::BASE_EXCESS]) as f64;
+    assert!(layer.len() > 5000 && (excess - want).abs() <= 1.5e-4, "base excess {excess} vs {want}");
+    vel[123_457][1] = f32::NAN;
+    vel[200_000][3] = f32::INFINITY;
+    assert_eq!(run(&vel).non_finite, Some(123_457), "the lowest non-finite particle");
+}
