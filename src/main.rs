@@ -6,7 +6,7 @@ use plumesph::analyse::AnalyseOptions;
 use plumesph::commands::bench::{BenchBackend, BenchOptions, BenchPrecision};
 use plumesph::run::{Precision, RunOptions, run};
 use plumesph::scene::Case;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// plumesph: weakly compressible SPH for jets, plumes and stratified plumes.
@@ -24,213 +24,241 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene and write snapshots.
-    Run {
-        /// The scene file, e.g. cases/taylor_green_2d.toml.
-        case: PathBuf,
-        /// cpu; gpu (any adapter, the software one included); auto: a hardware GPU when wgpu finds
-        /// one, else the CPU (the software adapter is slower than the CPU path).
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// Pick the GPU adapter whose name contains this text (see `plumesph adapters`).
-        #[arg(long)]
-        adapter: Option<String>,
-        /// Output directory [default: runs/<scene name>].
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// End time, overriding the scene's time.end.
-        #[arg(long)]
-        until: Option<f64>,
-        /// Stop after this many steps.
-        #[arg(long)]
-        steps: Option<u64>,
-        /// Worker threads [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Continue from this snapshot (reproduces the uninterrupted run exactly).
-        #[arg(long)]
-        restart: Option<PathBuf>,
-        /// Floating-point precision of the CPU solver [default: f64; the GPU runs f32].
-        #[arg(long, value_enum)]
-        precision: Option<Precision>,
-        /// Replace the run of another scene file found in the output directory (refused without it).
-        #[arg(long)]
-        overwrite: bool,
-    },
+    Run(RunArgs),
     /// Verification: run a Taylor-Green scene at a resolution and print its errors against the analytic
     /// decay at t = 0.1, 0.2, ..., end.
-    VerifyTaylorGreen {
-        /// The Taylor-Green scene [default: cases/taylor_green_2d.toml].
-        #[arg(default_value = "cases/taylor_green_2d.toml")]
-        case: PathBuf,
-        /// Particles per side (sets dx = L / N).
-        #[arg(long, default_value_t = 50)]
-        particles: usize,
-        /// Worker threads [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-    },
+    VerifyTaylorGreen(VerifyTaylorGreenArgs),
     /// Run a scene on the GPU and on the CPU (f32) for the same steps and print the largest
     /// differences per field: the check to reach for when a GPU result is in doubt.
-    Compare {
-        case: PathBuf,
-        #[arg(long, default_value_t = 200)]
-        steps: usize,
-        /// Pick the GPU adapter whose name contains this text.
-        #[arg(long)]
-        adapter: Option<String>,
-    },
+    Compare(CompareArgs),
     /// Throughput: particle-steps per second of the CPU path (f64, f32) and the GPU path on periodic
     /// boxes (2-D Taylor-Green flow, 3-D perturbed fluid at rest) at the sizes given, with the bytes
     /// each holds per particle; prints a markdown table (docs/performance.md says how to read it).
-    Bench {
-        /// Particle counts, rounded to n^d (e.g. 10k,100k,1m or 5000).
-        #[arg(long, value_delimiter = ',', value_parser = plumesph::commands::bench::parse_size, default_value = "10k,100k,1m")]
-        sizes: Vec<usize>,
-        /// Dimensions to measure.
-        #[arg(long, value_delimiter = ',', value_parser = plumesph::commands::bench::parse_dimension, default_value = "2,3")]
-        dims: Vec<usize>,
-        #[arg(long, value_enum, default_value = "both")]
-        backend: BenchBackend,
-        /// Pick the GPU adapter whose name contains this text (see `plumesph adapters`).
-        #[arg(long)]
-        adapter: Option<String>,
-        /// Precision of the CPU rows (the GPU runs f32).
-        #[arg(long, value_enum, default_value = "both")]
-        precision: BenchPrecision,
-        /// Timed steps per case, at least (after 2 untimed warm-up steps).
-        #[arg(long, default_value_t = 5)]
-        steps: usize,
-        /// Keep timing each case until this much wall time has passed, too.
-        #[arg(long, default_value_t = 1.0)]
-        min_seconds: f64,
-        /// Also write the rows to this CSV file.
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Worker threads of the CPU path [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Also time each stage of the step (further steps after the timed ones; on the GPU each stage
-        /// is submitted and waited for on its own) and print where the step's time goes.
-        #[arg(long)]
-        stages: bool,
-        /// Instead of the throughput table: time this scene with only its effects and with every
-        /// other effect switched on but zero (what the run plan saves), on the backends asked for.
-        #[arg(long)]
-        savings: Option<PathBuf>,
-    },
+    Bench(BenchArgs),
     /// Accuracy against cost: run the variants of a sweep file (cases/sweeps/) and write
     /// OUT/results.csv, results.md, convergence.txt and a PNG of error against wall time
     /// (docs/accuracy-cost.md). An interrupted sweep resumes: finished variants are kept in OUT/variants/.
-    Sweep {
-        /// The sweep file, e.g. cases/sweeps/taylor_green.toml.
-        sweep: PathBuf,
-        /// Output directory [default: runs/sweep/<sweep name>].
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Variants run at once [default: 1: each CPU variant already uses every core through rayon].
-        #[arg(long, default_value_t = 1)]
-        jobs: usize,
-        /// Worker threads of the CPU variants [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Pick the GPU adapter whose name contains this text (gpu variants).
-        #[arg(long)]
-        adapter: Option<String>,
-    },
+    Sweep(SweepArgs),
     /// List the GPU adapters wgpu finds (name, backend, device type, key limits).
     Adapters,
     /// Validate a scene and print what follows from it, without running it.
-    Check {
-        /// The scene file.
-        case: PathBuf,
-        /// Also print the run plan: stages, specialised variants, per-particle arrays and memory.
-        #[arg(long)]
-        plan: bool,
-    },
+    Check(CheckArgs),
     /// Analyse a jet or plume run: time-averaged fluxes Q, M, F, centreline velocity and widths against
     /// height, alpha and spreading rates fitted over the self-similar range, rise and spreading heights
     /// of a stratified plume; CSV, HDF5 and PNG plots in RUN_DIR/analysis (docs/validation.md).
-    Analyse {
-        /// The run's output directory (`plumesph run CASE --out RUN_DIR`).
-        run_dir: PathBuf,
-        /// Start of the averaging window [default: half the last snapshot's time].
-        #[arg(long)]
-        from: Option<f64>,
-        /// End of the averaging window [default: the last snapshot].
-        #[arg(long)]
-        to: Option<f64>,
-        /// Output directory [default: RUN_DIR/analysis].
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Times of the particle pictures, e.g. 4,8,16 (the nearest snapshots) [default: the middle and
-        /// the last snapshot].
-        #[arg(long, value_delimiter = ',')]
-        pictures: Option<Vec<f64>>,
-        /// Heights above the source of the fit range, z0,z1 [default: 5 source widths to 80 % of the
-        /// domain height, or of z_max in a stratified scene].
-        #[arg(long, value_delimiter = ',')]
-        fit_range: Option<Vec<f64>>,
-        /// Write the CSV and HDF5 files only, no PNGs.
-        #[arg(long)]
-        no_plots: bool,
-    },
+    Analyse(AnalyseArgs),
     /// The stress suite (issue 6, docs/stability.md): hard cases built from the shipped scenes, each
     /// checked for finite fields, bounded density deviation, no energy growth without forcing, no fluid
     /// below the base and an exact mass balance; the deliberately unstable scene must stop with its
     /// report. Prints a table; exits non-zero if a case fails.
-    Stress {
-        /// The long variants (1e5 steps for the long run; minutes to an hour on 2 cores) instead of the
-        /// quick ones (the tests in tests/stress.rs).
-        #[arg(long)]
-        long: bool,
-        /// gpu: each case the GPU path supports runs there, the others on the CPU (the table says which).
-        #[arg(long, value_enum, default_value = "cpu")]
-        backend: plumesph::commands::stress::StressBackend,
-        /// Pick the GPU adapter whose name contains this text.
-        #[arg(long)]
-        adapter: Option<String>,
-        /// Only these cases (comma-separated), e.g. fast_jet,unstable.
-        #[arg(long, value_delimiter = ',')]
-        only: Vec<String>,
-        /// Set a scene key in every case, e.g. `--set effects.density_diffusion={delta=0.1}` (repeatable).
-        #[arg(long, value_parser = plumesph::commands::stress::parse_set)]
-        set: Vec<(String, toml::Value)>,
-        /// Remove a scene key or table in every case, e.g. `--unset effects.particle_shifting`.
-        #[arg(long)]
-        unset: Vec<String>,
-        /// Directory holding the shipped scenes.
-        #[arg(long, default_value = "cases")]
-        cases: PathBuf,
-        /// Output directory (the unstable scene's snapshots and report, OUT/stress.md).
-        #[arg(long, default_value = "runs/stress")]
-        out: PathBuf,
-        /// Worker threads [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-    },
+    Stress(StressArgs),
     /// Run the quick 2-D jet, plume and stratified plume scenes on the CPU, analyse them and check them
     /// against theory and the literature; prints the table, writes OUT/validation.md, exits non-zero if
     /// a check fails.
-    Validate {
-        /// Directory holding the scenes.
-        #[arg(long, default_value = "cases")]
-        cases: PathBuf,
-        /// Output directory: OUT/<scene> per run.
-        #[arg(long, default_value = "runs/validate")]
-        out: PathBuf,
-        /// End time overriding the scenes' (quicker, less converged).
-        #[arg(long)]
-        until: Option<f64>,
-        /// Analyse finished runs already in OUT instead of running them again.
-        #[arg(long)]
-        reuse: bool,
-        /// Worker threads [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-    },
+    Validate(ValidateArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The scene file, e.g. cases/taylor_green_2d.toml.
+    case: PathBuf,
+    /// cpu; gpu (any adapter, the software one included); auto: a hardware GPU when wgpu finds
+    /// one, else the CPU (the software adapter is slower than the CPU path).
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: Backend,
+    /// Pick the GPU adapter whose name contains this text (see `plumesph adapters`).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Output directory [default: runs/<scene name>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// End time, overriding the scene's time.end.
+    #[arg(long)]
+    until: Option<f64>,
+    /// Stop after this many steps.
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Continue from this snapshot (reproduces the uninterrupted run exactly).
+    #[arg(long)]
+    restart: Option<PathBuf>,
+    /// Floating-point precision of the CPU solver [default: f64; the GPU runs f32].
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
+    /// Replace the run of another scene file found in the output directory (refused without it).
+    #[arg(long)]
+    overwrite: bool,
+}
+
+#[derive(clap::Args)]
+struct VerifyTaylorGreenArgs {
+    /// The Taylor-Green scene [default: cases/taylor_green_2d.toml].
+    #[arg(default_value = "cases/taylor_green_2d.toml")]
+    case: PathBuf,
+    /// Particles per side (sets dx = L / N).
+    #[arg(long, default_value_t = 50)]
+    particles: usize,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct CompareArgs {
+    case: PathBuf,
+    #[arg(long, default_value_t = 200)]
+    steps: usize,
+    /// Pick the GPU adapter whose name contains this text.
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Particle counts, rounded to n^d (e.g. 10k,100k,1m or 5000).
+    #[arg(long, value_delimiter = ',', value_parser = plumesph::commands::bench::parse_size, default_value = "10k,100k,1m")]
+    sizes: Vec<usize>,
+    /// Dimensions to measure.
+    #[arg(long, value_delimiter = ',', value_parser = plumesph::commands::bench::parse_dimension, default_value = "2,3")]
+    dims: Vec<usize>,
+    #[arg(long, value_enum, default_value = "both")]
+    backend: BenchBackend,
+    /// Pick the GPU adapter whose name contains this text (see `plumesph adapters`).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Precision of the CPU rows (the GPU runs f32).
+    #[arg(long, value_enum, default_value = "both")]
+    precision: BenchPrecision,
+    /// Timed steps per case, at least (after 2 untimed warm-up steps).
+    #[arg(long, default_value_t = 5)]
+    steps: usize,
+    /// Keep timing each case until this much wall time has passed, too.
+    #[arg(long, default_value_t = 1.0)]
+    min_seconds: f64,
+    /// Also write the rows to this CSV file.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Worker threads of the CPU path [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also time each stage of the step (further steps after the timed ones; on the GPU each stage
+    /// is submitted and waited for on its own) and print where the step's time goes.
+    #[arg(long)]
+    stages: bool,
+    /// Instead of the throughput table: time this scene with only its effects and with every
+    /// other effect switched on but zero (what the run plan saves), on the backends asked for.
+    #[arg(long)]
+    savings: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// The sweep file, e.g. cases/sweeps/taylor_green.toml.
+    sweep: PathBuf,
+    /// Output directory [default: runs/sweep/<sweep name>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Variants run at once [default: 1: each CPU variant already uses every core through rayon].
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Worker threads of the CPU variants [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Pick the GPU adapter whose name contains this text (gpu variants).
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct CheckArgs {
+    /// The scene file.
+    case: PathBuf,
+    /// Also print the run plan: stages, specialised variants, per-particle arrays and memory.
+    #[arg(long)]
+    plan: bool,
+}
+
+#[derive(clap::Args)]
+struct AnalyseArgs {
+    /// The run's output directory (`plumesph run CASE --out RUN_DIR`).
+    run_dir: PathBuf,
+    /// Start of the averaging window [default: half the last snapshot's time].
+    #[arg(long)]
+    from: Option<f64>,
+    /// End of the averaging window [default: the last snapshot].
+    #[arg(long)]
+    to: Option<f64>,
+    /// Output directory [default: RUN_DIR/analysis].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Times of the particle pictures, e.g. 4,8,16 (the nearest snapshots) [default: the middle and
+    /// the last snapshot].
+    #[arg(long, value_delimiter = ',')]
+    pictures: Option<Vec<f64>>,
+    /// Heights above the source of the fit range, z0,z1 [default: 5 source widths to 80 % of the
+    /// domain height, or of z_max in a stratified scene].
+    #[arg(long, value_delimiter = ',')]
+    fit_range: Option<Vec<f64>>,
+    /// Write the CSV and HDF5 files only, no PNGs.
+    #[arg(long)]
+    no_plots: bool,
+}
+
+#[derive(clap::Args)]
+struct StressArgs {
+    /// The long variants (1e5 steps for the long run; minutes to an hour on 2 cores) instead of the
+    /// quick ones (the tests in tests/stress.rs).
+    #[arg(long)]
+    long: bool,
+    /// gpu: each case the GPU path supports runs there, the others on the CPU (the table says which).
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: plumesph::commands::stress::StressBackend,
+    /// Pick the GPU adapter whose name contains this text.
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Only these cases (comma-separated), e.g. fast_jet,unstable.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Set a scene key in every case, e.g. `--set effects.density_diffusion={delta=0.1}` (repeatable).
+    #[arg(long, value_parser = plumesph::commands::stress::parse_set)]
+    set: Vec<(String, toml::Value)>,
+    /// Remove a scene key or table in every case, e.g. `--unset effects.particle_shifting`.
+    #[arg(long)]
+    unset: Vec<String>,
+    /// Directory holding the shipped scenes.
+    #[arg(long, default_value = "cases")]
+    cases: PathBuf,
+    /// Output directory (the unstable scene's snapshots and report, OUT/stress.md).
+    #[arg(long, default_value = "runs/stress")]
+    out: PathBuf,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct ValidateArgs {
+    /// Directory holding the scenes.
+    #[arg(long, default_value = "cases")]
+    cases: PathBuf,
+    /// Output directory: OUT/<scene> per run.
+    #[arg(long, default_value = "runs/validate")]
+    out: PathBuf,
+    /// End time overriding the scenes' (quicker, less converged).
+    #[arg(long)]
+    until: Option<f64>,
+    /// Analyse finished runs already in OUT instead of running them again.
+    #[arg(long)]
+    reuse: bool,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 fn main() -> ExitCode {
+    quiet_headless_vulkan();
     match main_inner() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -240,290 +268,304 @@ fn main() -> ExitCode {
     }
 }
 
+/// On a machine without a desktop session, the Vulkan loader's Wayland probe prints "error:
+/// XDG_RUNTIME_DIR is invalid or not set" (twice) before plumesph has picked a backend; a new user
+/// reads that as plumesph failing. The probe only needs an absolute path to find no display server
+/// quietly, so a headless process gets the temporary directory (nothing is created in it).
+fn quiet_headless_vulkan() {
+    let set = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| Path::new(&d).is_absolute());
+    if !set {
+        // SAFETY: the first thing main does, before any thread exists that could read the environment.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
+}
+
 fn main_inner() -> Result<()> {
     match Cli::parse().command {
-        Command::Run { case, backend, adapter, out, until, steps, threads, restart, precision, overwrite } => {
-            if let Some(u) = until {
-                anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
-            }
-            anyhow::ensure!(
-                steps != Some(0),
-                "--steps 0: give at least 1 step (or leave --steps out to run to the end)"
-            );
-            let scene = Case::load(&case)?;
-            if let Some(u) = until {
-                scene.check_end_time(u, "--until").map_err(anyhow::Error::msg)?;
-            }
-            if let Some(r) = &restart {
-                // Before the adapters are probed: a mistyped path is the likeliest restart error.
-                anyhow::ensure!(
-                    r.is_file(),
-                    "--restart {}: {}; give a snapshot of the run (its --out directory's snap_*.h5)",
-                    r.display(),
-                    if r.is_dir() { "is a directory" } else { "no such file" }
-                );
-            }
-            if let Some(n) = threads {
-                anyhow::ensure!(n > 0, "--threads 0: give at least 1");
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global()
-                    .context("cannot start the thread pool")?;
-            }
-            let out = out.unwrap_or_else(|| {
-                PathBuf::from("runs").join(case.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
-            });
-            let mut opts = RunOptions::new(out);
-            opts.until = until;
-            opts.max_steps = steps;
-            opts.restart = restart;
-            opts.precision = precision.unwrap_or(Precision::F64);
-            opts.precision_default = precision.is_none();
-            opts.overwrite = overwrite;
-            opts.progress = true;
-            opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
-            let out = opts.out_dir.clone();
-            let summary = run(&scene, &opts)?;
-            println!("{summary}");
-            if let Some(last) = summary.last_snapshot {
-                println!("last snapshot: {}", last.display());
-            }
-            if scene.source.is_some() {
-                // The run succeeded whatever the analysis says: a failure is a warning.
-                match plumesph::analyse::analyse(&out, &AnalyseOptions::default()) {
-                    Ok(a) => print!("analysis in {}:\n{a}", out.join("analysis").display()),
-                    Err(e) => eprintln!("warning: the analysis failed: {e:#}"),
-                }
-            }
-            Ok(())
-        }
-        Command::VerifyTaylorGreen { case, particles, threads } => {
-            anyhow::ensure!(particles >= 8, "--particles {particles}: give at least 8");
-            set_threads(threads)?;
-            let text =
-                plumesph::scene::read_case_file(&case).map_err(|e| anyhow::anyhow!("{}: {e}", case.display()))?;
-            let base = Case::from_text(&case, &text)?;
-            anyhow::ensure!(
-                base.profile == plumesph::scene::ProfileKind::TaylorGreen,
-                "{}: verify-taylor-green needs a Taylor-Green scene (initial.profile = \"taylor_green\"), such as cases/taylor_green_2d.toml",
-                case.display()
-            );
-            let dx = (base.hi[0] - base.lo[0]) / particles as f64;
-            let text = plumesph::scene::override_key(&text, "particles.spacing", toml::Value::Float(dx))
-                .map_err(|e| anyhow::anyhow!("{}: {e}", case.display()))?;
-            // The overridden text is rewritten: its line numbers are not the file's.
-            let scene = Case::from_text(&case, &text).map_err(|mut e| {
-                e.line = None;
-                anyhow::anyhow!("--particles {particles} (dx = {dx:.4e}) makes an invalid scene: {e}")
-            })?;
-            plumesph::run::ensure_memory(&scene, 8, "lower --particles")?;
-            let steps = (scene.t_end / 0.1).round().max(1.0) as usize;
-            let times: Vec<f64> = (1..=steps).map(|k| scene.t_end * k as f64 / steps as f64).collect();
-            let rows = plumesph::commands::verify::taylor_green_errors(&scene, &times)
-                .map_err(|b| anyhow::anyhow!("the run blew up: {b}"))?;
-            println!("| t | max-u error | L1 error of u |  ({particles}^2 particles, {})", case.display());
-            println!("|---|---|---|");
-            for r in rows {
-                println!("| {:.1} | {:.4} | {:.4} |", r.time, r.amplitude_error, r.l1_error);
-            }
-            Ok(())
-        }
-        Command::Compare { case, steps, adapter } => {
-            anyhow::ensure!(steps >= 1, "--steps {steps}: give at least 1 step to compare");
-            anyhow::ensure!(
-                steps as f64 <= plumesph::scene::MAX_STEPS,
-                "--steps {steps}: more than {:.0e} steps cannot finish; give fewer (a few hundred show a difference)",
-                plumesph::scene::MAX_STEPS
-            );
-            let scene = Case::load(&case)?;
-            plumesph::run::ensure_memory(&scene, 4, "increase particles.spacing")?;
-            let ctx = plumesph::gpu::GpuContext::new(adapter.as_deref())?;
-            let d = match scene.dimension {
-                2 => plumesph::gpu::compare::compare::<2>(&ctx, &scene, steps)?,
-                _ => plumesph::gpu::compare::compare::<3>(&ctx, &scene, steps)?,
-            };
-            println!(
-                "{} on {} against the CPU in f32, {} steps, largest differences:",
-                case.display(),
-                ctx.describe(),
-                d.steps
-            );
-            println!("  position  {:.3e} dx", d.position);
-            println!("  velocity  {:.3e} of the largest speed ({:.3e})", d.velocity, d.velocity_scale);
-            println!("  density   {:.3e} rho0", d.density);
-            for (name, diff) in &d.scalars {
-                println!("  {name:<9} {diff:.3e} of its largest value");
-            }
-            println!(
-                "  particles {} on the GPU, {} on the CPU, {} ids on one side only; injected {} / {}, removed {} / {}, entered {} / {}",
-                d.particles.0,
-                d.particles.1,
-                d.unmatched,
-                d.injected.0,
-                d.injected.1,
-                d.removed.0,
-                d.removed.1,
-                d.entered.0,
-                d.entered.1
-            );
-            Ok(())
-        }
-        Command::Bench {
-            sizes,
-            dims,
-            backend,
-            adapter,
-            precision,
-            steps,
-            min_seconds,
-            csv,
-            threads,
-            stages,
-            savings,
-        } => {
-            set_threads(threads)?;
-            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::commands::bench::BenchBackend::Cpu)?;
-            let mut opts = BenchOptions::new(backend, precision);
-            opts.sizes = sizes;
-            opts.dims = dims;
-            opts.adapter = adapter;
-            opts.steps = steps;
-            opts.min_seconds = min_seconds;
-            opts.stages = stages;
-            // A CSV that cannot be written should fail now, not after the benchmark.
-            if let Some(path) = &csv {
-                anyhow::ensure!(
-                    !path.is_dir(),
-                    "--csv {}: is a directory; give a file name, e.g. {}",
-                    path.display(),
-                    path.join("bench.csv").display()
-                );
-                if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-                    anyhow::ensure!(
-                        parent.is_dir(),
-                        "--csv {}: the directory {} does not exist",
-                        path.display(),
-                        parent.display()
-                    );
-                }
-            }
-            if let Some(scene) = savings {
-                return plumesph::commands::savings::run(&Case::load(&scene)?, &opts, &mut std::io::stdout());
-            }
-            let rows = plumesph::commands::bench::run(&opts, &mut std::io::stdout())?;
-            plumesph::commands::bench::write_stages(&mut std::io::stdout(), &rows, opts.steps)?;
-            if let Some(path) = csv {
-                plumesph::commands::bench::write_csv(&path, &rows)?;
-            }
-            anyhow::ensure!(!rows.is_empty(), "no case was measured (see the messages above)");
-            Ok(())
-        }
-        Command::Sweep { sweep, out, jobs, threads, adapter } => {
-            set_threads(threads)?;
-            let sw = plumesph::commands::sweep::Sweep::load(&sweep)?;
-            let out = out.unwrap_or_else(|| PathBuf::from("runs/sweep").join(&sw.name));
-            let opts = plumesph::commands::sweep::SweepOptions { out: out.clone(), jobs, progress: true, adapter };
-            let report = plumesph::commands::sweep::run(&sw, &opts)?;
-            println!("{} variants: {} ran, {} already done", report.outcomes.len(), report.ran, report.skipped);
-            for (label, order, n) in &report.orders {
-                println!("observed order with resolution ({label}, {n} runs): {order:.2}");
-            }
-            for f in &report.files {
-                println!("wrote {}", f.display());
-            }
-            Ok(())
-        }
-        Command::Adapters => {
-            let all = plumesph::gpu::context::adapters();
-            if all.is_empty() {
-                println!("no GPU adapter found (for the software adapter: apt-get install mesa-vulkan-drivers)");
-            }
-            for (a, limits) in all {
-                let binding = limits.max_storage_buffer_binding_size;
-                println!(
-                    "{} | {:?} | {:?} | driver {} {} | {:.0} MiB per storage binding: up to {} particle slots ({} with particle shifting)",
-                    a.name,
-                    a.backend,
-                    a.device_type,
-                    a.driver,
-                    a.driver_info,
-                    binding as f64 / 1048576.0,
-                    binding / plumesph::plan::GPU_VEC4_BYTES,
-                    binding / (5 * plumesph::plan::GPU_VEC4_BYTES)
-                );
-            }
-            Ok(())
-        }
-        Command::Check { case, plan } => {
-            let scene = Case::load(&case)?;
-            print!("{}", plumesph::commands::check::report(&scene));
-            if plan {
-                print!("{}", plumesph::plan::report(&scene));
-            }
-            Ok(())
-        }
-        Command::Analyse { run_dir, from, to, out, pictures, fit_range, no_plots } => {
-            let fit_range = match fit_range.as_deref() {
-                None => None,
-                Some([z0, z1]) => Some((*z0, *z1)),
-                Some(v) => anyhow::bail!("--fit-range takes two heights z0,z1, not {}", v.len()),
-            };
-            let opts =
-                AnalyseOptions { from, to, out_dir: out, pictures, fit_range, plots: !no_plots, ..Default::default() };
-            let summary = plumesph::analyse::analyse(&run_dir, &opts)?;
-            print!("{summary}");
-            println!(
-                "wrote {} files to {}",
-                summary.files.len(),
-                opts.out_dir.unwrap_or_else(|| run_dir.join("analysis")).display()
-            );
-            Ok(())
-        }
-        Command::Stress { long, backend, adapter, only, set, unset, cases, out, threads } => {
-            set_threads(threads)?;
-            refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::commands::stress::StressBackend::Cpu)?;
-            let mut overrides: Vec<(String, Option<toml::Value>)> = unset.into_iter().map(|k| (k, None)).collect();
-            overrides.extend(set.into_iter().map(|(k, v)| (k, Some(v))));
-            let opts = plumesph::commands::stress::StressOptions {
-                cases,
-                out: out.clone(),
-                long,
-                backend,
-                adapter,
-                only,
-                overrides,
-            };
-            let results = plumesph::commands::stress::run(&opts, &mut std::io::stderr())?;
-            let table = plumesph::commands::stress::markdown(&results);
-            print!("{table}");
-            std::fs::write(out.join("stress.md"), &table)
-                .with_context(|| format!("cannot write {}", out.join("stress.md").display()))?;
-            let failed: Vec<&str> = results.iter().filter(|r| !r.passed()).map(|r| r.name).collect();
-            anyhow::ensure!(failed.is_empty(), "{} stress case(s) failed: {}", failed.len(), failed.join(", "));
-            Ok(())
-        }
-        Command::Validate { cases, out, until, reuse, threads } => {
-            if let Some(u) = until {
-                anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
-            }
-            set_threads(threads)?;
-            let opts =
-                plumesph::commands::validate::ValidateOptions { cases, out: out.clone(), until, reuse, progress: true };
-            let report = plumesph::commands::validate::validate(&opts)?;
-            print!("{}", report.markdown());
-            println!("table written to {}", out.join("validation.md").display());
-            let failed = report.failed();
-            if failed.is_empty() {
-                return Ok(());
-            }
-            let mut scenes: Vec<&str> = failed.iter().map(|c| c.scene).collect();
-            scenes.dedup();
-            for s in &scenes {
-                eprintln!("{s}: reproduce with: {}", report.command(s).unwrap_or("?"));
-            }
-            anyhow::bail!("{} check(s) failed ({})", failed.len(), scenes.join(", "))
+        Command::Run(args) => run_command(args),
+        Command::VerifyTaylorGreen(args) => verify_taylor_green_command(args),
+        Command::Compare(args) => compare_command(args),
+        Command::Bench(args) => bench_command(args),
+        Command::Sweep(args) => sweep_command(args),
+        Command::Adapters => adapters_command(),
+        Command::Check(args) => check_command(args),
+        Command::Analyse(args) => analyse_command(args),
+        Command::Stress(args) => stress_command(args),
+        Command::Validate(args) => validate_command(args),
+    }
+}
+
+fn run_command(args: RunArgs) -> Result<()> {
+    let RunArgs { case, backend, adapter, out, until, steps, threads, restart, precision, overwrite } = args;
+    if let Some(u) = until {
+        anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
+    }
+    anyhow::ensure!(steps != Some(0), "--steps 0: give at least 1 step (or leave --steps out to run to the end)");
+    let scene = Case::load(&case)?;
+    if let Some(u) = until {
+        scene.check_end_time(u, "--until").map_err(anyhow::Error::msg)?;
+    }
+    if let Some(r) = &restart {
+        // Before the adapters are probed: a mistyped path is the likeliest restart error.
+        anyhow::ensure!(
+            r.is_file(),
+            "--restart {}: {}; give a snapshot of the run (its --out directory's snap_*.h5)",
+            r.display(),
+            if r.is_dir() { "is a directory" } else { "no such file" }
+        );
+    }
+    if let Some(n) = threads {
+        anyhow::ensure!(n > 0, "--threads 0: give at least 1");
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("cannot start the thread pool")?;
+    }
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("runs").join(case.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
+    });
+    let mut opts = RunOptions::new(out);
+    opts.until = until;
+    opts.max_steps = steps;
+    opts.restart = restart;
+    opts.precision = precision.unwrap_or(Precision::F64);
+    opts.precision_default = precision.is_none();
+    opts.overwrite = overwrite;
+    opts.progress = true;
+    opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
+    let out = opts.out_dir.clone();
+    let summary = run(&scene, &opts)?;
+    println!("{summary}");
+    if let Some(last) = summary.last_snapshot {
+        println!("last snapshot: {}", last.display());
+    }
+    if scene.source.is_some() {
+        // The run succeeded whatever the analysis says: a failure is a warning.
+        match plumesph::analyse::analyse(&out, &AnalyseOptions::default()) {
+            Ok(a) => print!("analysis in {}:\n{a}", out.join("analysis").display()),
+            Err(e) => eprintln!("warning: the analysis failed: {e:#}"),
         }
     }
+    Ok(())
+}
+
+fn verify_taylor_green_command(args: VerifyTaylorGreenArgs) -> Result<()> {
+    let VerifyTaylorGreenArgs { case, particles, threads } = args;
+    anyhow::ensure!(particles >= 8, "--particles {particles}: give at least 8");
+    set_threads(threads)?;
+    let text = plumesph::scene::read_case_file(&case).map_err(|e| anyhow::anyhow!("{}: {e}", case.display()))?;
+    let base = Case::from_text(&case, &text)?;
+    anyhow::ensure!(
+        base.profile == plumesph::scene::ProfileKind::TaylorGreen,
+        "{}: verify-taylor-green needs a Taylor-Green scene (initial.profile = \"taylor_green\"), such as cases/taylor_green_2d.toml",
+        case.display()
+    );
+    let dx = (base.hi[0] - base.lo[0]) / particles as f64;
+    let text = plumesph::scene::override_key(&text, "particles.spacing", toml::Value::Float(dx))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", case.display()))?;
+    // The overridden text is rewritten: its line numbers are not the file's.
+    let scene = Case::from_text(&case, &text).map_err(|mut e| {
+        e.line = None;
+        anyhow::anyhow!("--particles {particles} (dx = {dx:.4e}) makes an invalid scene: {e}")
+    })?;
+    plumesph::run::ensure_memory(&scene, 8, "lower --particles")?;
+    let steps = (scene.t_end / 0.1).round().max(1.0) as usize;
+    let times: Vec<f64> = (1..=steps).map(|k| scene.t_end * k as f64 / steps as f64).collect();
+    let rows = plumesph::commands::verify::taylor_green_errors(&scene, &times)
+        .map_err(|b| anyhow::anyhow!("the run blew up: {b}"))?;
+    println!("| t | max-u error | L1 error of u |  ({particles}^2 particles, {})", case.display());
+    println!("|---|---|---|");
+    for r in rows {
+        println!("| {:.1} | {:.4} | {:.4} |", r.time, r.amplitude_error, r.l1_error);
+    }
+    Ok(())
+}
+
+fn compare_command(args: CompareArgs) -> Result<()> {
+    let CompareArgs { case, steps, adapter } = args;
+    anyhow::ensure!(steps >= 1, "--steps {steps}: give at least 1 step to compare");
+    anyhow::ensure!(
+        steps as f64 <= plumesph::scene::MAX_STEPS,
+        "--steps {steps}: more than {:.0e} steps cannot finish; give fewer (a few hundred show a difference)",
+        plumesph::scene::MAX_STEPS
+    );
+    let scene = Case::load(&case)?;
+    plumesph::run::ensure_memory(&scene, 4, "increase particles.spacing")?;
+    let ctx = plumesph::gpu::GpuContext::new(adapter.as_deref())?;
+    let d = match scene.dimension {
+        2 => plumesph::gpu::compare::compare::<2>(&ctx, &scene, steps)?,
+        _ => plumesph::gpu::compare::compare::<3>(&ctx, &scene, steps)?,
+    };
+    println!(
+        "{} on {} against the CPU in f32, {} steps, largest differences:",
+        case.display(),
+        ctx.describe(),
+        d.steps
+    );
+    println!("  position  {:.3e} dx", d.position);
+    println!("  velocity  {:.3e} of the largest speed ({:.3e})", d.velocity, d.velocity_scale);
+    println!("  density   {:.3e} rho0", d.density);
+    for (name, diff) in &d.scalars {
+        println!("  {name:<9} {diff:.3e} of its largest value");
+    }
+    println!(
+        "  particles {} on the GPU, {} on the CPU, {} ids on one side only; injected {} / {}, removed {} / {}, entered {} / {}",
+        d.particles.0,
+        d.particles.1,
+        d.unmatched,
+        d.injected.0,
+        d.injected.1,
+        d.removed.0,
+        d.removed.1,
+        d.entered.0,
+        d.entered.1
+    );
+    Ok(())
+}
+
+fn bench_command(args: BenchArgs) -> Result<()> {
+    let BenchArgs { sizes, dims, backend, adapter, precision, steps, min_seconds, csv, threads, stages, savings } =
+        args;
+    set_threads(threads)?;
+    refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::commands::bench::BenchBackend::Cpu)?;
+    let mut opts = BenchOptions::new(backend, precision);
+    opts.sizes = sizes;
+    opts.dims = dims;
+    opts.adapter = adapter;
+    opts.steps = steps;
+    opts.min_seconds = min_seconds;
+    opts.stages = stages;
+    // A CSV that cannot be written should fail now, not after the benchmark.
+    if let Some(path) = &csv {
+        anyhow::ensure!(
+            !path.is_dir(),
+            "--csv {}: is a directory; give a file name, e.g. {}",
+            path.display(),
+            path.join("bench.csv").display()
+        );
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            anyhow::ensure!(
+                parent.is_dir(),
+                "--csv {}: the directory {} does not exist",
+                path.display(),
+                parent.display()
+            );
+        }
+    }
+    if let Some(scene) = savings {
+        return plumesph::commands::savings::run(&Case::load(&scene)?, &opts, &mut std::io::stdout());
+    }
+    let rows = plumesph::commands::bench::run(&opts, &mut std::io::stdout())?;
+    plumesph::commands::bench::write_stages(&mut std::io::stdout(), &rows, opts.steps)?;
+    if let Some(path) = csv {
+        plumesph::commands::bench::write_csv(&path, &rows)?;
+    }
+    anyhow::ensure!(!rows.is_empty(), "no case was measured (see the messages above)");
+    Ok(())
+}
+
+fn sweep_command(args: SweepArgs) -> Result<()> {
+    let SweepArgs { sweep, out, jobs, threads, adapter } = args;
+    set_threads(threads)?;
+    let sw = plumesph::commands::sweep::Sweep::load(&sweep)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs/sweep").join(&sw.name));
+    let opts = plumesph::commands::sweep::SweepOptions { out: out.clone(), jobs, progress: true, adapter };
+    let report = plumesph::commands::sweep::run(&sw, &opts)?;
+    println!("{} variants: {} ran, {} already done", report.outcomes.len(), report.ran, report.skipped);
+    for (label, order, n) in &report.orders {
+        println!("observed order with resolution ({label}, {n} runs): {order:.2}");
+    }
+    for f in &report.files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn adapters_command() -> Result<()> {
+    let all = plumesph::gpu::context::adapters();
+    if all.is_empty() {
+        println!("no GPU adapter found (for the software adapter: apt-get install mesa-vulkan-drivers)");
+    }
+    for (a, limits) in all {
+        let binding = limits.max_storage_buffer_binding_size;
+        println!(
+            "{} | {:?} | {:?} | driver {} {} | {:.0} MiB per storage binding: up to {} particle slots ({} with particle shifting)",
+            a.name,
+            a.backend,
+            a.device_type,
+            a.driver,
+            a.driver_info,
+            binding as f64 / 1048576.0,
+            binding / plumesph::plan::GPU_VEC4_BYTES,
+            binding / (5 * plumesph::plan::GPU_VEC4_BYTES)
+        );
+    }
+    Ok(())
+}
+
+fn check_command(args: CheckArgs) -> Result<()> {
+    let CheckArgs { case, plan } = args;
+    let scene = Case::load(&case)?;
+    print!("{}", plumesph::commands::check::report(&scene));
+    if plan {
+        print!("{}", plumesph::plan::report(&scene));
+    }
+    Ok(())
+}
+
+fn analyse_command(args: AnalyseArgs) -> Result<()> {
+    let AnalyseArgs { run_dir, from, to, out, pictures, fit_range, no_plots } = args;
+    let fit_range = match fit_range.as_deref() {
+        None => None,
+        Some([z0, z1]) => Some((*z0, *z1)),
+        Some(v) => anyhow::bail!("--fit-range takes two heights z0,z1, not {}", v.len()),
+    };
+    let opts = AnalyseOptions { from, to, out_dir: out, pictures, fit_range, plots: !no_plots, ..Default::default() };
+    let summary = plumesph::analyse::analyse(&run_dir, &opts)?;
+    print!("{summary}");
+    println!(
+        "wrote {} files to {}",
+        summary.files.len(),
+        opts.out_dir.unwrap_or_else(|| run_dir.join("analysis")).display()
+    );
+    Ok(())
+}
+
+fn stress_command(args: StressArgs) -> Result<()> {
+    let StressArgs { long, backend, adapter, only, set, unset, cases, out, threads } = args;
+    set_threads(threads)?;
+    refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::commands::stress::StressBackend::Cpu)?;
+    let mut overrides: Vec<(String, Option<toml::Value>)> = unset.into_iter().map(|k| (k, None)).collect();
+    overrides.extend(set.into_iter().map(|(k, v)| (k, Some(v))));
+    let opts =
+        plumesph::commands::stress::StressOptions { cases, out: out.clone(), long, backend, adapter, only, overrides };
+    let results = plumesph::commands::stress::run(&opts, &mut std::io::stderr())?;
+    let table = plumesph::commands::stress::markdown(&results);
+    print!("{table}");
+    std::fs::write(out.join("stress.md"), &table)
+        .with_context(|| format!("cannot write {}", out.join("stress.md").display()))?;
+    let failed: Vec<&str> = results.iter().filter(|r| !r.passed()).map(|r| r.name).collect();
+    anyhow::ensure!(failed.is_empty(), "{} stress case(s) failed: {}", failed.len(), failed.join(", "));
+    Ok(())
+}
+
+fn validate_command(args: ValidateArgs) -> Result<()> {
+    let ValidateArgs { cases, out, until, reuse, threads } = args;
+    if let Some(u) = until {
+        anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
+    }
+    set_threads(threads)?;
+    let opts = plumesph::commands::validate::ValidateOptions { cases, out: out.clone(), until, reuse, progress: true };
+    let report = plumesph::commands::validate::validate(&opts)?;
+    print!("{}", report.markdown());
+    println!("table written to {}", out.join("validation.md").display());
+    let failed = report.failed();
+    if failed.is_empty() {
+        return Ok(());
+    }
+    let mut scenes: Vec<&str> = failed.iter().map(|c| c.scene).collect();
+    scenes.dedup();
+    for s in &scenes {
+        eprintln!("{s}: reproduce with: {}", report.command(s).unwrap_or("?"));
+    }
+    anyhow::bail!("{} check(s) failed ({})", failed.len(), scenes.join(", "))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -6,8 +6,7 @@
 
 use crate::real::{Real, Vector};
 
-/// How many cells away a neighbour can be.
-pub const REACH: usize = 2;
+pub use crate::step::layout::REACH;
 const WIDTH: usize = 2 * REACH + 1;
 /// Largest number of runs: one per row of the 5^D block, split in up to three at a periodic seam.
 const MAX_RUNS: usize = 3 * WIDTH.pow(2);

@@ -87,3 +87,32 @@ pub fn module(device: &wgpu::Device, name: &str) -> wgpu::ShaderModule {
         source: wgpu::ShaderSource::Wgsl(compose(name).into()),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shared_contracts_are_generated_not_copied() {
+        // No shader file defines a kind, counter or REACH of its own: they come from step::layout,
+        // so a change there reaches every shader.
+        let names = crate::step::layout::wgsl_names();
+        for (file, source) in SOURCES {
+            for line in source.lines() {
+                let defined = line.trim().strip_prefix("const ").and_then(|rest| rest.split(':').next());
+                if let Some(name) = defined {
+                    assert!(!names.contains(&name.trim()), "{file} defines {name}, which step::layout owns");
+                }
+            }
+        }
+        // Every stage that uses them gets them exactly once, with the Rust values.
+        let layout = crate::step::layout::wgsl();
+        for stage in ["inject.wgsl", "outlet.wgsl", "control.wgsl", "rates.wgsl", "bin.wgsl"] {
+            let composed = compose(stage);
+            assert_eq!(composed.matches(&layout).count(), 1, "{stage}");
+        }
+        assert!(layout.contains(&format!("const OUTLET: u32 = {}u;", crate::step::OUTLET)));
+        assert!(layout.contains(&format!("const LIVE: u32 = {}u;", crate::step::layout::counter::LIVE)));
+        assert!(layout.contains(&format!("const REACH: i32 = {};", crate::step::layout::REACH)));
+    }
+}

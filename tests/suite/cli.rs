@@ -239,3 +239,18 @@ fn commands_refuse_scenes_and_settings_they_cannot_use() {
     }
     assert!(!Path::new(out).exists(), "a refused run wrote {out}");
 }
+
+#[test]
+fn probing_the_adapters_on_a_headless_machine_prints_no_error() {
+    // The Vulkan loader's Wayland probe said "error: XDG_RUNTIME_DIR is invalid or not set" twice
+    // before every command that looks for a GPU, on any machine without a desktop session.
+    let out = Command::new(env!("CARGO_BIN_EXE_plumesph"))
+        .arg("adapters")
+        .env_remove("XDG_RUNTIME_DIR")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cannot start plumesph");
+    let stderr = text(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("XDG_RUNTIME_DIR") && !stderr.contains("error"), "{stderr}");
+}
