@@ -1,7 +1,7 @@
 //! CPU throughput: time per leapfrog step (the full step: kick, drift, counting sort, rates pass, kick,
 //! time-step control) for periodic boxes of about 10 k and 100 k particles in 2-D and 100 k in 3-D,
 //! reported by criterion; the particle-steps per second follow as particles / time per step.
-//! The scenes are those of `plumesph bench` (src/bench.rs), which also times the GPU path.
+//! The scenes are those of `plumesph bench` (src/commands/bench.rs), which also times the GPU path.
 //! Run: cargo bench --bench throughput
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};

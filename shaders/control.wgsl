@@ -1,4 +1,4 @@
-// Stage `control` (CPU twin: `Solver::control_dt` in src/cpu/solver.rs): the reductions the time step
+// Stage `control` (CPU twin: src/cpu/control.rs; the guard on its result: src/step/guard.rs): the reductions the time step
 // and the step guard need, so that the host reads back 24 bytes per step (and 4 per counter with the
 // run's counters), never the particles: max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density,
 // max |rho/rho0 - 1| over fluid, and the lowest index of a particle holding a non-finite value, and of a

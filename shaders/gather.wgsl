@@ -1,4 +1,4 @@
-// Stage `gather` (CPU twin: src/cpu/scatter.rs, `gather_one`): reorders a particle array into the
+// Stage `gather` (CPU twin: src/cpu/gather.rs, `gather_one`): reorders a particle array into the
 // sort order, dst[slot] = src[order[slot]], so that particles of one cell sit together.
 //#include common/dispatch.wgsl
 

@@ -209,7 +209,7 @@ struct AnalyseArgs {
 #[derive(clap::Args)]
 struct StressArgs {
     /// The long variants (1e5 steps for the long run; minutes to an hour on 2 cores) instead of the
-    /// quick ones (the tests in tests/stress.rs).
+    /// quick ones (the tests in tests/suite/stress.rs).
     #[arg(long)]
     long: bool,
     /// gpu: each case the GPU path supports runs there, the others on the CPU (the table says which).

@@ -2,7 +2,7 @@
 //! for a number of steps with the state sampled as it goes. Each case asserts finite fields, a bounded
 //! density deviation, no growth of energy without forcing, no fluid particle below the base and an
 //! exact mass balance; the deliberately unstable scene must instead stop with its report and keep its
-//! last good snapshot. Quick variants are the tests in tests/stress.rs; `--long` runs the long ones.
+//! last good snapshot. Quick variants are the tests in tests/suite/stress.rs; `--long` runs the long ones.
 //! docs/stability.md gives the bounds, why, and the measured results.
 
 use crate::cpu::Solver;

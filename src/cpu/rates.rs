@@ -48,7 +48,7 @@
 //! terms into its own records for its particles and for those just beyond it (their neighbours of
 //! higher index), and each particle's rates are the sum of the records that hold it, in chunk order.
 //! The GPU twin (shaders/rates.wgsl) gathers over all neighbours instead, as a thread per particle
-//! must; the two agree to round-off (tests/gpu_stages.rs).
+//! must; the two agree to round-off (tests/suite/gpu_stages.rs).
 
 use super::grid::{Grid, REACH};
 use super::particles::{Neighbour, Rates, ShiftGradients};

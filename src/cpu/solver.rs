@@ -95,7 +95,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
         s.pred.rho.copy_from_slice(&s.state.rho);
         s.pred.scalars.copy_from_slice(&s.state.scalars);
         for stage in s.plan.clone().start() {
-            s.run(stage, 0.0)?;
+            s.run_stage(stage, 0.0)?;
         }
         Ok(s)
     }
@@ -349,7 +349,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 self.time += dt;
                 self.step += 1;
             }
-            let result = self.run(stage, dt);
+            let result = self.run_stage(stage, dt);
             self.clock.lap(stage);
             result?;
         }
@@ -361,8 +361,9 @@ impl<T: Real, const D: usize> Solver<T, D> {
         crate::step::advance_to(self, t).expect("the CPU solver has no device to fail")
     }
 
-    /// Runs one stage of a step of length dt (the CPU twin of shaders/NAME.wgsl, `Stage::name`).
-    fn run(&mut self, stage: Stage, dt: f64) -> Result<(), BlowUp> {
+    /// Runs one stage of a step of length dt (the CPU twin of shaders/NAME.wgsl, `Stage::name`);
+    /// `advance` runs the plan's, and the stage-by-stage twin tests one at a time.
+    pub fn run_stage(&mut self, stage: Stage, dt: f64) -> Result<(), BlowUp> {
         let half = T::from_f64(0.5 * dt);
         match stage {
             Stage::KickDrift => {

@@ -1,4 +1,4 @@
-//! Host of stage `control` (shaders/control.wgsl; CPU twin `Solver::control_dt`): the per-step
+//! Host of stage `control` (shaders/control.wgsl; CPU twin `cpu::control`): the per-step
 //! reductions for the time step and the guard, read back with the run's counters as 64 bytes.
 
 use super::dispatch::Dispatch;

@@ -445,6 +445,22 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         self.apply_control(c)
     }
 
+    /// Runs one stage of a step of length dt on its own and waits for it (the stage-by-stage twin
+    /// tests; `advance` records a whole step into one submission).
+    pub fn run_stage(&mut self, stage: Stage, dt: f64) -> Result<Result<(), BlowUp>> {
+        let ctx = self.ctx;
+        self.integrate.set_dt(ctx, dt as f32);
+        let mut e = ctx.device.create_command_encoder(&Default::default());
+        self.record(stage, dt, &mut e);
+        ctx.queue.submit([e.finish()]);
+        if stage == Stage::Control {
+            let c = self.control.read(ctx)?;
+            return self.apply_control(c);
+        }
+        ctx.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
+        Ok(Ok(()))
+    }
+
     /// Records one stage of a step of length dt (shaders/NAME.wgsl, `Stage::name`).
     fn record(&self, stage: Stage, dt: f64, e: &mut wgpu::CommandEncoder) {
         match stage {

@@ -1,6 +1,6 @@
 //! Hosts of the counting-sort stages `bin` (shaders/bin.wgsl; CPU twin src/cpu/bin.rs: cell index and
 //! count per cell), `scatter` (shaders/scatter.wgsl; CPU twin src/cpu/scatter.rs: the sort order) and
-//! `gather` (shaders/gather.wgsl: a vec4 particle array reordered by it).
+//! `gather` (shaders/gather.wgsl; CPU twin src/cpu/gather.rs: a vec4 particle array reordered by it).
 
 use super::GpuContext;
 use super::dispatch::Dispatch;

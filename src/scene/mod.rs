@@ -605,7 +605,7 @@ impl Case {
     /// Refuses a domain so far from the origin that positions in reals of `real_bytes` bytes are
     /// resolved to more than 1 % of the particle spacing there. Pair distances (up to 2h) are then off
     /// by over 1 % of dx, so the kernel's gradients by as much, beyond anything the f32 comparisons
-    /// allow (tests/gpu_run.rs), and a step's displacement at Mach 0.1, about 0.03 dx, is rounded by a
+    /// allow (tests/suite/gpu_run.rs), and a step's displacement at Mach 0.1, about 0.03 dx, is rounded by a
     /// third. At the origin a domain would need 84,000 particles across to reach that in f32.
     pub fn check_precision(&self, real_bytes: usize) -> Result<(), String> {
         let reach = self.grid_lo().iter().chain(&self.hi).fold(0.0f64, |m, x| m.max(x.abs()));

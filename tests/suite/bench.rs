@@ -62,7 +62,7 @@ fn gpu_bench_row_has_its_ratio_to_the_cpu() {
     let ratio: f64 = rows[1][6].parse().unwrap();
     let expected = throughput(&rows[1]) / throughput(&rows[0]);
     assert!((ratio / expected - 1.0).abs() < 0.05, "ratio {ratio}, throughputs give {expected}: {stdout}");
-    // The GPU holds at least its 140 bytes of particle arrays per particle (tests/gpu_run.rs).
+    // The GPU holds at least its 140 bytes of particle arrays per particle (tests/suite/gpu_run.rs).
     assert!(rows[1][5].parse::<f64>().unwrap() > 140.0, "{stdout}");
 }
 

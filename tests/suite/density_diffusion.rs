@@ -152,7 +152,7 @@ fn a_hydrostatic_column_stays_at_rest_with_the_corrected_term() {
     }
     let case = load("hydrostatic_2d.toml");
     // The column's only motion is its acoustic settling from the discretisation error of the initial
-    // state (the dynamic base's offset, docs/verification.md); tests/hydrostatic.rs bounds it by 0.005 c0
+    // state (the dynamic base's offset, docs/verification.md); tests/suite/hydrostatic.rs bounds it by 0.005 c0
     // without the term (measured 1.2e-3 c0 at t = 2). The term must keep it there.
     assert!(corrected.0 < 0.005 * case.c0, "corrected: speed {}", corrected.0);
     assert!(uncorrected.0 < 0.005 * case.c0, "uncorrected: speed {}", uncorrected.0);

@@ -17,7 +17,7 @@ fn gpu() -> Option<GpuContext> {
     GpuContext::new(None).map_err(|e| eprintln!("GPU TEST DID NOT RUN: {e:#}")).ok()
 }
 
-/// The bounds of the Taylor-Green and hydrostatic comparisons (tests/gpu_run.rs): f32 round-off in
+/// The bounds of the Taylor-Green and hydrostatic comparisons (tests/suite/gpu_run.rs): f32 round-off in
 /// different summation orders, grown through a few hundred steps, with 10x to spare; a wrong term or
 /// a particle injected, removed or labelled differently shows up far above them (or as a count).
 fn assert_close(name: &str, d: &Differences) {
@@ -239,7 +239,7 @@ fn outlet_matches_cpu_f32_with_flow_out_and_in() {
 
 #[test]
 fn outlet_leaves_out_the_replacements_the_cpu_leaves_out() {
-    // The swinging shear of tests/free_shear.rs (w = 0.2 sin kx, reversed every 0.1) on the CPU to its
+    // The swinging shear of tests/suite/free_shear.rs (w = 0.2 sin kx, reversed every 0.1) on the CPU to its
     // third reversal, then both backends from that state: within a few steps fluid that re-enters the
     // box finds its earlier replacement still in the buffer (in f64 at t = 0.301), so a crossing makes
     // no replacement, and the GPU must leave out the same one.

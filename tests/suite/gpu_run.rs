@@ -111,7 +111,7 @@ fn taylor_green_decay_on_the_gpu() {
     let exact = taylor_green_amplitude(&case, t);
     let error = (speed - exact).abs() / exact;
     eprintln!("Taylor-Green 50^2 on the GPU: max|u| error at t = 0.5 {error:.4}");
-    // The CPU test's bound (tests/taylor_green.rs, docs/verification.md): the same physics in f32.
+    // The CPU test's bound (tests/suite/taylor_green.rs, docs/verification.md): the same physics in f32.
     assert!(error < 0.03, "max|u| error {error}");
 }
 

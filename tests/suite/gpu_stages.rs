@@ -499,3 +499,92 @@ fn control_reduction_matches_cpu() {
     vel[200_000][3] = f32::INFINITY;
     assert_eq!(run(&vel).non_finite, Some(123_457), "the lowest non-finite particle");
 }
+
+/// Largest difference of every field of two snapshots of one scene, particles matched by id, each
+/// relative to the field's largest magnitude on the CPU (positions: to dx, periodic images taken
+/// into account); and the ids found on one side only, or with another kind.
+fn field_differences(
+    case: &plumesph::scene::Case,
+    gpu: &plumesph::output::Snapshot,
+    cpu: &plumesph::output::Snapshot,
+) -> (Vec<(String, f64)>, usize) {
+    let slot_of: std::collections::HashMap<u64, usize> = gpu.id.iter().enumerate().map(|(s, &i)| (i, s)).collect();
+    let mismatched = (0..cpu.len())
+        .filter(|&i| slot_of.get(&cpu.id[i]).is_none_or(|&s| gpu.kind[s] != cpu.kind[i]))
+        .count()
+        + gpu.len().saturating_sub(cpu.len());
+    let mut out = Vec::new();
+    for f in &cpu.fields {
+        let Some(g) = gpu.field(&f.name) else { continue };
+        let c = f.components;
+        let scale = if f.name == "position" {
+            case.dx
+        } else {
+            let top = f.data.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            if top > 0.0 { top } else { 1.0 }
+        };
+        let mut worst = 0.0f64;
+        for i in 0..cpu.len() {
+            let Some(&s) = slot_of.get(&cpu.id[i]) else { continue };
+            for k in 0..c {
+                let mut d = g.data[s * c + k] - f.data[i * c + k];
+                if f.name == "position" && case.periodic[k] {
+                    let l = case.hi[k] - case.lo[k];
+                    d -= l * (d / l).round();
+                }
+                worst = worst.max(d.abs() / scale);
+            }
+        }
+        out.push((f.name.clone(), worst));
+    }
+    (out, mismatched)
+}
+
+/// Walks `steps` steps of a scene stage by stage on both backends from the same state (the CPU's
+/// f32 solver after `warm_up` steps, uploaded) and compares every field after every stage, so that a
+/// stage whose twin disagrees is named, not found later as a drifting run.
+fn walk_stages<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case, warm_up: usize, steps: usize) {
+    use plumesph::step::{Plan, Stage};
+    let mut cpu: plumesph::cpu::Solver<f32, D> =
+        plumesph::cpu::Solver::new(case, plumesph::init::initial_particles(case)).unwrap();
+    for _ in 0..warm_up {
+        let dt = cpu.dt;
+        cpu.advance(dt).unwrap();
+    }
+    let mut gpu = plumesph::gpu::solver::GpuSolver::<D>::from_cpu(g, &cpu).unwrap();
+    let name = case.path.display().to_string();
+    let plan = Plan::of(case);
+    // f32 round-off in sums of ~20-80 neighbour terms taken in another order (docs/performance.md:
+    // 1.5e-5 of the largest rate on identical input), compounded over the stages of a few steps.
+    let bound = 2e-4;
+    for step in 0..steps {
+        let dt = cpu.dt;
+        for &stage in plan.stages() {
+            cpu.run_stage(stage, dt).unwrap_or_else(|b| panic!("{name}: CPU {stage:?}: {b}"));
+            gpu.run_stage(stage, dt).unwrap().unwrap_or_else(|b| panic!("{name}: GPU {stage:?}: {b}"));
+            if stage == Stage::Control {
+                // The next step's length on both: the CPU's, as `compare` does.
+                assert!((gpu.dt - cpu.dt).abs() <= 1e-4 * cpu.dt, "{name}: dt {} against {}", gpu.dt, cpu.dt);
+                continue;
+            }
+            let (fields, mismatched) = field_differences(case, &gpu.snapshot().unwrap(), &cpu.snapshot());
+            assert_eq!(mismatched, 0, "{name}, step {step}, after {}: particles differ", stage.name());
+            for (field, d) in &fields {
+                assert!(*d <= bound, "{name}, step {step}, after {}: {field} differs by {d:.2e}", stage.name());
+            }
+        }
+    }
+}
+
+#[test]
+fn every_stage_of_a_step_matches_its_cpu_twin() {
+    let Some(g) = gpu() else { return };
+    // Between them: inject, outlet transfer, remove (outlet and open top), outlet, buoyancy with and
+    // without stratification, sponge, shift, and the stages every scene runs.
+    let plume = crate::common::load("plume_2d_quick.toml");
+    walk_stages::<2>(g, &plume, 150, 2);
+    let stratified = crate::common::load("stratified_plume_2d_quick.toml");
+    walk_stages::<2>(g, &stratified, 150, 2);
+    let vortex = crate::common::load("taylor_green_2d.toml");
+    walk_stages::<2>(g, &vortex, 20, 2);
+}

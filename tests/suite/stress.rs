@@ -1,6 +1,6 @@
-//! The quick stress cases (src/stress.rs, docs/stability.md): each on the CPU, and on the GPU where the
+//! The quick stress cases (src/commands/stress.rs, docs/stability.md): each on the CPU, and on the GPU where the
 //! GPU path supports the scene (`plan::gpu_unsupported`) and an adapter is found. The deliberately
-//! unstable scene is tested in tests/blow_up.rs (it goes through `plumesph run`).
+//! unstable scene is tested in tests/suite/blow_up.rs (it goes through `plumesph run`).
 
 use plumesph::commands::stress::{StressBackend, backend_for, case, markdown, run_case};
 use plumesph::gpu::GpuContext;

@@ -107,7 +107,7 @@ fn taylor_green_sweep_writes_tables_and_plot_falls_with_resolution_and_resumes()
 
 /// A sweep's gpu rows run the f32 algorithm of the cpu-f32 rows on the adapter and name it. Without
 /// particle shifting (whose particle paths amplify round-off: docs/verification.md) the GPU and the f32
-/// CPU velocities agree to 3e-4 U per component after 200 steps (tests/gpu_run.rs), so their L1 errors,
+/// CPU velocities agree to 3e-4 U per component after 200 steps (tests/suite/gpu_run.rs), so their L1 errors,
 /// sums over both components of |u - u_exact| over the same of |u_exact| (2 x 0.405 U per particle),
 /// agree to 2 x 3e-4 / 0.81 = 7.4e-4 over this shorter run, far below the error itself (0.1 here;
 /// measured difference below 1e-5): a GPU row measures the same accuracy, only its time differs.
