@@ -9,8 +9,9 @@ pub mod init;
 pub mod kernel;
 pub mod memory;
 pub mod output;
-pub mod plan;
 pub mod real;
 pub mod run;
 pub mod scene;
 pub mod step;
+// Until the scene module stops sizing the CPU arrays itself (merge of the scene split).
+pub(crate) use step::resources as plan;

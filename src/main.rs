@@ -493,8 +493,8 @@ fn adapters_command() -> Result<()> {
             a.driver,
             a.driver_info,
             binding as f64 / 1048576.0,
-            binding / plumesph::plan::GPU_VEC4_BYTES,
-            binding / (5 * plumesph::plan::GPU_VEC4_BYTES)
+            binding / plumesph::step::resources::GPU_VEC4_BYTES,
+            binding / (5 * plumesph::step::resources::GPU_VEC4_BYTES)
         );
     }
     Ok(())
@@ -505,7 +505,7 @@ fn check_command(args: CheckArgs) -> Result<()> {
     let scene = Case::load(&case)?;
     print!("{}", plumesph::commands::check::report(&scene));
     if plan {
-        print!("{}", plumesph::plan::report(&scene));
+        print!("{}", plumesph::step::resources::report(&scene));
     }
     Ok(())
 }

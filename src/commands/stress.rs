@@ -330,7 +330,7 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
 /// The backend a case runs on when `wanted` is asked for: the GPU only where the GPU path supports the
 /// scene (`plan::gpu_unsupported`), so cases join the GPU runs as their stages land there.
 pub fn backend_for(case: &Case, wanted: StressBackend) -> (StressBackend, Option<&'static str>) {
-    match (wanted, crate::plan::gpu_unsupported(case)) {
+    match (wanted, crate::step::resources::gpu_unsupported(case)) {
         (StressBackend::Gpu, None) => (StressBackend::Gpu, None),
         (StressBackend::Gpu, Some(why)) => (StressBackend::Cpu, Some(why)),
         (StressBackend::Cpu, _) => (StressBackend::Cpu, None),

@@ -111,7 +111,7 @@ impl GpuContext {
     /// out-of-memory error is caught when the buffers are made ([`GpuContext::guarded`]).
     pub fn ensure_memory(&self, what: &str, bytes: u64) -> Result<()> {
         if self.info.device_type == wgpu::DeviceType::Cpu {
-            crate::run::ensure_fits(
+            crate::memory::ensure_fits(
                 2 * bytes as usize,
                 &format!("{what} needs about {{}} of host memory on the software adapter {}", self.info.name),
                 "use fewer particles (a larger particles.spacing or a smaller domain) or --backend cpu, the faster path without a GPU",

@@ -164,9 +164,9 @@ impl GpuRates {
             "main",
             &[(0, &eos_u), (1, b.pred), (2, b.p_term), (3, b.pos), (4, &diffusion)],
             n,
-            &crate::plan::eos_constants(case),
+            &crate::step::resources::eos_constants(case),
         )?;
-        let constants = crate::plan::rates_constants(case);
+        let constants = crate::step::resources::rates_constants(case);
         // Bound whether or not the effect is on: automatic layouts keep a binding that the source
         // names, even in a branch an override constant switches off. Unused, a 16-byte buffer does.
         let unused = ctx.storage_buffer("unused shifting gradients", 16);

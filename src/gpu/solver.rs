@@ -121,8 +121,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             cpu.next_id + (slots - n) as u64
         );
         let what = format!("{}: {slots} particle slots ({n} particles + inflow to t = {t_end})", case.path.display());
-        ctx.check_binding(&what, crate::plan::gpu_largest_buffer(case, slots as u64).0)?;
-        let per_slot = crate::plan::bytes_per_particle(&crate::plan::gpu_arrays(case), 4);
+        ctx.check_binding(&what, crate::step::resources::gpu_largest_buffer(case, slots as u64).0)?;
+        let per_slot = crate::step::resources::bytes_per_particle(&crate::step::resources::gpu_arrays(case), 4);
         ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;
         ctx.guarded(&what, || Self::build(ctx, cpu, slots as u32))
     }

@@ -8,6 +8,7 @@ pub mod clock;
 pub mod guard;
 pub mod layout;
 pub mod plan;
+pub mod resources;
 
 pub use advance::{Stepper, advance_to, end_slack};
 pub use clock::StageClock;

@@ -64,7 +64,7 @@ fn too_low_sound_speed_stops_on_the_gpu_too() {
             return;
         }
     };
-    assert!(plumesph::plan::gpu_unsupported(&too_low_sound_speed()).is_none());
+    assert!(plumesph::step::resources::gpu_unsupported(&too_low_sound_speed()).is_none());
     stops_with_a_report_and_keeps_the_last_snapshot(Some(g));
 }
 

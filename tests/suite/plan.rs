@@ -3,7 +3,7 @@
 //! gives the result of the scene without it.
 
 use crate::common::*;
-use plumesph::plan::{cpu_arrays, cpu_rates_variant};
+use plumesph::step::resources::{cpu_arrays, cpu_rates_variant};
 use plumesph::scene::Case;
 use plumesph::step::{Plan, Stage};
 use toml::Value;
@@ -129,10 +129,10 @@ fn density_diffusion_is_planned_in_both_twins_and_sets_a_time_step_limit() {
     assert!(stages.contains("density diffusion (delta-SPH, hydrostatic correction)"), "{stages}");
     assert!(cpu_rates_variant(&case).contains("DDIFF=true"));
     assert!(cpu_arrays(&case).iter().any(|a| a.name.contains("rho - rho_H")));
-    assert!(plumesph::plan::gpu_arrays(&case).iter().any(|a| a.name.contains("rho - rho_H")));
-    assert!(plumesph::plan::rates_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
-    assert!(plumesph::plan::eos_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
-    let report = plumesph::plan::report(&case);
+    assert!(plumesph::step::resources::gpu_arrays(&case).iter().any(|a| a.name.contains("rho - rho_H")));
+    assert!(plumesph::step::resources::rates_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
+    assert!(plumesph::step::resources::eos_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
+    let report = plumesph::step::resources::report(&case);
     assert!(report.contains("DENSITY_DIFFUSION=1") && report.contains("DDIFF=true"), "{report}");
     // delta = 1: 0.125 h / (delta c0) is below the acoustic 0.25 h / c0.
     let (dt, limit) = case.stable_dt(0.0, 0.0, case.rho0);
@@ -140,7 +140,7 @@ fn density_diffusion_is_planned_in_both_twins_and_sets_a_time_step_limit() {
     assert!((dt - 0.125 * case.h / case.c0).abs() < 1e-15);
     // Without it, nothing of it is planned.
     let plain = load("hydrostatic_2d.toml");
-    assert!(plumesph::plan::rates_constants(&plain).contains(&("DENSITY_DIFFUSION", 0.0)));
+    assert!(plumesph::step::resources::rates_constants(&plain).contains(&("DENSITY_DIFFUSION", 0.0)));
     assert!(!Plan::of(&plain).describe(&plain).join("\n").contains("density diffusion"));
 }
 

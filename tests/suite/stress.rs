@@ -85,7 +85,7 @@ fn the_suite_picks_the_gpu_only_where_the_gpu_path_supports_the_scene() {
     for name in plumesph::commands::stress::CASES {
         let sc = case(&cases, name, false).unwrap();
         let (backend, why) = backend_for(&sc.case, StressBackend::Gpu);
-        let supported = plumesph::plan::gpu_unsupported(&sc.case).is_none();
+        let supported = plumesph::step::resources::gpu_unsupported(&sc.case).is_none();
         assert_eq!(backend == StressBackend::Gpu, supported, "{name}");
         assert_eq!(why.is_some(), !supported, "{name}");
         assert_eq!(backend_for(&sc.case, StressBackend::Cpu).0, StressBackend::Cpu);

@@ -1,7 +1,7 @@
-//! The run plan: what a scene's effects make the solver do and hold — the stages of a step, the
-//! specialised variants of the rates pass (const generics on the CPU, override constants on the GPU),
-//! and every per-particle array with its size. `plumesph check --plan` prints it; the CPU memory
-//! estimate and the GPU's override constants are taken from here, so the plan is what runs.
+//! What a scene's plan holds beside its stages (`step::plan`): the specialised variants of the rates
+//! pass (const generics on the CPU, override constants on the GPU) and every per-particle array with
+//! its size. `plumesph check --plan` prints it; the CPU memory estimate and the GPU's override
+//! constants are taken from here, so the report is what runs.
 
 use crate::kernel::KernelKind;
 use crate::scene::Case;
