@@ -6,7 +6,7 @@ use anyhow::Result;
 use glam::{UVec4, Vec4};
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
-struct BuoyancyUniform {
+pub(crate) struct BuoyancyUniform {
     n_squared: Vec4,
     counts: UVec4,
 }

@@ -22,7 +22,7 @@ pub struct ControlResult {
 }
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
-struct ControlUniform {
+pub(crate) struct ControlUniform {
     rho0: Vec4,
     counts: UVec4,
     box_lo: Vec4,

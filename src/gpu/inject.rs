@@ -10,7 +10,7 @@ use anyhow::Result;
 use glam::{UVec4, Vec4};
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
-struct InjectUniform {
+pub(crate) struct InjectUniform {
     inflow: Vec4,
     scalars: Vec4,
     counts: UVec4,

@@ -11,7 +11,7 @@ use anyhow::Result;
 use glam::{UVec4, Vec4};
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
-struct OutletUniform {
+pub(crate) struct OutletUniform {
     /// The kernel (shaders/common/kernel.wgsl): h, 1/h, sigma/h^d, sigma/h^(d+2); (2h)^2.
     h: Vec4,
     support: Vec4,

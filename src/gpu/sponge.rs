@@ -7,7 +7,7 @@ use anyhow::Result;
 use glam::{UVec4, Vec4};
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
-struct SpongeUniform {
+pub(crate) struct SpongeUniform {
     layer: Vec4,
     counts: UVec4,
 }

@@ -2,6 +2,7 @@
 //! wgpu and HDF5, so one binary instead of twenty-one builds several times faster.
 
 mod analyse;
+mod architecture;
 mod bad_input;
 mod bench;
 mod blow_up;
