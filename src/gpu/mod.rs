@@ -1,20 +1,23 @@
 //! The GPU path: WGSL compute stages in shaders/ (one file per stage, named as its CPU twin in
 //! src/cpu/) and the small host code that records their dispatches; `solver` runs whole steps.
 
+pub mod bin;
 pub mod buoyancy;
 pub mod compare;
 pub mod context;
 pub mod control;
 pub mod dispatch;
+pub mod gather;
+pub mod grid;
 pub mod inject;
 pub mod integrate;
 pub mod outlet;
 pub mod rates;
 pub mod scan;
+pub mod scatter;
 pub mod shader;
 pub mod shift;
 pub mod solver;
-pub mod sort;
 pub mod sponge;
 
 pub use context::GpuContext;
@@ -53,7 +56,7 @@ mod tests {
         // struct by hand. A field added on one side only shifts every field after it.
         let pairs = [
             ("integrate.wgsl", "StepParams", rust_size::<integrate::StepUniform>()),
-            ("bin.wgsl", "Grid", rust_size::<sort::GridUniform>()),
+            ("bin.wgsl", "Grid", rust_size::<grid::GridUniform>()),
             ("eos.wgsl", "EosParams", rust_size::<rates::EosUniform>()),
             ("rates.wgsl", "RatesParams", rust_size::<rates::RatesUniform>()),
             ("control.wgsl", "ControlParams", rust_size::<control::ControlUniform>()),

@@ -5,8 +5,8 @@
 
 use super::GpuContext;
 use super::dispatch::Dispatch;
+use super::grid::GridUniform;
 use super::inject::InjectBuffers;
-use super::sort::GridUniform;
 use anyhow::Result;
 use glam::{UVec4, Vec4};
 

@@ -4,7 +4,7 @@
 
 use super::GpuContext;
 use super::dispatch::Dispatch;
-use super::sort::GridUniform;
+use super::grid::GridUniform;
 use crate::kernel::Kernel;
 use crate::scene::{Case, EosKind};
 use anyhow::Result;

@@ -5,15 +5,18 @@
 //! frees them, and the sort keeps the particles in the first slots (shaders/common/particle.wgsl).
 
 use super::GpuContext;
+use super::bin::GpuBin;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
 use super::control::{BaseLayer, ControlBuffers, ControlResult, GpuControl};
+use super::gather::GpuGather;
+use super::grid::GridUniform;
 use super::inject::{self as tally, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
 use super::outlet::{GpuOutlet, OutletBuffers, OutletSpec};
 use super::rates::{GpuRates, RatesBuffers};
 use super::scan::GpuScan;
+use super::scatter::GpuScatter;
 use super::shift::{GpuShift, ShiftUniform};
-use super::sort::{GpuBin, GpuGather, GpuScatter, GridUniform};
 use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::Solver;
 use crate::cpu::eos::EquationOfState;

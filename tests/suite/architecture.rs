@@ -6,9 +6,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The top-level modules from the bottom up. A module may use those before it, never one after.
-const LAYERS: &[&str] = &[
-    "real", "kernel", "output", "scene", "step", "memory", "init", "cpu", "gpu", "run", "analyse", "commands",
-];
+const LAYERS: &[&str] =
+    &["real", "kernel", "output", "scene", "step", "memory", "init", "cpu", "gpu", "run", "analyse", "commands"];
 
 /// Every `crate::MODULE` a file names, outside comments and its unit tests.
 fn uses(source: &str) -> Vec<String> {
@@ -60,7 +59,11 @@ fn the_core_is_layered_and_has_no_import_loop() {
                 continue;
             }
             let Some(at) = LAYERS.iter().position(|l| *l == used) else { continue };
-            assert!(at < level, "{} uses crate::{used}, a layer above {top}: the core's layers are {LAYERS:?}", rel.display());
+            assert!(
+                at < level,
+                "{} uses crate::{used}, a layer above {top}: the core's layers are {LAYERS:?}",
+                rel.display()
+            );
             edges.entry(top.clone()).or_default().push(used);
         }
     }

@@ -131,7 +131,8 @@ fn buffer_bytes_counts_the_particle_and_grid_buffers() {
     // the scatter's next slot. On top: the scan's block sums, control partials, uniforms (a few KiB).
     let floor = n * (64 + 8 + 56 + 12 + 80) + cells * 12;
     // The run plan (`check --plan`) lists the same buffers.
-    let planned = plumesph::step::resources::bytes_per_particle(&plumesph::step::resources::gpu_arrays(&case), 4) as u64;
+    let planned =
+        plumesph::step::resources::bytes_per_particle(&plumesph::step::resources::gpu_arrays(&case), 4) as u64;
     assert_eq!(n * planned + cells * 12, floor, "the plan's GPU buffers");
     let bytes = gpu.buffer_bytes();
     eprintln!("{n} particles, {cells} cells: {bytes} bytes ({:.1} per particle)", bytes as f64 / n as f64);

@@ -6,8 +6,9 @@ use plumesph::cpu::bin::bin;
 use plumesph::cpu::grid::Grid;
 use plumesph::cpu::scan::scan;
 use plumesph::gpu::GpuContext;
+use plumesph::gpu::bin::GpuBin;
+use plumesph::gpu::grid::GridUniform;
 use plumesph::gpu::scan::GpuScan;
-use plumesph::gpu::sort::{GpuBin, GridUniform};
 use std::sync::OnceLock;
 
 /// One device for all tests (opening one costs up to a second on lavapipe).
@@ -142,7 +143,7 @@ fn bin_with_more_than_65535_workgroups() {
 fn bin_scan_scatter_sort_like_the_cpu() {
     let Some(g) = gpu() else { return };
     use plumesph::cpu::scatter::scatter_order;
-    use plumesph::gpu::sort::GpuScatter;
+    use plumesph::gpu::scatter::GpuScatter;
     let n = 100_000usize;
     let mut rng = Rng(777);
     let grid = Grid::<f32, 2>::new(&[0.0, 0.0], &[1.0, 1.0], &[true, true], 0.02);
@@ -185,7 +186,7 @@ fn bin_scan_scatter_sort_like_the_cpu() {
 fn gather_matches_cpu() {
     let Some(g) = gpu() else { return };
     use plumesph::cpu::gather::gather_one;
-    use plumesph::gpu::sort::GpuGather;
+    use plumesph::gpu::gather::GpuGather;
     let n = 70_001usize;
     let mut rng = Rng(4242);
     let src: Vec<[f32; 4]> = (0..n).map(|_| [rng.unit(), rng.unit(), rng.unit(), rng.unit()]).collect();
@@ -509,10 +510,9 @@ fn field_differences(
     cpu: &plumesph::output::Snapshot,
 ) -> (Vec<(String, f64)>, usize) {
     let slot_of: std::collections::HashMap<u64, usize> = gpu.id.iter().enumerate().map(|(s, &i)| (i, s)).collect();
-    let mismatched = (0..cpu.len())
-        .filter(|&i| slot_of.get(&cpu.id[i]).is_none_or(|&s| gpu.kind[s] != cpu.kind[i]))
-        .count()
-        + gpu.len().saturating_sub(cpu.len());
+    let mismatched =
+        (0..cpu.len()).filter(|&i| slot_of.get(&cpu.id[i]).is_none_or(|&s| gpu.kind[s] != cpu.kind[i])).count()
+            + gpu.len().saturating_sub(cpu.len());
     let mut out = Vec::new();
     for f in &cpu.fields {
         let Some(g) = gpu.field(&f.name) else { continue };

@@ -3,8 +3,8 @@
 //! gives the result of the scene without it.
 
 use crate::common::*;
-use plumesph::step::resources::{cpu_arrays, cpu_rates_variant};
 use plumesph::scene::Case;
+use plumesph::step::resources::{cpu_arrays, cpu_rates_variant};
 use plumesph::step::{Plan, Stage};
 use toml::Value;
 
