@@ -5,6 +5,8 @@ use crate::cpu::eos::EquationOfState;
 use crate::cpu::{FIXED, FLUID, INFLOW, OUTLET, Particles, Scalars};
 use crate::real::Real;
 use crate::scene::{Case, ProfileKind};
+// The lattice sites along an axis live with the scene, whose checks and counts use them.
+pub use crate::scene::lattice::{site, sites_along};
 use std::f64::consts::PI;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, reproducible generator for lattice perturbations.
@@ -23,18 +25,6 @@ impl SplitMix64 {
     fn symmetric(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     }
-}
-
-/// Lattice sites along one axis of [lo, hi]: the whole cells of dx it holds. In f64, so that the count
-/// of a tiny spacing can be checked before it is used (its usize would saturate); the 1e-9 keeps a
-/// length that is a whole number of spacings from losing a site to round-off.
-pub fn sites_along(lo: f64, hi: f64, dx: f64) -> f64 {
-    ((hi - lo) / dx + 1e-9).floor()
-}
-
-/// The coordinate of lattice site i along an axis starting at lo: the centre of cell i.
-pub fn site(lo: f64, i: usize, dx: f64) -> f64 {
-    lo + (i as f64 + 0.5) * dx
 }
 
 /// Lattice sites of a box: the centres of cells of side dx, counts[k] per axis, axis 0 fastest.

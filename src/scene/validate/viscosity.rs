@@ -1,0 +1,142 @@
+//! `[effects.viscosity]`: a kinematic viscosity nu, or the eddy viscosity nu_T derived from the
+//! entrainment coefficient, constant or height-dependent.
+
+use super::Validator;
+use crate::scene::spec::{self, EddyProfileKind, EffectsSpec};
+use crate::scene::{EddyProfile, Num, SceneError, Source, eddy_viscosity, self_similar_eddy_viscosity};
+
+/// The largest entrainment coefficient a scene may give (see `nu`: the slender-flow limit).
+pub const MAX_ENTRAINMENT: f64 = 0.3;
+
+impl Validator<'_> {
+    /// nu and the profile; none without `[effects.viscosity]`.
+    pub(super) fn viscosity(
+        &self,
+        e: &EffectsSpec,
+        source: Option<&Source>,
+        d: usize,
+        dom: &spec::DomainSpec,
+    ) -> Result<(Option<f64>, Option<EddyProfile>), SceneError> {
+        Ok(match &e.viscosity {
+            None => (None, None),
+            Some(v) => {
+                let (nu, profile) = self.nu(v, source, d, dom, e.buoyancy.as_ref())?;
+                (Some(nu), profile)
+            }
+        })
+    }
+
+    /// nu (at the source, for a height-dependent profile) and the profile.
+    fn nu(
+        &self,
+        v: &spec::ViscositySpec,
+        source: Option<&Source>,
+        d: usize,
+        dom: &spec::DomainSpec,
+        buoyancy: Option<&spec::BuoyancySpec>,
+    ) -> Result<(f64, Option<EddyProfile>), SceneError> {
+        self.self_similar_needs(v, source, d, buoyancy)?;
+        match (v.nu, v.entrainment) {
+            (Some(nu), None) => {
+                self.positive("effects.viscosity.nu", nu)?;
+                if v.reference_height.is_some() {
+                    return Err(self.err("effects.viscosity.reference_height", "is used only with `entrainment`"));
+                }
+                Ok((nu, None))
+            }
+            (None, Some(alpha)) => {
+                // nu_T follows from self-similarity under the boundary-layer approximation, which needs
+                // a slender flow: a jet's top-hat half-width grows as db/dz = 2 alpha (6 alpha/5 in a
+                // round plume; Morton, Taylor & Turner 1956), so alpha = 0.3 already spreads it at 31
+                // degrees. Measured top-hat alpha are about 0.05-0.16 (Carazzo, Kaminski & Tait 2006).
+                if !(alpha.is_finite() && alpha > 0.0 && alpha <= MAX_ENTRAINMENT) {
+                    return Err(self.err(
+                        "effects.viscosity.entrainment",
+                        format!(
+                            "is {}; give the top-hat entrainment coefficient, 0 < alpha <= {MAX_ENTRAINMENT} (about 0.1): a larger one spreads the flow too widely for the slender-flow argument nu_T comes from",
+                            Num(alpha)
+                        ),
+                    ));
+                }
+                let Some(src) = source else {
+                    return Err(self.err(
+                        "effects.viscosity.entrainment",
+                        "derives nu_T from the source's scales, but the scene has no [source]; give `nu` instead",
+                    ));
+                };
+                if v.profile == EddyProfileKind::SelfSimilar {
+                    let prandtl = buoyancy.and_then(|b| b.prandtl).unwrap_or(1.0);
+                    if !(prandtl.is_finite() && prandtl > 0.0) {
+                        return Err(self.err(
+                            "effects.buoyancy.prandtl",
+                            format!("is {}; give a turbulent Prandtl number > 0 (0.7-1 is usual)", Num(prandtl)),
+                        ));
+                    }
+                    return self_similar_eddy_viscosity(src, alpha, dom.min[d - 1], prandtl)
+                        .map(|(nu, p)| (nu, Some(p)))
+                        .map_err(|m| self.err("effects.buoyancy.prandtl", m));
+                }
+                let height = dom.max[d - 1] - dom.min[d - 1];
+                let z_ref = v.reference_height.unwrap_or(0.5 * height);
+                if !(z_ref.is_finite() && z_ref > 0.0 && z_ref <= height) {
+                    return Err(self.err(
+                        "effects.viscosity.reference_height",
+                        format!(
+                            "is {}; give a height above the source within the domain (0 < z <= {height})",
+                            Num(z_ref)
+                        ),
+                    ));
+                }
+                Ok((eddy_viscosity(d, src, alpha, z_ref), None))
+            }
+            (Some(_), Some(_)) => {
+                Err(self.err("effects.viscosity.entrainment", "give either `nu` or `entrainment`, not both"))
+            }
+            (None, None) => Err(self.err(
+                "effects.viscosity",
+                "needs `nu` (a kinematic or eddy viscosity) or `entrainment` (alpha, with a [source])",
+            )),
+        }
+    }
+
+    /// What the "self_similar" profile needs: an entrainment coefficient, a 2-D scene, no reference
+    /// height, and a buoyancy diffusivity that follows nu_T.
+    fn self_similar_needs(
+        &self,
+        v: &spec::ViscositySpec,
+        source: Option<&Source>,
+        d: usize,
+        buoyancy: Option<&spec::BuoyancySpec>,
+    ) -> Result<(), SceneError> {
+        if v.profile == EddyProfileKind::SelfSimilar {
+            const KEY: &str = "effects.viscosity.profile";
+            if v.entrainment.is_none() {
+                return Err(self.err(
+                    KEY,
+                    "\"self_similar\" derives nu_T(z) from the entrainment coefficient: give `entrainment` (with a [source]) instead of `nu`",
+                ));
+            }
+            if d != 2 {
+                return Err(self.err(
+                    KEY,
+                    "\"self_similar\" is for 2-D scenes: the round jet's constant nu_T is already self-similar (docs/physics.md), and the round plume's profile is not implemented; remove it",
+                ));
+            }
+            if v.reference_height.is_some() {
+                return Err(self.err(
+                    "effects.viscosity.reference_height",
+                    "matches a constant nu_T at one height; the \"self_similar\" profile matches every height: remove one of them",
+                ));
+            }
+            if let Some(b) = buoyancy {
+                if b.diffusivity.is_some() && source.is_some_and(|s| s.buoyancy != 0.0) {
+                    return Err(self.err(
+                        "effects.buoyancy.diffusivity",
+                        "is constant, but the \"self_similar\" line plume needs the buoyancy's diffusivity to follow nu_T(z): give `prandtl` instead",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
