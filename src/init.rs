@@ -2,10 +2,12 @@
 //! domain, and the named initial profile. Particle volume is dx^d, so mass = density * dx^d.
 
 use crate::cpu::Particles;
-use crate::cpu::eos::EquationOfState;
+use crate::cpu::ambient::AmbientDensity;
 use crate::real::Real;
 use crate::scene::{Case, ProfileKind};
 use crate::step::{FIXED, FLUID, INFLOW, OUTLET, Scalars};
+// The lattice sites along an axis live with the scene, whose checks and counts use them.
+pub use crate::scene::lattice::{site, sites_along};
 use std::f64::consts::PI;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, reproducible generator for lattice perturbations.
@@ -26,18 +28,6 @@ impl SplitMix64 {
     }
 }
 
-/// Lattice sites along one axis of [lo, hi]: the whole cells of dx it holds. In f64, so that the count
-/// of a tiny spacing can be checked before it is used (its usize would saturate); the 1e-9 keeps a
-/// length that is a whole number of spacings from losing a site to round-off.
-pub fn sites_along(lo: f64, hi: f64, dx: f64) -> f64 {
-    ((hi - lo) / dx + 1e-9).floor()
-}
-
-/// The coordinate of lattice site i along an axis starting at lo: the centre of cell i.
-pub fn site(lo: f64, i: usize, dx: f64) -> f64 {
-    lo + (i as f64 + 0.5) * dx
-}
-
 /// Lattice sites of a box: the centres of cells of side dx, counts[k] per axis, axis 0 fastest.
 pub fn lattice<const D: usize>(lo: &[f64], counts: &[usize], dx: f64) -> Vec<[f64; D]> {
     let total: usize = counts.iter().product();
@@ -50,56 +40,6 @@ pub fn lattice<const D: usize>(lo: &[f64], counts: &[usize], dx: f64) -> Vec<[f6
             })
         })
         .collect()
-}
-
-/// The density of the ambient at rest at height z, as the initial profile gives it: the hydrostatic
-/// density of the reference gravity below the top of the fill (profile `hydrostatic`), else the density
-/// of the background pressure. The source's inflow buffer carries it (`cpu::inject`), so that the jet
-/// leaves the base at the ambient's pressure.
-#[derive(Clone, Debug)]
-pub struct AmbientDensity {
-    eos: Option<EquationOfState<f64>>,
-    rho0: f64,
-    background: f64,
-    /// rho0 g for the hydrostatic profile, 0 otherwise.
-    rho0_g: f64,
-    surface: f64,
-    power_law: [f64; 3],
-}
-
-impl AmbientDensity {
-    pub fn new(case: &Case) -> Self {
-        let v = case.vertical();
-        let g = case.effects.body_force.as_ref().map_or(0.0, |b| -b[v]);
-        let rho0_g = if case.profile == ProfileKind::Hydrostatic { case.rho0 * g } else { 0.0 };
-        // The same profile as density diffusion's reference (Case::hydrostatic_profile), or uniform.
-        let hp = case.hydrostatic_profile();
-        let power_law = [if rho0_g != 0.0 { hp.k } else { 0.0 }, hp.surface, hp.exponent];
-        AmbientDensity {
-            power_law,
-            eos: case.effects.pressure.as_ref().map(|p| EquationOfState::<f64>::new(p, case.rho0, case.c0)),
-            rho0: case.rho0,
-            background: case.effects.pressure.as_ref().map_or(0.0, |p| p.background_pressure),
-            rho0_g,
-            surface: case.fill_hi[v],
-        }
-    }
-
-    /// The same density as rho0 (1 + k (surface - z))^e: (k, surface, e), the form the GPU's `inject`
-    /// evaluates in f32 (shaders/inject.wgsl); k = 0 without the hydrostatic initial profile.
-    pub fn power_law(&self) -> [f64; 3] {
-        self.power_law
-    }
-
-    /// The density at which the equation of state gives pressure p.
-    pub fn of_pressure(&self, p: f64) -> f64 {
-        self.eos.as_ref().map_or(self.rho0, |e| e.density(p))
-    }
-
-    /// The ambient's density at height z.
-    pub fn at(&self, z: f64) -> f64 {
-        self.of_pressure(self.background + self.rho0_g * (self.surface - z))
-    }
 }
 
 pub fn initial_particles<T: Real, const D: usize>(case: &Case) -> Particles<T, D> {

@@ -13,5 +13,3 @@ pub mod real;
 pub mod run;
 pub mod scene;
 pub mod step;
-// Until the scene module stops sizing the CPU arrays itself (merge of the scene split).
-pub(crate) use step::resources as plan;

@@ -21,7 +21,7 @@ pub fn ensure_memory(case: &Case, real_bytes: usize, fix: &str) -> Result<()> {
         case.particle_count(),
         if real_bytes == 8 { "f64" } else { "f32" }
     );
-    ensure_fits(case.memory_estimate(real_bytes), &what, fix)
+    ensure_fits(crate::step::resources::cpu_memory(case, real_bytes), &what, fix)
 }
 
 /// Refuses `need` bytes where the system cannot give them now. `what` says what needs them, with `{}`

@@ -279,7 +279,7 @@ fn cpu_solver<T: Real, const D: usize>(case: &Case) -> Result<Solver<T, D>> {
 }
 
 pub(crate) fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOptions) -> Result<Row> {
-    let need = case.memory_estimate(std::mem::size_of::<T>());
+    let need = crate::step::resources::cpu_memory(case, std::mem::size_of::<T>());
     check_memory(case, need)?;
     let mut solver = cpu_solver::<T, D>(case)?;
     let (median_seconds, timed_steps) = time_steps(&mut solver, opts)?;
@@ -300,7 +300,7 @@ pub(crate) fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &
     // The f32 CPU solver the GPU state is built from, its upload copies and, on a software adapter
     // (device buffers in host memory), the GPU buffers: the peak resident size was 3.0 times the CPU
     // f32 estimate on lavapipe (2-D, 1 M particles).
-    check_memory(case, case.memory_estimate(4) * 3)?;
+    check_memory(case, crate::step::resources::cpu_memory(case, 4) * 3)?;
     let cpu = cpu_solver::<f32, D>(case)?;
     let mut solver = GpuSolver::<D>::from_cpu(ctx, &cpu)?;
     drop(cpu);

@@ -117,12 +117,12 @@ pub fn report(case: &Case) -> String {
     let _ = writeln!(
         s,
         "memory: {:.1} MiB in f64 ({} B/particle), {:.1} MiB in f32",
-        mb(case.memory_estimate(8)),
-        case.bytes_per_particle(8),
-        mb(case.memory_estimate(4))
+        mb(crate::step::resources::cpu_memory(case, 8)),
+        crate::step::resources::cpu_bytes_per_particle(case, 8),
+        mb(crate::step::resources::cpu_memory(case, 4))
     );
     if let Some(free) = crate::run::available_memory() {
-        if case.memory_estimate(4) >= free {
+        if crate::step::resources::cpu_memory(case, 4) >= free {
             let _ = writeln!(s, "warning: this machine has {:.1} MiB available: too little to run it here", mb(free));
         }
     }

@@ -678,7 +678,7 @@ fn taylor_green_study(
     let t = sweep.until.unwrap_or(case.t_end);
     fn cpu<T: Real>(case: &Case, t: f64, o: &mut Outcome) -> Result<crate::output::Snapshot> {
         let mut s = crate::run::make_solver::<T, 2>(case, None)?;
-        o.memory_bytes = case.memory_estimate(std::mem::size_of::<T>()) as u64;
+        o.memory_bytes = crate::step::resources::cpu_memory(case, std::mem::size_of::<T>()) as u64;
         let start = Instant::now();
         advance_to(&mut s, t)?;
         o.wall_seconds = start.elapsed().as_secs_f64();
@@ -735,8 +735,8 @@ fn free_shear_study(
     }
     ro.precision_default = false;
     o.memory_bytes = match v.backend {
-        Backend::CpuF64 => case.memory_estimate(8),
-        _ => case.memory_estimate(4),
+        Backend::CpuF64 => crate::step::resources::cpu_memory(case, 8),
+        _ => crate::step::resources::cpu_memory(case, 4),
     } as u64;
     let summary = crate::run::run(case, &ro)?;
     o.wall_seconds = summary.wall_seconds;

@@ -41,7 +41,7 @@ pub struct Inflow<T, const D: usize> {
     pub depth: T,
     pub velocity: Vector<T, D>,
     /// The ambient's density at rest against height, which the buffer carries.
-    pub ambient: crate::init::AmbientDensity,
+    pub ambient: crate::cpu::ambient::AmbientDensity,
     /// Scalar record of injected fluid (buoyancy b0, tracer 1).
     pub scalars: Vec<T>,
     /// The base's excess density over the ambient's at rest ([`base_excess`]), which the buffer adds.
@@ -65,7 +65,7 @@ impl<T: Real, const D: usize> Inflow<T, D> {
             top: T::from_f64(case.lo[v]),
             depth: T::from_f64(case.base_depth()),
             velocity: std::array::from_fn(|k| if k == v { T::from_f64(src.velocity) } else { T::ZERO }),
-            ambient: crate::init::AmbientDensity::new(case),
+            ambient: crate::cpu::ambient::AmbientDensity::new(case),
             scalars: record,
             excess: T::ZERO,
             layer_bottom: T::from_f64(case.lo[v] - case.dx),

@@ -1,6 +1,7 @@
 //! The CPU reference solver: one module per stage (the GPU path mirrors each one), and the solver
 //! that runs them in order for a scene's effects.
 
+pub mod ambient;
 pub mod bin;
 pub mod buoyancy;
 pub mod control;

@@ -58,7 +58,7 @@ pub struct Outlet<T> {
     pub depth: T,
     /// Squared clearance, (dx/2)^2: no replacement is made closer than this to a buffer particle.
     pub clearance_sq: T,
-    pub ambient: crate::init::AmbientDensity,
+    pub ambient: crate::cpu::ambient::AmbientDensity,
 }
 
 impl<T: Real> Outlet<T> {
@@ -70,7 +70,7 @@ impl<T: Real> Outlet<T> {
             sample_height: T::from_f64(case.hi[v] - o.depth - case.h),
             depth: T::from_f64(o.depth),
             clearance_sq: T::from_f64(0.25 * case.dx * case.dx),
-            ambient: crate::init::AmbientDensity::new(case),
+            ambient: crate::cpu::ambient::AmbientDensity::new(case),
         })
     }
 

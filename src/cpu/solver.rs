@@ -24,9 +24,6 @@ use crate::step::guard::{self, BlowUp};
 use crate::step::layout::{FIXED, FLUID, INFLOW, OUTLET, Scalars};
 use crate::step::{Plan, Stage, StageClock, Stepper};
 
-// Until the scene module takes the limit: its validation reads it here.
-pub use crate::step::MAX_DENSITY_DEVIATION;
-
 pub struct Solver<T: Real, const D: usize> {
     pub case: Case,
     /// The stages of a step, in order.

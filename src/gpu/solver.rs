@@ -259,7 +259,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                     depth: case.base_depth() as f32,
                     speed: src.velocity as f32,
                     rho0: case.rho0 as f32,
-                    ambient: crate::init::AmbientDensity::new(&case).power_law(),
+                    ambient: crate::cpu::ambient::AmbientDensity::new(&case).power_law(),
                     scalars: values,
                     first_id: first,
                     particles: inflow_ids.len() as u32,
@@ -361,7 +361,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let base = case.source.as_ref().map(|_| BaseLayer {
             bottom: (case.lo[D - 1] - case.dx) as f32,
             vertical,
-            ambient: crate::init::AmbientDensity::new(&case).power_law(),
+            ambient: crate::cpu::ambient::AmbientDensity::new(&case).power_law(),
         });
         let control = GpuControl::new(
             ctx,

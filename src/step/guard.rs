@@ -4,9 +4,7 @@
 
 use crate::scene::{Case, DtLimit};
 
-/// Largest |rho/rho0 - 1| the guard accepts. Weakly compressible SPH assumes about 1 % (Monaghan 2005,
-/// sec. 4: variations of order Mach^2); 30 % means the scene's c0 is far too low for its flow.
-pub const MAX_DENSITY_DEVIATION: f64 = 0.3;
+pub use crate::scene::MAX_DENSITY_DEVIATION;
 
 /// What the step guard found: a non-finite value, a particle outside the domain, a density so far
 /// from rho0 that the flow is no longer weakly compressible (c0 too low for it), or (GPU) more

@@ -88,6 +88,16 @@ pub fn bytes_per_particle(arrays: &[Array], real_bytes: usize) -> usize {
     arrays.iter().map(|a| a.bytes(real_bytes)).sum()
 }
 
+/// Bytes the CPU solver holds per particle, in reals of `real_bytes` ([`cpu_arrays`]).
+pub fn cpu_bytes_per_particle(case: &Case, real_bytes: usize) -> usize {
+    bytes_per_particle(&cpu_arrays(case), real_bytes)
+}
+
+/// Memory the CPU solver holds for the scene's particles and its cell grid.
+pub fn cpu_memory(case: &Case, real_bytes: usize) -> usize {
+    case.particle_count() * cpu_bytes_per_particle(case, real_bytes) + 12 * case.cell_count() as usize
+}
+
 /// The override constants that specialise shaders/rates.wgsl to the scene's effects.
 pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
     let flag = |on: bool| if on { 1.0 } else { 0.0 };
@@ -179,8 +189,8 @@ pub fn report(case: &Case) -> String {
     let _ = writeln!(
         s,
         "  total {b64} / {b32} B per particle; {n} particles and {cells} cells: {:.1} / {:.1} MiB",
-        mib(case.memory_estimate(8)),
-        mib(case.memory_estimate(4))
+        mib(cpu_memory(case, 8)),
+        mib(cpu_memory(case, 4))
     );
     if gpu_unsupported(case).is_none() {
         let gpu = gpu_arrays(case);

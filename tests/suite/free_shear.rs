@@ -215,7 +215,7 @@ fn base_and_buffer_deviation<const D: usize>(case: &Case, dt: f64, steps: usize)
         excess = s.base_excess().unwrap();
         s.advance(dt).unwrap();
     }
-    let ambient = plumesph::init::AmbientDensity::new(case);
+    let ambient = plumesph::cpu::ambient::AmbientDensity::new(case);
     let (mut fixed, mut inflow) = (0.0f64, 0.0f64);
     for i in 0..s.len() {
         let rho_a = ambient.at(s.state.pos[i][D - 1]);
@@ -436,7 +436,7 @@ fn sponge_relaxes_velocity_and_buoyancy_in_its_layer_only() {
 fn the_inflow_buffer_follows_the_base_s_pressure() {
     let dt = 2.5e-4;
     let case = jet(dt, &[]);
-    let ambient = plumesph::init::AmbientDensity::new(&case);
+    let ambient = plumesph::cpu::ambient::AmbientDensity::new(&case);
     let mut s: Solver<f64, 2> = solver(&case);
     let raise = 0.01 * case.rho0;
     for i in 0..s.len() {
@@ -484,7 +484,7 @@ fn the_outlet_takes_the_fluid_velocity_below_it() {
         }
     }
     let s = Solver::<f64, 2>::new(&case, p).unwrap();
-    let ambient = plumesph::init::AmbientDensity::new(&case);
+    let ambient = plumesph::cpu::ambient::AmbientDensity::new(&case);
     // Shepard's sum reproduces a constant to round-off; for sin kx its error is w0 (1 - <cos k r_x>),
     // below w0 k^2 (2h)^2 / 2 since no neighbour is further than the support 2h. Every particle on one
     // vertical line of the outlet gets the same velocity (it samples the same point).
