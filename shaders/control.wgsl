@@ -1,6 +1,6 @@
 // Stage `control` (CPU twin: src/cpu/control.rs; the guard on its result: src/step/guard.rs): the reductions the time step
-// and the step guard need, so that the host reads back 24 bytes per step (and 4 per counter with the
-// run's counters), never the particles: max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density,
+// and the step guard need, so that the host reads back 24 bytes per step (84 with the run's 15
+// counters; src/gpu/control.rs READ_BACK_BYTES), never the particles: max |u|^2 and max |a|^2 over moving (fluid and inflow) particles, max density,
 // max |rho/rho0 - 1| over fluid, and the lowest index of a particle holding a non-finite value, and of a
 // fluid particle outside the guard box (Case::guard_box: through the base or a closed side)
 // (0xffffffff if none). In scenes with a source it also sums rho - rho_ambient(z) over the base's top

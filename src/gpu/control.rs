@@ -1,10 +1,14 @@
 //! Host of stage `control` (shaders/control.wgsl; CPU twin `cpu::control`): the per-step
-//! reductions for the time step and the guard, read back with the run's counters as 64 bytes.
+//! reductions for the time step and the guard, read back with the run's counters: [`READ_BACK_BYTES`].
 
 use super::dispatch::Dispatch;
 use super::{GpuContext, dispatch_size};
 use anyhow::Result;
 use glam::{UVec4, Vec4};
+
+/// What a step reads back: the reductions (16 B), the lowest slots of a particle outside the box and
+/// of a non-finite value (8 B) and the run's counters (4 B each).
+pub const READ_BACK_BYTES: u64 = 24 + 4 * crate::step::layout::counter::COUNT as u64;
 
 /// What one step's reduction found.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -109,7 +113,7 @@ impl GpuControl {
         .with_groups((1, 1));
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("control read-back"),
-            size: (24 + 4 * crate::step::layout::counter::COUNT as u64).next_multiple_of(8),
+            size: READ_BACK_BYTES.next_multiple_of(8),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -147,9 +151,9 @@ impl GpuControl {
         );
     }
 
-    /// Reads the 64 bytes of the result (waits for the step's commands).
+    /// Reads the step's [`READ_BACK_BYTES`] (waits for the step's commands).
     pub fn read(&self, ctx: &GpuContext) -> Result<ControlResult> {
-        let bytes = ctx.map_read(&self.staging, 24 + 4 * crate::step::layout::counter::COUNT as u64)?;
+        let bytes = ctx.map_read(&self.staging, READ_BACK_BYTES)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes[..16]);
         let index = |at: usize| {
             let i = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
@@ -167,5 +171,14 @@ impl GpuControl {
                 u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
             }),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_read_back_is_84_bytes() {
+        // docs/performance.md and docs/stability.md quote this size.
+        assert_eq!(super::READ_BACK_BYTES, 84);
     }
 }

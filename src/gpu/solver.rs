@@ -1,6 +1,6 @@
 //! The GPU solver: the particles stay in GPU buffers for the whole run; one step records the stages
 //! of the scene's plan (`step::Plan`, the list the CPU solver runs too) and reads back only the control
-//! reduction and the run's counters (64 bytes). Snapshots read the particle buffers back.
+//! reduction and the run's counters (`control::READ_BACK_BYTES`, 84 bytes). Snapshots read the particle buffers back.
 //! The buffers hold a fixed number of slots (`Case::capacity`): injection fills free slots, removal
 //! frees them, and the sort keeps the particles in the first slots (shaders/common/particle.wgsl).
 
