@@ -4,6 +4,9 @@
 use super::Num;
 use super::lattice::{site, sites_along};
 
+/// The most base-lattice sites `Source::lattice_columns` counts one by one (a second or so).
+const MAX_COUNTED_SITES: f64 = 1e8;
+
 /// An inflow slot (2-D) or disc (3-D) in the base.
 #[derive(Clone, Debug)]
 pub struct Source {
@@ -61,6 +64,15 @@ impl Source {
                 first.min(last)..last
             })
             .collect();
+        // A disc of a million sites across (a slip in the spacing) would take hours to count here,
+        // before the particle count refuses the scene: estimate its columns from its cross-section
+        // instead, which that refusal needs no more precisely.
+        let sites: f64 = ranges.iter().map(|r| r.len() as f64).product();
+        if sites > MAX_COUNTED_SITES {
+            let cross_section =
+                if lo.len() == 1 { self.width } else { std::f64::consts::PI * 0.25 * self.width * self.width };
+            return (cross_section / dx.powi(lo.len() as i32)).round() as usize;
+        }
         let coordinate = |k: usize, i: usize| site(lo[k], i, dx);
         match ranges.len() {
             1 => ranges[0].clone().filter(|&i| self.contains(&[coordinate(0, i)])).count(),
