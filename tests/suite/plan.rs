@@ -40,6 +40,9 @@ fn every_shipped_scene_plans_exactly_its_effects() {
         let outlet = e.outlet.is_some();
         assert_eq!(plan.contains(Stage::Outlet) && plan.contains(Stage::OutletTransfer), outlet, "{name}: outlet");
         assert_eq!(plan.stages().len(), stages.lines().count(), "{name}: one line per stage");
+        // The GPU step submits everything before control and then reads control's result back.
+        assert_eq!(plan.stages().last(), Some(&Stage::Control), "{name}: control ends the step");
+        assert_eq!(plan.stages().first(), Some(&Stage::KickDrift), "{name}: the step opens with the kick");
         assert_eq!(has(&arrays, "buoyancy:"), e.buoyancy.is_some(), "{name}: buoyancy storage");
         assert_eq!(has(&arrays, "tracer:"), e.tracer.is_some(), "{name}: tracer storage");
         assert_eq!(has(&stages, "inject"), case.source.is_some(), "{name}: inject stage");
