@@ -3,7 +3,7 @@
 //#include common/dispatch.wgsl
 //#include common/particle.wgsl
 
-// Whether any axis is periodic (src/plan.rs): a scene without periodic sides compiles no wrap.
+// Whether any axis is periodic (src/step/resources.rs): a scene without periodic sides compiles no wrap.
 override PERIODIC: bool = true;
 
 struct StepParams {

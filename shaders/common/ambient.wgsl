@@ -1,5 +1,5 @@
 // The ambient's density at rest at height z, rho0 (1 + k (surface - z))^e (CPU twin:
-// init::AmbientDensity, whose `power_law` gives the law): law x: k, y: surface, z: e, w: 1 where no
+// cpu::ambient::AmbientDensity, whose `power_law` gives the law): law x: k, y: surface, z: e, w: 1 where no
 // power is needed (e = 1 or k = 0).
 fn ambient_density(z: f32, rho0: f32, law: vec4<f32>) -> f32 {
     let x = law.x * (law.y - z);

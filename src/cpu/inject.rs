@@ -6,7 +6,7 @@
 //! its place one buffer depth lower, so the lattice stays regular and each lattice column injects one
 //! particle every dx/w0: the rate is exact by construction, and fluid never appears in occupied space.
 //! The buffer is a pipe at the pressure of the base around it: every step each inflow particle gets the
-//! density of the ambient at rest at its height (`init::AmbientDensity`) plus the base's excess, the
+//! density of the ambient at rest at its height (`cpu::ambient::AmbientDensity`) plus the base's excess, the
 //! mean of rho - rho_ambient(z) over the base's top layer of fixed particles ([`base_excess`]), and the
 //! rates pass gives inflow particles no density rate. (Before, new inflow particles started at rho0, a
 //! pressure deficit of rho0 g H below the hydrostatic base beside them, and continuity with the base

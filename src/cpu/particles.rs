@@ -12,7 +12,7 @@ pub struct Particles<T, const D: usize> {
     pub mass: Vec<T>,
     pub kind: Vec<u8>,
     pub id: Vec<u64>,
-    /// Transported scalars (buoyancy, tracer: see [`Scalars`]), `scalar_count` per particle, interleaved;
+    /// Transported scalars (buoyancy, tracer: see [`crate::step::Scalars`]), `scalar_count` per particle, interleaved;
     /// empty for a scene with neither.
     pub scalars: Vec<T>,
     pub scalar_count: usize,

@@ -304,6 +304,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
         &self.start
     }
 
+    /// Matches every per-particle scratch array to the particle count, which injection and removal
+    /// change (amortised: capacity is kept).
     fn resize_scratch(&mut self) {
         let n = self.state.len();
         if self.sorted.len() == n {

@@ -40,7 +40,7 @@ pub struct BaseLayer {
     /// The lowest height of the base's top layer.
     pub bottom: f32,
     pub vertical: u32,
-    /// The ambient's density law (`init::AmbientDensity::power_law`).
+    /// The ambient's density law (`cpu::ambient::AmbientDensity::power_law`).
     pub ambient: [f64; 3],
 }
 

@@ -35,7 +35,7 @@ pub fn mass_words(mass: f64, unit: f64) -> [u32; 2] {
     [q as u32, (q >> 32) as u32]
 }
 
-/// The ambient's law as common/ambient.wgsl takes it, from `init::AmbientDensity::power_law`.
+/// The ambient's law as common/ambient.wgsl takes it, from `cpu::ambient::AmbientDensity::power_law`.
 pub fn ambient_law([k, surface, e]: [f64; 3]) -> Vec4 {
     Vec4::new(k as f32, surface as f32, e as f32, (e == 1.0 || k == 0.0) as u32 as f32)
 }
@@ -58,7 +58,7 @@ pub struct InflowSpec {
     pub depth: f32,
     pub speed: f32,
     pub rho0: f32,
-    /// The ambient density's power law (k, surface, e) (`init::AmbientDensity::power_law`).
+    /// The ambient density's power law (k, surface, e) (`cpu::ambient::AmbientDensity::power_law`).
     pub ambient: [f64; 3],
     pub scalars: [f32; 2],
     pub first_id: u32,

@@ -27,7 +27,7 @@ pub struct OutletSpec {
     pub depth: f32,
     pub sample_height: f32,
     pub rho0: f32,
-    /// The ambient density's power law (k, surface, e) (`init::AmbientDensity::power_law`).
+    /// The ambient density's power law (k, surface, e) (`cpu::ambient::AmbientDensity::power_law`).
     pub ambient: [f64; 3],
     /// h, 1/h, sigma/h^d, sigma/h^(d+2), as the rates pass takes them.
     pub kernel: Vec4,
