@@ -22,6 +22,7 @@ use crate::real::{Real, Vector};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp};
 use crate::step::layout::{FIXED, FLUID, INFLOW, OUTLET, Scalars};
+use crate::step::plan::planned;
 use crate::step::{Plan, Stage, StageClock, Stepper};
 
 pub struct Solver<T: Real, const D: usize> {
@@ -403,11 +404,10 @@ impl<T: Real, const D: usize> Solver<T, D> {
             Stage::Sponge => self.sponge(),
             Stage::Kick => kick(&mut self.state, &self.rates, half),
             Stage::Shift => {
-                if let Some(a) = self.case.effects.particle_shifting {
-                    let h = self.params.kernel.h;
-                    let coefficient = T::from_f64(a * dt * self.max_speed) * h;
-                    shift(&mut self.state, &self.rates.shift, coefficient, h, &self.wrap);
-                }
+                let a = *planned(&self.case.effects.particle_shifting, Stage::Shift);
+                let h = self.params.kernel.h;
+                let coefficient = T::from_f64(a * dt * self.max_speed) * h;
+                shift(&mut self.state, &self.rates.shift, coefficient, h, &self.wrap);
             }
             Stage::Control => self.control()?,
         }
@@ -415,44 +415,40 @@ impl<T: Real, const D: usize> Solver<T, D> {
     }
 
     fn inject(&mut self) {
-        if let Some(inflow) = &self.inflow {
-            let before = self.state.len();
-            self.injected +=
-                inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing) as u64;
-            // Each injection appends one new inflow particle with the mass of the one that became fluid.
-            self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
-        }
+        let inflow = planned(&self.inflow, Stage::Inject);
+        let before = self.state.len();
+        self.injected += inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing) as u64;
+        // Each injection appends one new inflow particle with the mass of the one that became fluid.
+        self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
     }
 
     fn outlet_transfer(&mut self) {
-        if let Some(o) = &self.outlet {
-            let entered = outlet_transfer(
-                &mut self.state,
-                &mut self.pred,
-                o,
-                (&self.grid, &self.start),
-                &mut self.next_id,
-                &mut self.crossing,
-            );
-            self.entered += entered.count as u64;
-            self.entered_mass += entered.mass;
-        }
+        let o = planned(&self.outlet, Stage::OutletTransfer);
+        let entered = outlet_transfer(
+            &mut self.state,
+            &mut self.pred,
+            o,
+            (&self.grid, &self.start),
+            &mut self.next_id,
+            &mut self.crossing,
+        );
+        self.entered += entered.count as u64;
+        self.entered_mass += entered.mass;
     }
 
     fn remove(&mut self) {
-        if let Some(top) = self.open_top {
-            // The particles `remove` takes (fluid or outlet at or above the top), weighed before they go.
-            let v = D - 1;
-            let st = &self.state;
-            let leaving: f64 = (0..st.len())
-                .filter(|&i| leaves_at_top(st.kind[i]) && st.pos[i][v] >= top)
-                .map(|i| st.mass[i].to_f64())
-                .sum();
-            let removed = remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
-            self.removed += removed;
-            if removed > 0 {
-                self.removed_mass += leaving;
-            }
+        let top = *planned(&self.open_top, Stage::Remove);
+        // The particles `remove` takes (fluid or outlet at or above the top), weighed before they go.
+        let v = D - 1;
+        let st = &self.state;
+        let leaving: f64 = (0..st.len())
+            .filter(|&i| leaves_at_top(st.kind[i]) && st.pos[i][v] >= top)
+            .map(|i| st.mass[i].to_f64())
+            .sum();
+        let removed = remove(&mut self.state, &mut self.pred, top, &mut self.keep) as u64;
+        self.removed += removed;
+        if removed > 0 {
+            self.removed_mass += leaving;
         }
     }
 
@@ -470,44 +466,42 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// The outlet's buffer particles take the fluid's velocity one h below it and the ambient's
     /// density (`cpu::outlet`), before the rates use them.
     fn outlet(&mut self) {
-        if let Some(o) = &self.outlet {
-            let input = OutletInput { outlet: o, kernel: &self.params.kernel, grid: &self.grid, start: &self.start };
-            outlet(&input, &mut self.state, &mut self.pred, &mut self.outlet_scratch);
-        }
+        let o = planned(&self.outlet, Stage::Outlet);
+        let input = OutletInput { outlet: o, kernel: &self.params.kernel, grid: &self.grid, start: &self.start };
+        outlet(&input, &mut self.state, &mut self.pred, &mut self.outlet_scratch);
     }
 
     fn buoyancy(&mut self) {
-        if let (Some(index), Some(b)) = (self.scalars.buoyancy, &self.case.effects.buoyancy) {
-            let input = BuoyancyInput {
-                kind: &self.state.kind,
-                vel: &self.pred.vel,
-                scalars: &self.pred.scalars,
-                stride: self.scalars.count(),
-                index,
-                n_squared: T::from_f64(b.stratification * b.stratification),
-            };
-            buoyancy(&input, &mut self.rates);
-        }
+        let index = *planned(&self.scalars.buoyancy, Stage::Buoyancy);
+        let b = planned(&self.case.effects.buoyancy, Stage::Buoyancy);
+        let input = BuoyancyInput {
+            kind: &self.state.kind,
+            vel: &self.pred.vel,
+            scalars: &self.pred.scalars,
+            stride: self.scalars.count(),
+            index,
+            n_squared: T::from_f64(b.stratification * b.stratification),
+        };
+        buoyancy(&input, &mut self.rates);
     }
 
     fn sponge(&mut self) {
-        if let Some(sp) = &self.case.effects.sponge {
-            let top = self.case.hi[D - 1];
-            let input = SpongeInput {
-                params: SpongeParams {
-                    bottom: T::from_f64(top - sp.thickness),
-                    inv_thickness: T::from_f64(1.0 / sp.thickness),
-                    rate: T::from_f64(sp.rate),
-                },
-                kind: &self.state.kind,
-                pos: &self.state.pos,
-                vel: &self.pred.vel,
-                scalars: &self.pred.scalars,
-                stride: self.scalars.count(),
-                buoyancy: self.scalars.buoyancy,
-            };
-            sponge(&input, &mut self.rates);
-        }
+        let sp = planned(&self.case.effects.sponge, Stage::Sponge);
+        let top = self.case.hi[D - 1];
+        let input = SpongeInput {
+            params: SpongeParams {
+                bottom: T::from_f64(top - sp.thickness),
+                inv_thickness: T::from_f64(1.0 / sp.thickness),
+                rate: T::from_f64(sp.rate),
+            },
+            kind: &self.state.kind,
+            pos: &self.state.pos,
+            vel: &self.pred.vel,
+            scalars: &self.pred.scalars,
+            stride: self.scalars.count(),
+            buoyancy: self.scalars.buoyancy,
+        };
+        sponge(&input, &mut self.rates);
     }
 
     /// The step's reductions (`cpu::control`), the guard and the next time step (`step::guard`).

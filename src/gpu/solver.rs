@@ -25,6 +25,7 @@ use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
 use crate::step::layout::{FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars, counter};
+use crate::step::plan::planned;
 use crate::step::{Plan, Stage, StageClock, Stepper};
 use anyhow::{Context, Result, ensure};
 use glam::{UVec4, Vec4};
@@ -468,9 +469,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     fn record(&self, stage: Stage, dt: f64, e: &mut wgpu::CommandEncoder) {
         match stage {
             Stage::KickDrift => self.integrate.record_first_half(e),
-            Stage::Inject => self.inject.iter().for_each(|s| s.record(e)),
-            Stage::OutletTransfer => self.outlet.iter().for_each(|s| s.record_transfer(e)),
-            Stage::Remove => self.remove.iter().for_each(|s| s.record(e)),
+            Stage::Inject => planned(&self.inject, stage).record(e),
+            Stage::OutletTransfer => planned(&self.outlet, stage).record_transfer(e),
+            Stage::Remove => planned(&self.remove, stage).record(e),
             Stage::Bin => self.bin.record(e),
             Stage::Scan => {
                 self.scan.record(e);
@@ -494,17 +495,17 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                     e.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
                 }
             }
-            Stage::Outlet => self.outlet.iter().for_each(|s| s.record(e)),
+            Stage::Outlet => planned(&self.outlet, stage).record(e),
             Stage::Eos => self.rates.record_eos(e),
             Stage::Rates => self.rates.record_rates(e),
-            Stage::Buoyancy => self.buoyancy.iter().for_each(|s| s.record(e)),
-            Stage::Sponge => self.sponge.iter().for_each(|s| s.record(e)),
+            Stage::Buoyancy => planned(&self.buoyancy, stage).record(e),
+            Stage::Sponge => planned(&self.sponge, stage).record(e),
             Stage::Kick => self.integrate.record_kick(e),
             Stage::Shift => {
-                if let (Some((shift, _)), Some(a)) = (&self.shift, self.case.effects.particle_shifting) {
-                    shift.set_coefficient(self.ctx, (a * dt * self.max_speed * self.case.h) as f32);
-                    shift.record(e);
-                }
+                let (shift, _) = planned(&self.shift, stage);
+                let a = *planned(&self.case.effects.particle_shifting, stage);
+                shift.set_coefficient(self.ctx, (a * dt * self.max_speed * self.case.h) as f32);
+                shift.record(e);
             }
             Stage::Control => self.control.record(self.ctx, e),
         }

@@ -214,3 +214,10 @@ impl Plan {
         self.stages.iter().map(|s| s.describe(case)).collect()
     }
 }
+
+/// The state a solver holds for a stage of its plan. A solver builds that state from the same effects
+/// as `Plan::of`, so a stage without it is a solver out of step with its plan: it stops here instead of
+/// skipping the stage unseen.
+pub fn planned<X>(state: &Option<X>, stage: Stage) -> &X {
+    state.as_ref().unwrap_or_else(|| panic!("the plan runs `{}` but the solver holds none of its state", stage.name()))
+}
