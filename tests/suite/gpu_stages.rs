@@ -557,6 +557,7 @@ fn walk_stages<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case, war
     // f32 round-off in sums of ~20-80 neighbour terms taken in another order (docs/performance.md:
     // 1.5e-5 of the largest rate on identical input), compounded over the stages of a few steps.
     let bound = 2e-4;
+    let mut worst = (0.0f64, String::new());
     for step in 0..steps {
         let dt = cpu.dt;
         for &stage in plan.stages() {
@@ -571,9 +572,13 @@ fn walk_stages<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case, war
             assert_eq!(mismatched, 0, "{name}, step {step}, after {}: particles differ", stage.name());
             for (field, d) in &fields {
                 assert!(*d <= bound, "{name}, step {step}, after {}: {field} differs by {d:.2e}", stage.name());
+                if *d > worst.0 {
+                    worst = (*d, format!("{field} after {}", stage.name()));
+                }
             }
         }
     }
+    eprintln!("{name}: largest GPU-CPU difference over the stages {:.2e} ({}), bound {bound:.0e}", worst.0, worst.1);
 }
 
 #[test]
