@@ -1,29 +1,22 @@
-// Stage `rates` (CPU twin: src/cpu/rates.rs, where the equations and their sources are): one thread
-// per particle sums over the neighbours in the 5^D cells around it, a row of cells at a time
-// (`row_run`), the density rate (continuity) and the acceleration (pressure, artificial viscosity,
-// viscosity, body force). The terms are override constants fixed when the pipeline is built from the
-// scene's effects, so the loop holds only those.
+// Stage `rates` (CPU twin: src/cpu/rates.rs): one thread per particle sums over the neighbours in the
+// 5^D cells around it, a row of cells at a time (`row_run`), the density rate and the acceleration
+// from the pair terms of shaders/terms/ (one file per term, named as its CPU twin in src/cpu/terms/,
+// where the equations and their sources are), then the body force. A term's override constant,
+// fixed when the pipeline is built from the scene's effects (`step::terms`), switches it, so the loop
+// holds only the scene's terms.
 // Free slots (kind FREE) get zero rates; inflow and outlet particles no density rate.
 //#include common/dispatch.wgsl
 //#include common/grid.wgsl
 //#include common/kernel.wgsl
 //#include common/particle.wgsl
-
-override PRESSURE: bool = true;
-override ARTIFICIAL_VISCOSITY: bool = false;
-override VISCOSITY: bool = false;
-// Gradients for particle shifting (Lind et al. 2012; CPU twin in src/cpu/rates.rs): grad C with the
-// tensile correction, grad rho, and the rows of grad u, five vec4 per particle.
-override SHIFTING: bool = false;
-// Transported scalars diffused in the pass (Cleary & Monaghan 1999; CPU twin in src/cpu/rates.rs):
-// 0, 1 or 2, their predictions in scal.zw and their rates written to dscal.xy.
-override SCALARS: u32 = 0u;
-// A height-dependent eddy viscosity nu0 phi(z) (`effects.viscosity.profile`; CPU twin: EddyFactor in
-// src/cpu/rates.rs): a pair uses (phi_i + phi_j)/2, and so do the diffusivities that follow nu.
-override EDDY: bool = false;
-// Density diffusion (delta-SPH with the hydrostatic correction; CPU twin and sources in
-// src/cpu/rates.rs) between fluid particles, of rho - rho_H from the eos stage.
-override DENSITY_DIFFUSION: bool = false;
+//#include terms/continuity.wgsl
+//#include terms/pressure.wgsl
+//#include terms/artificial_viscosity.wgsl
+//#include terms/morris.wgsl
+//#include terms/viscosity.wgsl
+//#include terms/density_diffusion.wgsl
+//#include terms/shifting.wgsl
+//#include terms/scalar_diffusion.wgsl
 
 struct RatesParams {
     kernel: KernelParams,
@@ -40,12 +33,28 @@ struct RatesParams {
     diffusion: vec4<f32>,
 }
 
-fn eddy_factor(z: f32) -> f32 {
-    let x = 1.0 + max(z - params.column.y, 0.0) * params.column.z;
-    if (params.column.w != 0.0) {
-        return sqrt(x);
-    }
-    return x;
+// Particle i's values that its pair terms use.
+struct Pivot {
+    rho: f32,
+    p_term: f32,
+    fluid: bool,
+    // A fixed particle sums continuity over the vertically symmetric part of its support (CPU twin).
+    band: f32,
+    phi: vec2<f32>,
+    eddy: f32,
+    rho_dd: f32,
+}
+
+// One pair (i, j), with x_ij = r, u_ij = v and grad_i W_ij = f r.
+struct Pair {
+    j: u32,
+    r: vec3<f32>,
+    r2: f32,
+    f: f32,
+    m_j: f32,
+    v: vec3<f32>,
+    v_dot_r: f32,
+    rho_j: f32,
 }
 
 @group(0) @binding(0) var<uniform> grid: Grid;
@@ -77,37 +86,26 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let xi = pos[i].xyz;
     let vi = pred[i].xyz;
-    let rho_i = pred[i].w;
     let fluid_i = kind[i] == FLUID;
-    var p_i = 0.0;
+    var me = Pivot(pred[i].w, 0.0, fluid_i, xi[params.axes.x] - params.column.x, vec2<f32>(0.0), 1.0, 0.0);
     if (PRESSURE) {
-        p_i = p_term[i];
+        me.p_term = p_term[i];
     }
-    let h = params.kernel.h.x;
-    let eps_h2 = 0.01 * h * h;
+    if (DENSITY_DIFFUSION) {
+        me.rho_dd = diffusion_density[i];
+    }
+    if (SCALARS > 0u) {
+        me.phi = scal[i].zw;
+    }
+    if (EDDY) {
+        me.eddy = eddy_factor(xi[params.axes.x]);
+    }
     let c = cell_coords(grid, pos[i]);
     var drho = 0.0;
     var dd = 0.0;
-    var rho_dd_i = 0.0;
-    if (DENSITY_DIFFUSION) {
-        rho_dd_i = diffusion_density[i];
-    }
     var a = vec3<f32>(0.0);
     var ds = vec2<f32>(0.0);
-    var phi_i = vec2<f32>(0.0);
-    if (SCALARS > 0u) {
-        phi_i = scal[i].zw;
-    }
-    let vertical = params.axes.x;
-    // A fixed particle sums continuity over the vertically symmetric part of its support (CPU twin).
-    let band = xi[vertical] - params.column.x;
-    var eddy_i = 1.0;
-    if (EDDY) {
-        eddy_i = eddy_factor(xi[vertical]);
-    }
-    var grad_c = vec3<f32>(0.0);
-    var grad_rho = vec3<f32>(0.0);
-    var grad_u = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    var grad = ShiftSums(vec3<f32>(0.0), vec3<f32>(0.0), mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0)));
     for (var oz = -REACH; oz <= REACH; oz = oz + 1) {
         let nz = neighbour_axis(grid, c.z, oz, 2u);
         if (nz.x < 0.0) { continue; }
@@ -123,62 +121,33 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                     let r = xs - pos[j].xyz;
                     let r2 = dot(r, r);
                     if (r2 >= params.kernel.support.x || j == i) { continue; }
-                    let f = kernel_gradient_factor(params.kernel, sqrt(r2));
-                    let m_j = pos[j].w;
                     let v = vi - pred[j].xyz;
-                    let v_dot_r = dot(v, r);
-                    if (!fluid_i) {
-                        if (-r[vertical] <= band) {
-                            drho = drho + m_j * f * v_dot_r;
-                        }
-                        continue;
-                    }
-                    drho = drho + m_j * f * v_dot_r;
-                    let rho_j = pred[j].w;
-                    if (DENSITY_DIFFUSION && kind[j] == FLUID) {
-                        dd = dd - 2.0 * (diffusion_density[j] - rho_dd_i) * f * r2 / (r2 + eps_h2) * m_j / rho_j;
+                    let q = Pair(j, r, r2, kernel_gradient_factor(params.kernel, sqrt(r2)), pos[j].w, v, dot(v, r),
+                                 pred[j].w);
+                    drho = drho + continuity(me, q);
+                    if (!fluid_i) { continue; }
+                    if (DENSITY_DIFFUSION) {
+                        dd = dd + density_diffusion(me, q);
                     }
                     if (SHIFTING) {
-                        let vf = m_j / rho_j * f;
-                        let w = kernel_value(params.kernel, sqrt(r2)) * params.kernel.support.y;
-                        let w2 = w * w;
-                        grad_c = grad_c + vf * (1.0 + 0.2 * w2 * w2) * r;
-                        grad_rho = grad_rho + vf * (rho_j - rho_i) * r;
-                        // Column k of the matrix holds row k of grad u: d u_k / d x_l.
-                        grad_u[0] = grad_u[0] - vf * v.x * r;
-                        grad_u[1] = grad_u[1] - vf * v.y * r;
-                        grad_u[2] = grad_u[2] - vf * v.z * r;
+                        grad = shifting(grad, me, q);
                     }
+                    // The x_ij coefficient, then the u_ij coefficient (CPU twin: terms::Composed).
                     var c_r = 0.0;
                     if (PRESSURE) {
-                        c_r = c_r - m_j * (p_i + p_term[j]) * f;
+                        c_r = c_r + pressure(me, q);
                     }
-                    if (ARTIFICIAL_VISCOSITY && v_dot_r < 0.0) {
-                        let mu = h * v_dot_r / (r2 + eps_h2);
-                        let pi = (-params.physics.y * params.physics.x * mu + params.physics.z * mu * mu)
-                            / (0.5 * (rho_i + rho_j));
-                        c_r = c_r - m_j * pi * f;
+                    if (ARTIFICIAL_VISCOSITY) {
+                        c_r = c_r + artificial_viscosity(me, q);
                     }
                     a = a + c_r * r;
-                    // Morris's diffusion coefficient without the diffusivity, shared by viscosity and scalars.
-                    var diffusion = 0.0;
                     if (VISCOSITY || SCALARS > 0u) {
-                        diffusion = m_j * f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2));
-                    }
-                    var eddy = 1.0;
-                    if (EDDY) {
-                        eddy = 0.5 * (eddy_i + eddy_factor(pos[j][vertical]));
-                    }
-                    if (VISCOSITY) {
-                        a = a + params.physics.w * eddy * diffusion * v;
-                    }
-                    if (SCALARS > 0u) {
-                        let dphi = phi_i - scal[j].zw;
-                        let kappa = select(params.kappa.xy, params.kappa.xy * eddy,
-                                           vec2<bool>((params.axes.y & 1u) != 0u, (params.axes.y & 2u) != 0u));
-                        ds.x = ds.x + kappa.x * diffusion * dphi.x;
-                        if (SCALARS > 1u) {
-                            ds.y = ds.y + kappa.y * diffusion * dphi.y;
+                        let m = morris(me, q);
+                        if (VISCOSITY) {
+                            a = a + viscosity(m) * v;
+                        }
+                        if (SCALARS > 0u) {
+                            ds = ds + scalar_diffusion(me, q, m);
                         }
                     }
                 }
@@ -203,10 +172,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         dscal[i] = ds;
     }
     if (SHIFTING) {
-        shift_grad[5u * i] = vec4<f32>(grad_c, 0.0);
-        shift_grad[5u * i + 1u] = vec4<f32>(grad_rho, 0.0);
-        shift_grad[5u * i + 2u] = vec4<f32>(grad_u[0], 0.0);
-        shift_grad[5u * i + 3u] = vec4<f32>(grad_u[1], 0.0);
-        shift_grad[5u * i + 4u] = vec4<f32>(grad_u[2], 0.0);
+        shift_grad[5u * i] = vec4<f32>(grad.c, 0.0);
+        shift_grad[5u * i + 1u] = vec4<f32>(grad.rho, 0.0);
+        shift_grad[5u * i + 2u] = vec4<f32>(grad.u[0], 0.0);
+        shift_grad[5u * i + 3u] = vec4<f32>(grad.u[1], 0.0);
+        shift_grad[5u * i + 4u] = vec4<f32>(grad.u[2], 0.0);
     }
 }

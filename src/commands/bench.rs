@@ -297,13 +297,11 @@ pub(crate) fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOpti
 }
 
 pub(crate) fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &BenchOptions) -> Result<Row> {
-    // The f32 CPU solver the GPU state is built from, its upload copies and, on a software adapter
-    // (device buffers in host memory), the GPU buffers: the peak resident size was 3.0 times the CPU
-    // f32 estimate on lavapipe (2-D, 1 M particles).
+    // The initial particles, their upload copies and, on a software adapter (device buffers in host
+    // memory), the GPU buffers. The peak resident size was 3.0 times the CPU f32 estimate on lavapipe
+    // (2-D, 1 M particles) when an f32 CPU solver built the GPU's state; without it the bound is loose.
     check_memory(case, crate::step::resources::cpu_memory(case, 4) * 3)?;
-    let cpu = cpu_solver::<f32, D>(case)?;
-    let mut solver = GpuSolver::<D>::from_cpu(ctx, &cpu)?;
-    drop(cpu);
+    let mut solver = GpuSolver::<D>::new(ctx, case, crate::init::initial_particles::<f32, D>(case), case.t_end)?;
     let (median_seconds, timed_steps) = time_steps(&mut solver, opts)?;
     Ok(Row {
         dimension: D,

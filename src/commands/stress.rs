@@ -544,14 +544,11 @@ pub fn run_case(
         (StressBackend::Cpu, _) => drive(sc, backend, fallback, make_cpu::<3>(&sc.case)?, wall),
         (StressBackend::Gpu, d) => {
             let ctx: &GpuContext = gpu.context("the GPU backend needs an adapter")?;
+            let case = &sc.case;
             if d == 2 {
-                let cpu =
-                    Solver::<f32, 2>::new(&sc.case, initial_particles(&sc.case)).map_err(|b| anyhow::anyhow!("{b}"))?;
-                drive(sc, backend, fallback, GpuSolver::<2>::from_cpu(ctx, &cpu)?, wall)
+                drive(sc, backend, fallback, GpuSolver::<2>::new(ctx, case, initial_particles(case), case.t_end)?, wall)
             } else {
-                let cpu =
-                    Solver::<f32, 3>::new(&sc.case, initial_particles(&sc.case)).map_err(|b| anyhow::anyhow!("{b}"))?;
-                drive(sc, backend, fallback, GpuSolver::<3>::from_cpu(ctx, &cpu)?, wall)
+                drive(sc, backend, fallback, GpuSolver::<3>::new(ctx, case, initial_particles(case), case.t_end)?, wall)
             }
         }
     }

@@ -692,9 +692,8 @@ fn taylor_green_study(
         Backend::Gpu => {
             let ctx = gpu_context(opts, gpu)?;
             o.device = ctx.info.name.clone();
-            let c = crate::run::make_solver::<f32, 2>(case, None)?;
-            let mut g = crate::gpu::solver::GpuSolver::<2>::from_cpu_until(&ctx, &c, t)?;
-            drop(c);
+            let state = crate::run::make_state::<f32, 2>(case, None)?;
+            let mut g = crate::gpu::solver::GpuSolver::<2>::from_state(&ctx, case, state, t)?;
             o.memory_bytes = g.buffer_bytes();
             let start = Instant::now();
             advance_to(&mut g, t)?;

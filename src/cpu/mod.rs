@@ -18,6 +18,7 @@ pub mod scatter;
 pub mod shift;
 pub mod solver;
 pub mod sponge;
+pub mod terms;
 
 pub use particles::{Particles, Rates};
 pub use solver::Solver;

@@ -3,33 +3,11 @@
 //! state at the start of the pass and one loop computes them together (the fused pass).
 //!
 //! For particles i and neighbours j within 2h, with x_ij = x_i - x_j, u_ij = u_i - u_j and
-//! grad_i W_ij = F(r) x_ij (F = (dW/dr)/r):
-//! - continuity (Monaghan 2005, eq. 4.4): Drho_i/Dt = sum_j m_j u_ij . grad_i W_ij
-//! - pressure and artificial viscosity (Monaghan 2005, eqs. 3.11 and 4.1):
-//!   Du_i/Dt = -sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij, with, where u_ij . x_ij < 0,
-//!   Pi_ij = (-alpha c0 mu_ij + beta mu_ij^2) / rho_ij, mu_ij = h u_ij . x_ij / (r^2 + 0.01 h^2), rho_ij the
-//!   mean density. The seed study keeps only the beta (anti-penetration) part, so alpha defaults to 0.
-//! - viscosity (Morris, Fox & Zhu 1997, eq. 8) for a constant kinematic nu:
-//!   Du_i/Dt += sum_j m_j nu (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2) u_ij
-//! - scalar diffusion (Cleary & Monaghan 1999, eq. 9, the scalar form of Morris's term) of buoyancy and
-//!   tracer, with constant diffusivities kappa:
-//!   Dphi_i/Dt = sum_j m_j kappa (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2) (phi_i - phi_j);
-//!   the pair terms are antisymmetric, so sum_i m_i phi_i is conserved to round-off among fluid particles.
-//!   With a height-dependent eddy viscosity nu(z) = nu0 phi(z) (`effects.viscosity.profile`), a pair
-//!   uses the mean of its two particles' values, nu_ij = nu0 (phi_i + phi_j) / 2 (Morris et al.'s
-//!   (mu_i + mu_j) form, which keeps the pair terms antisymmetric, so momentum is conserved); scalar
-//!   diffusivities derived from nu follow the same phi_ij.
-//! - density diffusion (delta-SPH; Molteni & Colagrossi 2009, CPC 180, 861, eq. 12), between fluid
-//!   particles only, of the departure rho~ = rho - rho_H from the hydrostatic density of the body force
-//!   (Fourtakas et al. 2019, Comput. Fluids 190, 346), or of rho~ = rho - rho0 without the correction:
-//!   Drho_i/Dt += delta h c0 sum_j psi_ij . grad_i W_ij m_j / rho_j with psi_ij = 2 (rho~_j - rho~_i)
-//!   x_ji / (r^2 + 0.01 h^2). Here x_ji = x_j - x_i = -x_ij (the diffusive sign in this code's
-//!   convention) and grad_i W_ij = F x_ij, so the pair term is -2 delta h c0 (rho~_j - rho~_i) F r^2 /
-//!   (r^2 + 0.01 h^2) m_j / rho_j; F < 0, so density flows from the denser particle. Multiplied by
-//!   V_i = m_i / rho_i the pair terms are antisymmetric: sum_i V_i (Drho_i/Dt)_diffusion = 0 exactly.
-//! - body force: the scene's constant acceleration.
-//! - shifting gradients (Lind et al. 2012), when the scene shifts particles: grad C (with the tensile
-//!   correction), grad rho and grad u, for the shift and its Taylor correction of rho and u.
+//! grad_i W_ij = F(r) x_ij (F = (dW/dr)/r), the pass adds up the pair terms of src/cpu/terms/, one module
+//! each with its equation and source (the list: `step::terms::Term`): continuity, pressure, artificial
+//! viscosity, viscosity (Morris's operator, with the eddy profile), scalar diffusion, density diffusion
+//! and the shifting gradients; then the body force (the scene's constant acceleration).
+//!
 //! Fixed particles get a density rate (so their pressure holds the fluid up) and zero acceleration.
 //! A fixed particle's continuity sum runs over the part of its support that is symmetric about it in
 //! the vertical: neighbours no higher above it than its height above the base's floor (the lower edge
@@ -39,7 +17,8 @@
 //! buffer expanded without bound (density below zero by t = 0.25 in the quick 3-D jet, whose base is
 //! only 2h deep; docs/validation.md). The band changes nothing for a particle at least 2h above the
 //! floor. Inflow particles get neither rate: their density is the ambient's, set by the `inject` stage.
-//! Effects are const generic parameters: a scene without viscosity runs a loop with no viscous code.
+//! The switchable terms are type parameters (`terms::Composed`, each the term or `Off`): a scene without
+//! viscosity runs a loop with no viscous code.
 //!
 //! Each pair is evaluated once, by its lower (cell-order) index (except across the periodic seam of the
 //! slowest axis, where each particle gathers its own terms: `pairs_of`): every pair term above is symmetric or
@@ -52,77 +31,50 @@
 
 use super::grid::{Grid, REACH};
 use super::particles::{Neighbour, Rates, ShiftGradients};
+use super::terms::{
+    ArtificialViscosity, Composed, Continuity, DensityDiffusion, Morris, MorrisPair, Off, Own, Pair, PairTerm, Pivot,
+    Pressure, ScalarDiffusion, ShiftingGradients, Sums, TermSet, Viscosity,
+};
 use crate::kernel::{CubicSpline, Kernel, KernelKind, Shape, WendlandC2};
 use crate::real::{Real, Vector, dot};
+use crate::scene::Case;
 use crate::step::layout::{FLUID, INFLOW, OUTLET};
 use rayon::prelude::*;
 
-/// Parameters of the rates stage, in the working precision.
+/// Parameters of the rates stage, in the working precision: the kernel, the body force and each
+/// term's own (src/cpu/terms/), `None` where the scene does not call for the term.
 #[derive(Clone, Copy, Debug)]
 pub struct RatesParams<T, const D: usize> {
     pub kernel: Kernel<T>,
-    pub c0: T,
-    pub av_alpha: T,
-    pub av_beta: T,
-    pub nu: T,
     pub body_force: Vector<T, D>,
-    /// 1 / W(dx), for the tensile correction of the shifting gradient.
-    pub inv_w_dx: T,
-    /// Diffusivities of the transported scalars, in their record order.
-    pub kappa: [T; 2],
-    /// Height of the base's floor (its lower edge); very low without a base.
-    pub base_floor: T,
-    /// A height-dependent eddy viscosity: nu and the diffusivities that follow it are scaled by
-    /// phi_ij = (phi(z_i) + phi(z_j)) / 2.
-    pub eddy: Option<EddyFactor<T>>,
-    /// Which scalar diffusivities follow the eddy viscosity's profile, in record order.
-    pub kappa_follows: [bool; 2],
-    /// delta h c0 of density diffusion (zero without it).
-    pub density_diffusion: T,
+    pub continuity: Continuity<T>,
+    pub pressure: Option<Pressure>,
+    pub artificial_viscosity: Option<ArtificialViscosity<T>>,
+    pub viscosity: Option<Viscosity<T>>,
+    pub density_diffusion: Option<DensityDiffusion<T>>,
+    pub shifting: Option<ShiftingGradients<T>>,
+    /// Morris's diffusion operator, shared by viscosity and scalar diffusion.
+    pub morris: Morris<T>,
+    /// Switched by the record width: no scalars, no scalar diffusion.
+    pub scalar_diffusion: ScalarDiffusion<T>,
 }
 
-/// phi(z) = ((z - z_s)^+ / z_v + 1)^p with p = 1/2 or 1 (`scene::EddyProfile`), in the working precision.
-#[derive(Clone, Copy, Debug)]
-pub struct EddyFactor<T> {
-    pub z_source: T,
-    pub inv_z_virtual: T,
-    /// p = 1/2 (else 1).
-    pub square_root: bool,
-}
-
-impl<T: Real> EddyFactor<T> {
-    pub fn new(p: &crate::scene::EddyProfile) -> Self {
-        assert!(p.exponent == 0.5 || p.exponent == 1.0, "eddy profile exponent {}", p.exponent);
-        EddyFactor {
-            z_source: T::from_f64(p.z_source),
-            inv_z_virtual: T::from_f64(1.0 / p.z_virtual),
-            square_root: p.exponent == 0.5,
+impl<T: Real, const D: usize> RatesParams<T, D> {
+    pub fn of(case: &Case) -> Self {
+        let body = case.effects.body_force.clone().unwrap_or_else(|| vec![0.0; D]);
+        RatesParams {
+            kernel: Kernel::new(case.kernel, case.h, D),
+            body_force: std::array::from_fn(|k| T::from_f64(body[k])),
+            continuity: Continuity::of(case),
+            pressure: Pressure::of(case),
+            artificial_viscosity: ArtificialViscosity::of(case),
+            viscosity: Viscosity::of(case),
+            density_diffusion: DensityDiffusion::of(case),
+            shifting: ShiftingGradients::of(case),
+            morris: Morris::of(case),
+            scalar_diffusion: ScalarDiffusion::of(case),
         }
     }
-
-    #[inline(always)]
-    pub fn at(&self, z: T) -> T {
-        let dz = z - self.z_source;
-        let x = T::ONE + if dz > T::ZERO { dz * self.inv_z_virtual } else { T::ZERO };
-        if self.square_root { x.sqrt() } else { x }
-    }
-}
-
-/// Lind et al. (2012), eq. 13: grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad_i W_ij, R = 0.2, n = 4.
-const SHIFT_TENSILE_R: f64 = 0.2;
-
-/// Which terms the pass includes; fixed when the solver is assembled from the scene's effects.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Terms {
-    pub pressure: bool,
-    pub artificial_viscosity: bool,
-    pub viscosity: bool,
-    /// Gradients for particle shifting (concentration, density, velocity).
-    pub shifting: bool,
-    /// Transported scalars diffused in the pass (0, 1 or 2).
-    pub scalars: usize,
-    /// Density diffusion (delta-SPH); only with pressure (the scene validation requires it).
-    pub density_diffusion: bool,
 }
 
 pub struct RatesInput<'a, T, const D: usize> {
@@ -134,68 +86,79 @@ pub struct RatesInput<'a, T, const D: usize> {
     /// Every particle's neighbour record (from the `eos` stage), in cell order: the position, and the
     /// velocity and density the pass evaluates the rates with (the leapfrog's predicted values).
     pub neighbours: &'a [Neighbour<T, D>],
-    /// Predicted scalars, `Terms::scalars` per particle, in cell order.
+    /// Predicted scalars, NS per particle, in cell order.
     pub scalars: &'a [T],
     /// rho - rho_H per particle (the `eos` stage), in cell order; empty without density diffusion.
     pub diffusion_density: &'a [T],
 }
 
-/// Runs the pass specialised for `terms`: each term is a const generic, so the loop a scene runs holds
-/// only its own terms.
-pub fn rates<T: Real, const D: usize>(terms: Terms, input: &RatesInput<'_, T, D>, out: &mut Rates<T, D>) {
+/// Runs the pass composed of the scene's terms: each is a type (the term or `Off`), so the loop a
+/// scene runs holds only its own terms. `scalars`: the record's scalar count (0, 1 or 2).
+pub fn rates<T: Real, const D: usize>(scalars: usize, input: &RatesInput<'_, T, D>, out: &mut Rates<T, D>) {
     match input.params.kernel.kind {
-        KernelKind::WendlandC2 => rates_for::<T, D, WendlandC2>(terms, input, out),
-        KernelKind::CubicSpline => rates_for::<T, D, CubicSpline>(terms, input, out),
+        KernelKind::WendlandC2 => rates_for::<T, D, WendlandC2>(scalars, input, out),
+        KernelKind::CubicSpline => rates_for::<T, D, CubicSpline>(scalars, input, out),
     }
 }
 
-fn rates_for<T: Real, const D: usize, K: Shape>(terms: Terms, input: &RatesInput<'_, T, D>, out: &mut Rates<T, D>) {
-    fn a<T: Real, const D: usize, K: Shape, const P: bool, const DD: bool>(
-        t: Terms,
-        i: &RatesInput<'_, T, D>,
-        o: &mut Rates<T, D>,
+/// Picks each switchable term's type from its parameters, one level per term, then the record width.
+fn rates_for<T: Real, const D: usize, K: Shape>(scalars: usize, input: &RatesInput<'_, T, D>, out: &mut Rates<T, D>) {
+    type Io<'x, 'y, T, const D: usize> = (&'x RatesInput<'y, T, D>, &'x mut Rates<T, D>);
+    fn av<T: Real, const D: usize, K: Shape, P: PairTerm<T, D>, DD: PairTerm<T, D>>(
+        ns: usize,
+        (p, dd): (P, DD),
+        io: Io<'_, '_, T, D>,
     ) {
-        if t.artificial_viscosity { b::<T, D, K, P, DD, true>(t, i, o) } else { b::<T, D, K, P, DD, false>(t, i, o) }
+        match io.0.params.artificial_viscosity {
+            Some(x) => visc::<T, D, K, P, DD, _>(ns, (p, dd, x), io),
+            None => visc::<T, D, K, P, DD, Off>(ns, (p, dd, Off), io),
+        }
     }
-    fn b<T: Real, const D: usize, K: Shape, const P: bool, const DD: bool, const AV: bool>(
-        t: Terms,
-        i: &RatesInput<'_, T, D>,
-        o: &mut Rates<T, D>,
+    fn visc<T: Real, const D: usize, K: Shape, P: PairTerm<T, D>, DD: PairTerm<T, D>, AV: PairTerm<T, D>>(
+        ns: usize,
+        (p, dd, av): (P, DD, AV),
+        io: Io<'_, '_, T, D>,
     ) {
-        if t.viscosity { c::<T, D, K, P, DD, AV, true>(t, i, o) } else { c::<T, D, K, P, DD, AV, false>(t, i, o) }
+        match io.0.params.viscosity {
+            Some(x) => shift::<T, D, K, P, DD, AV, _>(ns, (p, dd, av, x), io),
+            None => shift::<T, D, K, P, DD, AV, Off>(ns, (p, dd, av, Off), io),
+        }
     }
-    fn c<T: Real, const D: usize, K: Shape, const P: bool, const DD: bool, const AV: bool, const V: bool>(
-        t: Terms,
-        i: &RatesInput<'_, T, D>,
-        o: &mut Rates<T, D>,
-    ) {
-        if t.shifting { d::<T, D, K, P, DD, AV, V, true>(t, i, o) } else { d::<T, D, K, P, DD, AV, V, false>(t, i, o) }
-    }
-    fn d<
+    #[allow(clippy::type_complexity)]
+    fn shift<
         T: Real,
         const D: usize,
         K: Shape,
-        const P: bool,
-        const DD: bool,
-        const AV: bool,
-        const V: bool,
-        const S: bool,
+        P: PairTerm<T, D>,
+        DD: PairTerm<T, D>,
+        AV: PairTerm<T, D>,
+        V: PairTerm<T, D>,
     >(
-        t: Terms,
-        i: &RatesInput<'_, T, D>,
-        o: &mut Rates<T, D>,
+        ns: usize,
+        (p, dd, av, v): (P, DD, AV, V),
+        io: Io<'_, '_, T, D>,
     ) {
-        match t.scalars {
-            0 => run::<T, D, K, P, AV, V, S, DD, 0>(i, o),
-            1 => run::<T, D, K, P, AV, V, S, DD, 1>(i, o),
-            _ => run::<T, D, K, P, AV, V, S, DD, 2>(i, o),
+        fn composed<P, AV, V, DD, SH>((p, dd, av, v): (P, DD, AV, V), shifting: SH) -> Composed<P, AV, V, DD, SH> {
+            Composed { pressure: p, artificial_viscosity: av, viscosity: v, density_diffusion: dd, shifting }
+        }
+        match io.0.params.shifting {
+            Some(x) => width::<T, D, K, _>(ns, composed((p, dd, av, v), x), io),
+            None => width::<T, D, K, _>(ns, composed((p, dd, av, v), Off), io),
+        }
+    }
+    fn width<T: Real, const D: usize, K: Shape, C: TermSet<T, D>>(ns: usize, terms: C, (i, o): Io<'_, '_, T, D>) {
+        match ns {
+            0 => run::<T, D, K, C, 0>(terms, i, o),
+            1 => run::<T, D, K, C, 1>(terms, i, o),
+            _ => run::<T, D, K, C, 2>(terms, i, o),
         }
     }
     // Density diffusion is instantiated with pressure only (without pressure density acts on nothing).
-    match (terms.pressure, terms.density_diffusion) {
-        (true, true) => a::<T, D, K, true, true>(terms, input, out),
-        (true, false) => a::<T, D, K, true, false>(terms, input, out),
-        (false, _) => a::<T, D, K, false, false>(terms, input, out),
+    let params = input.params;
+    match (params.pressure, params.density_diffusion) {
+        (Some(p), Some(dd)) => av::<T, D, K, _, _>(scalars, (p, dd), (input, out)),
+        (Some(p), None) => av::<T, D, K, _, Off>(scalars, (p, Off), (input, out)),
+        (None, _) => av::<T, D, K, Off, Off>(scalars, (Off, Off), (input, out)),
     }
 }
 
@@ -255,17 +218,8 @@ fn plan_chunks<T: Real, const D: usize>(grid: &Grid<T, D>, start: &[u32], n: usi
 /// Evaluates every pair once (each pair term is antisymmetric or symmetric, so one evaluation gives both
 /// particles' terms: Newton's third law), then adds up each particle's sums over the chunks that wrote
 /// them, in chunk order, so the result does not depend on the thread count.
-fn run<
-    T: Real,
-    const D: usize,
-    K: Shape,
-    const PRESSURE: bool,
-    const AV: bool,
-    const VISC: bool,
-    const SHIFT: bool,
-    const DD: bool,
-    const NS: usize,
->(
+fn run<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize>(
+    terms: C,
     input: &RatesInput<'_, T, D>,
     out: &mut Rates<T, D>,
 ) {
@@ -273,17 +227,18 @@ fn run<
     let w = 1 + D + NS;
     assert!(w <= MAX_RECORD, "a record of {w} values");
     let chunks = plan_chunks(input.grid, input.start, n);
+    let shifting = input.params.shifting.is_some();
     let scratch = &mut out.pair_sums;
     scratch.resize_with(chunks.len(), Default::default);
     scratch.par_iter_mut().zip(chunks.par_iter()).for_each(|(s, c)| {
         s.sums.clear();
         s.sums.resize((c.reach - c.lo) * w, T::ZERO);
         s.shift.clear();
-        if SHIFT {
+        if shifting {
             s.shift.resize(c.reach - c.lo, ShiftGradients::default());
         }
         for i in c.lo..c.hi {
-            pairs_of::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS>(i, input, c.lo, &mut s.sums, &mut s.shift);
+            pairs_of::<T, D, K, C, NS>(&terms, i, input, c.lo, &mut s.sums, &mut s.shift);
         }
     });
     let scratch = &out.pair_sums;
@@ -293,7 +248,7 @@ fn run<
         .into_iter()
         .zip(split_by(&mut out.drho, &chunks, 1))
         .zip(split_by(&mut out.dscalar, &chunks, NS))
-        .zip(split_by(&mut out.shift, &chunks, SHIFT as usize));
+        .zip(split_by(&mut out.shift, &chunks, shifting as usize));
     parts.collect::<Vec<_>>().into_par_iter().enumerate().for_each(|(q, (((acc, drho), dscalar), shift))| {
         let c = chunks[q];
         // The chunks whose overhang reaches into this one (overhangs end in memory order).
@@ -309,7 +264,7 @@ fn run<
                     for x in 0..w {
                         total[x] += rec[x];
                     }
-                    if SHIFT {
+                    if shifting {
                         add_gradients(&mut grads, &ws.shift[k - wc.lo]);
                     }
                 }
@@ -323,7 +278,7 @@ fn run<
             for s in 0..NS {
                 dscalar[o * NS + s] = if fluid { total[1 + D + s] } else { T::ZERO };
             }
-            if SHIFT {
+            if shifting {
                 shift[o] = if fluid { grads } else { ShiftGradients::default() };
             }
         }
@@ -351,47 +306,14 @@ fn add_gradients<T: Real, const D: usize>(to: &mut ShiftGradients<T, D>, from: &
     }
 }
 
-/// Particle i's values that its pair terms use.
-struct Pivot<T, const D: usize, const NS: usize> {
-    pos: Vector<T, D>,
-    vel: Vector<T, D>,
-    rho: T,
-    p_term: T,
-    mass: T,
-    fluid: bool,
-    /// A fixed particle's continuity sum runs over the vertically symmetric part of its support (module
-    /// notes): neighbours no higher above it than it stands above the base's floor.
-    band: T,
-    phi: [T; NS],
-    eddy: Option<T>,
-    rho_dd: T,
-}
-
-/// Particle i's sums, kept in registers over its pairs.
-struct Own<T, const D: usize, const NS: usize> {
-    drho: T,
-    acc: Vector<T, D>,
-    ds: [T; NS],
-    shift: ShiftGradients<T, D>,
-}
-
 /// The pairs of particle i with its neighbours of higher index: i's terms are summed in registers and
 /// added to its record at the end, the neighbours' terms go straight into theirs. `sums` and `shifts`
 /// hold the records of the particles lo..reach of i's chunk. A run of cells across the periodic seam of
 /// the slowest axis holds neighbours far away in memory, beyond any chunk's overhang: those pairs are
 /// gathered instead, each particle adding only its own terms (both find the pair, each from its side).
 #[inline(always)]
-fn pairs_of<
-    T: Real,
-    const D: usize,
-    K: Shape,
-    const PRESSURE: bool,
-    const AV: bool,
-    const VISC: bool,
-    const SHIFT: bool,
-    const DD: bool,
-    const NS: usize,
->(
+fn pairs_of<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize>(
+    terms: &C,
     i: usize,
     input: &RatesInput<'_, T, D>,
     lo: usize,
@@ -399,6 +321,7 @@ fn pairs_of<
     shifts: &mut [ShiftGradients<T, D>],
 ) {
     let RatesInput { params, grid, start, kind, neighbours, scalars, diffusion_density } = *input;
+    let shifting = params.shifting.is_some();
     let w = 1 + D + NS;
     let support_sq = params.kernel.support_sq;
     let me = &neighbours[i];
@@ -409,10 +332,10 @@ fn pairs_of<
         p_term: me.p_term,
         mass: me.mass,
         fluid: kind[i] == FLUID,
-        band: me.pos[D - 1] - params.base_floor,
+        band: me.pos[D - 1] - params.continuity.base_floor,
         phi: std::array::from_fn(|s| scalars[i * NS + s]),
-        eddy: params.eddy.map(|e| e.at(me.pos[D - 1])),
-        rho_dd: if DD { diffusion_density[i] } else { T::ZERO },
+        eddy: params.morris.eddy.map(|e| e.at(me.pos[D - 1])),
+        rho_dd: if C::DENSITY_DIFFUSION { diffusion_density[i] } else { T::ZERO },
     };
     let mut own = Own { drho: T::ZERO, acc: [T::ZERO; D], ds: [T::ZERO; NS], shift: ShiftGradients::<T, D>::default() };
     let cell = grid.coords(&pivot.pos);
@@ -428,18 +351,19 @@ fn pairs_of<
             let r: Vector<T, D> = std::array::from_fn(|k| xi[k] - nj.pos[k]);
             (r, dot(&r, &r))
         };
+        let at = |j: usize, r: Vector<T, D>, r2: T| Located { j, r, r2, kind, scalars, diffusion_density };
         if across_seam {
             let (mut sink, mut sink_shift) = ([T::ZERO; MAX_RECORD], ShiftGradients::default());
             for (o, nj) in neighbours[a..b].iter().enumerate() {
                 let (r, r2) = separation(nj);
                 if r2 < support_sq {
-                    pair::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS, false>(
+                    pair::<T, D, K, C, NS, false>(
+                        terms,
                         params,
                         &pivot,
                         &mut own,
-                        Other { j: a + o, n: nj, kind, scalars, diffusion_density },
-                        r,
-                        r2,
+                        nj,
+                        at(a + o, r, r2),
                         &mut sink[..w],
                         &mut sink_shift,
                     );
@@ -448,22 +372,13 @@ fn pairs_of<
             continue;
         }
         let run_sums = sums[(a - lo) * w..(b - lo) * w].chunks_exact_mut(w);
-        let run_shifts = if SHIFT { &mut shifts[a - lo..b - lo] } else { &mut [] };
+        let run_shifts = if shifting { &mut shifts[a - lo..b - lo] } else { &mut [] };
         let mut sink_shift = ShiftGradients::default();
         for (o, (nj, rec)) in neighbours[a..b].iter().zip(run_sums).enumerate() {
             let (r, r2) = separation(nj);
             if r2 < support_sq {
-                let sj = if SHIFT { &mut run_shifts[o] } else { &mut sink_shift };
-                pair::<T, D, K, PRESSURE, AV, VISC, SHIFT, DD, NS, true>(
-                    params,
-                    &pivot,
-                    &mut own,
-                    Other { j: a + o, n: nj, kind, scalars, diffusion_density },
-                    r,
-                    r2,
-                    rec,
-                    sj,
-                );
+                let sj = if shifting { &mut run_shifts[o] } else { &mut sink_shift };
+                pair::<T, D, K, C, NS, true>(terms, params, &pivot, &mut own, nj, at(a + o, r, r2), rec, sj);
             }
         }
     }
@@ -475,135 +390,74 @@ fn pairs_of<
     for s in 0..NS {
         rec[1 + D + s] += own.ds[s];
     }
-    if SHIFT {
+    if shifting {
         add_gradients(&mut shifts[i - lo], &own.shift);
     }
 }
 
-/// The other particle of a pair: its index, neighbour record and the arrays of its other values.
-struct Other<'a, T, const D: usize> {
+/// Where the other particle of a pair is (its index and x_ij) and the arrays of its other values.
+struct Located<'a, T, const D: usize> {
     j: usize,
-    n: &'a Neighbour<T, D>,
+    r: Vector<T, D>,
+    r2: T,
     kind: &'a [u8],
     scalars: &'a [T],
     diffusion_density: &'a [T],
 }
 
-/// One pair's terms (module docs), with x_ij = r, added to i's sums and, when BOTH, j's to its record
-/// (`rec`: density rate, acceleration, scalar rates) and shifting gradients (`sj`).
+/// One pair's terms (src/cpu/terms/), added to i's sums and, when BOTH, j's to its record (`rec`:
+/// density rate, acceleration, scalar rates) and shifting gradients (`sj`): continuity for every pair,
+/// the composed terms where a fluid particle takes part, then the acceleration from the coefficients
+/// of x_ij and u_ij they built.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pair<
-    T: Real,
-    const D: usize,
-    K: Shape,
-    const PRESSURE: bool,
-    const AV: bool,
-    const VISC: bool,
-    const SHIFT: bool,
-    const DD: bool,
-    const NS: usize,
-    const BOTH: bool,
->(
+fn pair<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize, const BOTH: bool>(
+    terms: &C,
     params: &RatesParams<T, D>,
     p: &Pivot<T, D, NS>,
     own: &mut Own<T, D, NS>,
-    other: Other<'_, T, D>,
-    r: Vector<T, D>,
-    r2: T,
+    nj: &Neighbour<T, D>,
+    at: Located<'_, T, D>,
     rec: &mut [T],
     sj: &mut ShiftGradients<T, D>,
 ) {
-    let Other { j, n: nj, kind, scalars, diffusion_density } = other;
+    let Located { j, r, r2, kind, scalars, diffusion_density } = at;
     let kernel = &params.kernel;
     let h = kernel.h;
-    let eps_h2 = T::from_f64(0.01) * h * h;
     let f = kernel.gradient_factor_of::<K>(r2.sqrt());
-    let (m_i, m_j) = (p.mass, nj.mass);
     let mut v = [T::ZERO; D];
     for k in 0..D {
         v[k] = p.vel[k] - nj.vel[k];
     }
-    let v_dot_r = dot(&v, &r);
-    // Continuity: u_ij . grad_i W_ij is the same seen from either particle.
-    let continuity = f * v_dot_r;
     let fluid_j = kind[j] == FLUID;
-    if p.fluid || -r[D - 1] <= p.band {
-        own.drho += m_j * continuity;
-    }
-    if BOTH && (fluid_j || r[D - 1] <= nj.pos[D - 1] - params.base_floor) {
-        rec[0] += m_i * continuity;
-    }
+    let mut pair = Pair {
+        kernel,
+        pivot: p,
+        j,
+        nj,
+        fluid_j,
+        scalars,
+        diffusion_density,
+        r,
+        r2,
+        f,
+        v,
+        v_dot_r: dot(&v, &r),
+        eps_h2: T::from_f64(0.01) * h * h,
+        morris: MorrisPair::default(),
+    };
+    let mut sums = Sums { own, rec, sj, c_r: T::ZERO, c_v: T::ZERO };
+    params.continuity.add::<K, NS, BOTH>(&pair, &mut sums);
     if !(p.fluid || BOTH && fluid_j) {
         return;
     }
     // The rest of a fixed, inflow or outlet particle's terms is computed and dropped when the sums are
     // added up (fewer branches here).
-    let (rho_i, rho_j) = (p.rho, nj.rho);
-    if DD && p.fluid && fluid_j {
-        // delta h c0 psi_ij . grad_i W_ij / (m_j / rho_j) (module docs); antisymmetric.
-        let q =
-            -T::from_f64(2.0) * params.density_diffusion * (diffusion_density[j] - p.rho_dd) * f * r2 / (r2 + eps_h2);
-        own.drho += q * m_j / rho_j;
-        if BOTH {
-            rec[0] -= q * m_i / rho_i;
-        }
-    }
-    if SHIFT {
-        // grad_i W_ij = f x_ij, weighted by the other particle's volume.
-        let w_ratio = kernel.value_of::<K>(r2.sqrt()) * params.inv_w_dx;
-        let w2 = w_ratio * w_ratio;
-        let tensile = T::ONE + T::from_f64(SHIFT_TENSILE_R) * w2 * w2;
-        let drho_ji = rho_j - rho_i;
-        let vf_i = m_j / rho_j * f;
-        let sh = &mut own.shift;
-        for k in 0..D {
-            sh.grad_c[k] += vf_i * tensile * r[k];
-            sh.grad_rho[k] += vf_i * drho_ji * r[k];
-            for l in 0..D {
-                sh.grad_u[k][l] -= vf_i * v[k] * r[l];
-            }
-        }
-        if BOTH {
-            let vf_j = m_i / rho_i * f;
-            for k in 0..D {
-                sj.grad_c[k] -= vf_j * tensile * r[k];
-                sj.grad_rho[k] += vf_j * drho_ji * r[k];
-                for l in 0..D {
-                    sj.grad_u[k][l] -= vf_j * v[k] * r[l];
-                }
-            }
-        }
-    }
-    // Per unit mass of the other particle: the coefficient of x_ij in the pressure and artificial
-    // viscosity terms, and of u_ij in the viscous term.
-    let mut c_r = T::ZERO;
-    if PRESSURE {
-        c_r -= (p.p_term + nj.p_term) * f;
-    }
-    if AV && v_dot_r < T::ZERO {
-        let mu = h * v_dot_r / (r2 + eps_h2);
-        let pi = (-params.av_alpha * params.c0 * mu + params.av_beta * mu * mu) / (T::from_f64(0.5) * (rho_i + rho_j));
-        c_r -= pi * f;
-    }
-    // Morris's diffusion coefficient without the diffusivity, shared by viscosity and scalars.
-    let diffusion = if VISC || NS > 0 { f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + eps_h2)) } else { T::ZERO };
-    // The height-dependent eddy viscosity's pair factor (1 for a constant one).
-    let eddy = match (params.eddy, p.eddy) {
-        (Some(e), Some(at_i)) if VISC || NS > 0 => T::from_f64(0.5) * (at_i + e.at(nj.pos[D - 1])),
-        _ => T::ONE,
-    };
-    let c_v = if VISC { params.nu * eddy * diffusion } else { T::ZERO };
-    for s in 0..NS {
-        let kappa = if params.kappa_follows[s] { params.kappa[s] * eddy } else { params.kappa[s] };
-        let flux = kappa * diffusion * (p.phi[s] - scalars[j * NS + s]);
-        own.ds[s] += m_j * flux;
-        if BOTH {
-            rec[1 + D + s] -= m_i * flux;
-        }
-    }
+    terms.add::<K, NS, BOTH>(&params.morris, &params.scalar_diffusion, &mut pair, &mut sums);
+    let Sums { own, rec, c_r, c_v, .. } = sums;
+    let (m_i, m_j) = (p.mass, nj.mass);
     for k in 0..D {
-        let a_k = if VISC { c_r * r[k] + c_v * v[k] } else { c_r * r[k] };
+        let a_k = if C::VISCOUS { c_r * r[k] + c_v * v[k] } else { c_r * r[k] };
         own.acc[k] += m_j * a_k;
         if BOTH {
             rec[1 + k] -= m_i * a_k;

@@ -11,25 +11,24 @@ use super::inject::{Inflow, Predicted, base_excess, inject, leaves_at_top, remov
 use super::integrate::{Wrap, drift, kick, predict};
 use super::outlet::{Outlet, OutletInput, outlet, outlet_transfer};
 use super::particles::{Neighbour, Particles, Rates};
-use super::rates::{EddyFactor, RatesInput, RatesParams, Terms, rates};
+use super::rates::{RatesInput, RatesParams, rates};
 use super::scan::scan;
 use super::scatter::scatter_order;
 use super::shift::shift;
 use super::sponge::{SpongeInput, SpongeParams, sponge};
-use crate::kernel::Kernel;
 use crate::output::{Field, Snapshot};
 use crate::real::{Real, Vector};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp};
-use crate::step::layout::{FIXED, FLUID, INFLOW, OUTLET, Scalars};
+use crate::step::layout::{FLUID, Scalars};
 use crate::step::plan::planned;
+use crate::step::state::{SavedRates, State, Tally, initial_guard_message, restart_guard_message};
 use crate::step::{Plan, Stage, StageClock, Stepper};
 
 pub struct Solver<T: Real, const D: usize> {
     pub case: Case,
     /// The stages of a step, in order.
     plan: Plan,
-    terms: Terms,
     params: RatesParams<T, D>,
     eos: Option<EquationOfState<T>>,
     grid: Grid<T, D>,
@@ -87,8 +86,77 @@ pub struct Solver<T: Real, const D: usize> {
 impl<T: Real, const D: usize> Solver<T, D> {
     /// A solver at t = 0 for the initial particles; computes the initial rates and time step.
     pub fn new(case: &Case, particles: Particles<T, D>) -> Result<Self, BlowUp> {
-        let mut s = Self::assemble(case, particles, 0.0, 0);
-        s.next_id = s.state.id.iter().max().map_or(0, |&m| m + 1);
+        Self::start(case, State::initial(particles))
+    }
+
+    /// A solver continuing from a snapshot: state and rates exactly as they were saved.
+    pub fn from_snapshot(case: &Case, snap: &Snapshot) -> anyhow::Result<Self> {
+        Self::from_state(case, State::from_snapshot(case, snap)?)
+    }
+
+    /// A solver for a state: one without rates starts (its rates and time step evaluated), one with
+    /// them continues, after the step guard has checked it.
+    pub fn from_state(case: &Case, state: State<T, D>) -> anyhow::Result<Self> {
+        let State { particles, tally, time, step, rates, cell_starts } = state;
+        let Some(saved) = rates else {
+            let state = State { particles, tally, time, step, rates: None, cell_starts };
+            return Self::start(case, state).map_err(|b| anyhow::anyhow!("{}", initial_guard_message(case, &b)));
+        };
+        let mut s = Self::assemble(case, particles, time, step);
+        s.set_tally(tally);
+        s.rates.acc = saved.acc;
+        s.rates.drho = saved.drho;
+        s.rates.dscalar = saved.dscalar;
+        if let Some(starts) = cell_starts {
+            s.start = starts;
+        }
+        s.control().map_err(|b| anyhow::anyhow!("{}", restart_guard_message(&b)))?;
+        Ok(s)
+    }
+
+    /// The solver's state now, rates and last sort included (a GPU solver built from it continues
+    /// exactly where this one is: `gpu::solver::GpuSolver::from_cpu`).
+    pub fn state_now(&self) -> State<T, D> {
+        State {
+            particles: self.state.clone(),
+            tally: self.tally(),
+            time: self.time,
+            step: self.step,
+            rates: Some(SavedRates {
+                acc: self.rates.acc.clone(),
+                drho: self.rates.drho.clone(),
+                dscalar: self.rates.dscalar.clone(),
+            }),
+            cell_starts: Some(self.start.clone()),
+        }
+    }
+
+    pub fn tally(&self) -> Tally {
+        Tally {
+            next_id: self.next_id,
+            injected: self.injected,
+            removed: self.removed,
+            entered: self.entered,
+            injected_mass: self.injected_mass,
+            removed_mass: self.removed_mass,
+            entered_mass: self.entered_mass,
+        }
+    }
+
+    fn set_tally(&mut self, t: Tally) {
+        self.next_id = t.next_id;
+        self.injected = t.injected;
+        self.removed = t.removed;
+        self.entered = t.entered;
+        self.injected_mass = t.injected_mass;
+        self.removed_mass = t.removed_mass;
+        self.entered_mass = t.entered_mass;
+    }
+
+    /// At the state's time with its rates to evaluate: the plan's start (`Plan::start`).
+    fn start(case: &Case, state: State<T, D>) -> Result<Self, BlowUp> {
+        let mut s = Self::assemble(case, state.particles, state.time, state.step);
+        s.set_tally(state.tally);
         s.pred.vel.copy_from_slice(&s.state.vel);
         s.pred.rho.copy_from_slice(&s.state.rho);
         s.pred.scalars.copy_from_slice(&s.state.scalars);
@@ -98,147 +166,18 @@ impl<T: Real, const D: usize> Solver<T, D> {
         Ok(s)
     }
 
-    /// A solver continuing from a snapshot: state and rates exactly as they were saved.
-    pub fn from_snapshot(case: &Case, snap: &Snapshot) -> anyhow::Result<Self> {
-        anyhow::ensure!(
-            snap.dimension == D,
-            "the snapshot is {}-D but the scene is {D}-D: restart with the scene that made it",
-            snap.dimension
-        );
-        let n = snap.len();
-        let get = |name: &str, comps: usize| -> anyhow::Result<&Vec<f64>> {
-            let f = snap.field(name).ok_or_else(|| anyhow::anyhow!("the snapshot has no `{name}` field"))?;
-            anyhow::ensure!(
-                f.components == comps && f.data.len() == n * comps,
-                "the snapshot's `{name}` field has the wrong shape"
-            );
-            Ok(&f.data)
-        };
-        let vec = |d: &Vec<f64>| -> Vec<[T; D]> {
-            (0..n).map(|i| std::array::from_fn(|k| T::from_f64(d[i * D + k]))).collect()
-        };
-        let scalar = |d: &Vec<f64>| -> Vec<T> { d.iter().map(|&x| T::from_f64(x)).collect() };
-        let kinds = Scalars::of(case);
-        let ns = kinds.count();
-        // Scalars and their rates, interleaved in record order.
-        let interleave = |suffix: &str| -> anyhow::Result<Vec<T>> {
-            let mut out = vec![T::ZERO; n * ns];
-            for (name, slot) in [("buoyancy", kinds.buoyancy), ("tracer", kinds.tracer)] {
-                if let Some(k) = slot {
-                    for (i, &x) in get(&format!("{name}{suffix}"), 1)?.iter().enumerate() {
-                        out[i * ns + k] = T::from_f64(x);
-                    }
-                }
-            }
-            Ok(out)
-        };
-        let particles = Particles {
-            pos: vec(get("position", D)?),
-            vel: vec(get("velocity", D)?),
-            rho: scalar(get("density", 1)?),
-            mass: scalar(get("mass", 1)?),
-            kind: snap.kind.clone(),
-            id: snap.id.clone(),
-            scalars: interleave("")?,
-            scalar_count: ns,
-        };
-        check_restart_particles(&particles)?;
-        // Outside the guard box a particle would be reported as having left through a side; a
-        // snapshot this scene wrote keeps every particle inside it (periodic axes wrapped).
-        let (lo, hi) = case.guard_box();
-        let grid_lo = case.grid_lo();
-        for (i, x) in particles.pos.iter().enumerate() {
-            for k in 0..D {
-                let (a, b) = if case.periodic[k] { (grid_lo[k], case.hi[k]) } else { (lo[k], hi[k]) };
-                let xk = x[k].to_f64();
-                // A rounding's worth of slack at a periodic seam.
-                let slack = 1e-6 * (case.hi[k] - grid_lo[k]);
-                anyhow::ensure!(
-                    xk >= a - slack && xk <= b + slack,
-                    "particle {} has position[{k}] = {xk:e}, outside the domain ({a}..{b}): the snapshot was not written by this scene, or is damaged",
-                    particles.id[i]
-                );
-            }
-        }
-        let mut s = Self::assemble(case, particles, snap.time, snap.step);
-        s.rates.acc = vec(get("acceleration", D)?);
-        s.rates.drho = scalar(get("density_rate", 1)?);
-        s.rates.dscalar = interleave("_rate")?;
-        // The step guard sees positions, velocities, densities and accelerations; the rest of the
-        // state a restart continues from is checked here.
-        let ns_or_1 = ns.max(1);
-        let bad = |name: &str, values: &[T], per: usize| -> anyhow::Result<()> {
-            match values.iter().position(|v| !v.to_f64().is_finite()) {
-                Some(k) => anyhow::bail!(
-                    "particle {} has a `{name}` that is not finite: the snapshot is damaged; restart from an earlier one",
-                    s.state.id[k / per]
-                ),
-                None => Ok(()),
-            }
-        };
-        bad("density_rate", &s.rates.drho, 1)?;
-        bad("scalar rate", &s.rates.dscalar, ns_or_1)?;
-        bad("buoyancy or tracer", &s.state.scalars, ns_or_1)?;
-        let counter =
-            |name: &str| snap.counter(name).ok_or_else(|| anyhow::anyhow!("the snapshot has no `{name}` counter"));
-        s.injected = counter("injected")?;
-        s.removed = counter("removed")?;
-        // Snapshots from before the outlet existed have no such counter.
-        s.entered = snap.counter("entered").unwrap_or(0);
-        s.next_id = counter("next_id")?;
-        s.control().map_err(|b| {
-            anyhow::anyhow!(
-                "the snapshot's state fails this scene's step guard ({b}); was the snapshot written by this scene (same fluid, domain and sound speed)?"
-            )
-        })?;
-        Ok(s)
-    }
-
     fn assemble(case: &Case, state: Particles<T, D>, time: f64, step: u64) -> Self {
         let n = state.len();
         let grid = Grid::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
         let cells = grid.cell_count();
         let e = &case.effects;
-        let (av_alpha, av_beta) = e.artificial_viscosity.unwrap_or((0.0, 0.0));
-        let body = e.body_force.clone().unwrap_or_else(|| vec![0.0; D]);
         let scalars = Scalars::of(case);
         let ns = scalars.count();
-        let mut kappa = [T::ZERO; 2];
-        let mut kappa_follows = [false; 2];
-        if let (Some(k), Some(b)) = (scalars.buoyancy, &e.buoyancy) {
-            kappa[k] = T::from_f64(b.diffusivity);
-            kappa_follows[k] = b.follows_viscosity;
-        }
-        if let (Some(k), Some(t)) = (scalars.tracer, &e.tracer) {
-            kappa[k] = T::from_f64(t.diffusivity);
-            kappa_follows[k] = t.follows_viscosity;
-        }
         let predicted =
             |n: usize| Predicted { vel: vec![[T::ZERO; D]; n], rho: vec![T::ZERO; n], scalars: vec![T::ZERO; n * ns] };
         Solver {
             plan: Plan::of(case),
-            terms: Terms {
-                pressure: e.pressure.is_some(),
-                artificial_viscosity: e.artificial_viscosity.is_some(),
-                viscosity: e.viscosity.is_some(),
-                shifting: e.particle_shifting.is_some(),
-                scalars: ns,
-                density_diffusion: e.density_diffusion.is_some(),
-            },
-            params: RatesParams {
-                kernel: Kernel::new(case.kernel, case.h, D),
-                c0: T::from_f64(case.c0),
-                av_alpha: T::from_f64(av_alpha),
-                av_beta: T::from_f64(av_beta),
-                nu: T::from_f64(e.viscosity.unwrap_or(0.0)),
-                body_force: std::array::from_fn(|k| T::from_f64(body[k])),
-                inv_w_dx: T::from_f64(1.0 / Kernel::<f64>::new(case.kernel, case.h, D).value(case.dx)),
-                kappa,
-                base_floor: T::from_f64(if case.base_layers > 0 { case.grid_lo()[D - 1] } else { -1e30 }),
-                eddy: e.eddy_profile.as_ref().map(EddyFactor::new),
-                kappa_follows,
-                density_diffusion: T::from_f64(e.density_diffusion.map_or(0.0, |d| d.delta * case.h * case.c0)),
-            },
+            params: RatesParams::of(case),
             eos: e.pressure.as_ref().map(|p| EquationOfState::new(p, case.rho0, case.c0)),
             wrap: Wrap { periodic: grid.periodic, lo: grid.lo, length: grid.length },
             grid,
@@ -398,7 +337,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
                     scalars: &self.pred.scalars,
                     diffusion_density: &self.diffusion_density,
                 };
-                rates(self.terms, &input, &mut self.rates);
+                rates(self.scalars.count(), &input, &mut self.rates);
             }
             Stage::Buoyancy => self.buoyancy(),
             Stage::Sponge => self.sponge(),
@@ -561,27 +500,6 @@ impl<T: Real, const D: usize> Solver<T, D> {
             ],
         }
     }
-}
-
-/// What a restart snapshot must hold for the run to mean anything: positive finite masses, known
-/// particle kinds and one id per particle (ids name particles in diagnostics and the GPU's injection).
-fn check_restart_particles<T: Real, const D: usize>(p: &Particles<T, D>) -> anyhow::Result<()> {
-    if let Some(i) = (0..p.len()).find(|&i| !(p.mass[i].to_f64().is_finite() && p.mass[i].to_f64() > 0.0)) {
-        anyhow::bail!("particle {} has mass {}: every mass must be finite and > 0", p.id[i], p.mass[i].to_f64());
-    }
-    if let Some(i) = (0..p.len()).find(|&i| !matches!(p.kind[i], FLUID | FIXED | INFLOW | OUTLET)) {
-        anyhow::bail!(
-            "particle {} has kind {}, which no stage knows (0 fluid, 1 fixed, 2 inflow, 4 outlet)",
-            p.id[i],
-            p.kind[i]
-        );
-    }
-    let mut ids = p.id.clone();
-    ids.sort_unstable();
-    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-        anyhow::bail!("particle id {} appears more than once: each particle needs its own id", w[0]);
-    }
-    Ok(())
 }
 
 impl<T: Real, const D: usize> Stepper for Solver<T, D> {

@@ -7,6 +7,7 @@ pub mod compare;
 pub mod context;
 pub mod control;
 pub mod dispatch;
+pub mod eos;
 pub mod gather;
 pub mod grid;
 pub mod inject;
@@ -57,7 +58,7 @@ mod tests {
         let pairs = [
             ("integrate.wgsl", "StepParams", rust_size::<integrate::StepUniform>()),
             ("bin.wgsl", "Grid", rust_size::<grid::GridUniform>()),
-            ("eos.wgsl", "EosParams", rust_size::<rates::EosUniform>()),
+            ("eos.wgsl", "EosParams", rust_size::<eos::EosUniform>()),
             ("rates.wgsl", "RatesParams", rust_size::<rates::RatesUniform>()),
             ("control.wgsl", "ControlParams", rust_size::<control::ControlUniform>()),
             ("inject.wgsl", "InjectParams", rust_size::<inject::InjectUniform>()),

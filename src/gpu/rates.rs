@@ -1,26 +1,13 @@
-//! Hosts of stages `eos` (shaders/eos.wgsl) and `rates` (shaders/rates.wgsl); CPU twins in
-//! src/cpu/eos.rs and src/cpu/rates.rs. The rates pipeline is specialised to the scene's effects by
-//! override constants.
+//! Host of stage `rates` (shaders/rates.wgsl; CPU twin src/cpu/rates.rs). The pipeline is specialised
+//! to the scene's terms (`step::terms`) by override constants.
 
 use super::GpuContext;
 use super::dispatch::Dispatch;
 use super::grid::GridUniform;
 use crate::kernel::Kernel;
-use crate::scene::{Case, EosKind};
+use crate::scene::Case;
 use anyhow::Result;
 use glam::{UVec4, Vec4};
-
-#[derive(Clone, Copy, Debug, encase::ShaderType)]
-pub struct EosUniform {
-    /// rho0, B (Tait) or c0^2 (linear), gamma, background pressure.
-    pub eos: Vec4,
-    /// Particle count; 0 Tait, 1 linear, 2 no pressure; integer gamma (0: not an integer); the
-    /// vertical axis.
-    pub counts: UVec4,
-    /// Density diffusion's reference profile rho_H (`Case::diffusion_reference`): k, surface,
-    /// exponent, 1 where no power is needed.
-    pub reference: Vec4,
-}
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct RatesUniform {
@@ -92,34 +79,6 @@ impl RatesUniform {
     }
 }
 
-impl EosUniform {
-    pub fn new(case: &Case, particles: u32) -> Self {
-        let r = case.diffusion_reference();
-        let reference =
-            Vec4::new(r.k as f32, r.surface as f32, r.exponent as f32, (r.exponent == 1.0 || r.k == 0.0) as u32 as f32);
-        let vertical = case.vertical() as u32;
-        match &case.effects.pressure {
-            None => EosUniform {
-                eos: Vec4::new(case.rho0 as f32, 0.0, 1.0, 0.0),
-                counts: UVec4::new(particles, 2, 0, vertical),
-                reference,
-            },
-            Some(e) => {
-                let (kind, stiffness) = match e.kind {
-                    EosKind::Tait => (0, case.rho0 * case.c0 * case.c0 / e.gamma),
-                    EosKind::Linear => (1, case.c0 * case.c0),
-                };
-                let gamma_int = if e.gamma.fract() == 0.0 { e.gamma as u32 } else { 0 };
-                EosUniform {
-                    eos: Vec4::new(case.rho0 as f32, stiffness as f32, e.gamma as f32, e.background_pressure as f32),
-                    counts: UVec4::new(particles, kind, gamma_int, vertical),
-                    reference,
-                }
-            }
-        }
-    }
-}
-
 /// The buffers the pass reads and writes, all in cell order.
 pub struct RatesBuffers<'a> {
     pub start: &'a wgpu::Buffer,
@@ -132,41 +91,23 @@ pub struct RatesBuffers<'a> {
     pub shift_grad: Option<&'a wgpu::Buffer>,
     /// The scalars (vec4: state, predictions) and their rates (vec2), when the particles carry any.
     pub scalars: Option<(&'a wgpu::Buffer, &'a wgpu::Buffer)>,
+    /// rho - rho_H per particle from the `eos` stage (`GpuEos::diffusion`).
+    pub diffusion: &'a wgpu::Buffer,
 }
 
 pub struct GpuRates {
-    eos: Dispatch,
     rates: Dispatch,
-    /// Uniforms, the unused-binding stand-ins and rho - rho_H per particle (with density diffusion;
-    /// cell order; written by eos, read by rates).
-    _uniforms: [wgpu::Buffer; 7],
+    /// Uniforms and the unused-binding stand-ins.
+    _uniforms: [wgpu::Buffer; 5],
 }
 
 impl GpuRates {
     pub fn new(ctx: &GpuContext, case: &Case, grid: GridUniform, b: &RatesBuffers<'_>) -> Result<GpuRates> {
         let n = grid.counts[0];
-        let eos_u = ctx.uniform("eos params", &EosUniform::new(case, n));
         let grid_u = ctx.uniform("grid", &grid);
         let rates_u = ctx.uniform("rates params", &RatesUniform::new(case));
         let e = &case.effects;
-        // rho - rho_H for density diffusion; a 16-byte stand-in when the scene has none (bound anyway,
-        // as the shifting gradients below).
-        let diffusion = match e.density_diffusion {
-            Some(_) => {
-                ctx.check_binding("the density diffusion's rho - rho_H", n as u64 * 4)?;
-                ctx.storage_buffer("rho - rho_H", n as u64 * 4)
-            }
-            None => ctx.storage_buffer("unused rho - rho_H", 16),
-        };
-        let eos = Dispatch::entry(
-            ctx,
-            "eos",
-            "main",
-            &[(0, &eos_u), (1, b.pred), (2, b.p_term), (3, b.pos), (4, &diffusion)],
-            n,
-            &crate::step::resources::eos_constants(case),
-        )?;
-        let constants = crate::step::resources::rates_constants(case);
+        let constants = crate::step::terms::rates_constants(case);
         // Bound whether or not the effect is on: automatic layouts keep a binding that the source
         // names, even in a branch an override constant switches off. Unused, a 16-byte buffer does.
         let unused = ctx.storage_buffer("unused shifting gradients", 16);
@@ -193,10 +134,10 @@ impl GpuRates {
             (8, grad),
             (9, scal),
             (10, dscal),
-            (11, &diffusion),
+            (11, b.diffusion),
         ];
         let rates = Dispatch::entry(ctx, "rates", "main", &bindings, n, &constants)?;
-        Ok(GpuRates { eos, rates, _uniforms: [eos_u, grid_u, rates_u, unused, no_scalars.0, no_scalars.1, diffusion] })
+        Ok(GpuRates { rates, _uniforms: [grid_u, rates_u, unused, no_scalars.0, no_scalars.1] })
     }
 
     /// Bytes of the buffers this stage allocated.
@@ -204,17 +145,7 @@ impl GpuRates {
         self._uniforms.iter().map(wgpu::Buffer::size).sum()
     }
 
-    /// Both stages, in order.
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
-        self.record_eos(encoder);
-        self.record_rates(encoder);
-    }
-
-    pub fn record_eos(&self, encoder: &mut wgpu::CommandEncoder) {
-        self.eos.record_pass(encoder, "eos");
-    }
-
-    pub fn record_rates(&self, encoder: &mut wgpu::CommandEncoder) {
         self.rates.record_pass(encoder, "rates");
     }
 }

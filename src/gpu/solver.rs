@@ -13,6 +13,7 @@ use super::grid::GridUniform;
 use super::inject::{self as tally, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
 use super::outlet::{GpuOutlet, OutletBuffers, OutletSpec};
+use super::eos::{EosBuffers, GpuEos};
 use super::rates::{GpuRates, RatesBuffers};
 use super::scan::GpuScan;
 use super::scatter::GpuScatter;
@@ -21,6 +22,7 @@ use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::Solver;
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
+use crate::step::state::{Particles, State, initial_guard_message, restart_guard_message};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
@@ -67,6 +69,7 @@ pub struct GpuSolver<'a, const D: usize> {
     scan: GpuScan,
     scatter: GpuScatter,
     gathers: Vec<GpuGather>,
+    eos: GpuEos,
     rates: GpuRates,
     shift: Option<(GpuShift, wgpu::Buffer)>,
     control: GpuControl,
@@ -104,36 +107,79 @@ fn vec4<const D: usize>(v: &[f32; D], w: f32) -> [f32; 4] {
 }
 
 impl<'a, const D: usize> GpuSolver<'a, D> {
-    /// Uploads a CPU f32 solver's state (sorted, with its rates) and builds every stage once, with
-    /// slots enough to run to the scene's end time.
-    pub fn from_cpu(ctx: &'a GpuContext, cpu: &Solver<f32, D>) -> Result<Self> {
-        Self::from_cpu_until(ctx, cpu, cpu.case.t_end)
+    /// A solver for the scene's initial particles (`init::initial_particles`) at t = 0, with slots
+    /// enough to run to `t_end`: the device sorts them and evaluates their rates and first time step
+    /// itself (`Plan::start`), as the CPU solver does.
+    pub fn new(ctx: &'a GpuContext, case: &Case, particles: Particles<f32, D>, t_end: f64) -> Result<Self> {
+        Self::from_state(ctx, case, State::initial(particles), t_end)
     }
 
-    /// The same with slots enough to run to `t_end`.
+    /// A solver for a state (the initial one, or a snapshot's: `State::from_snapshot`) with slots
+    /// enough to run to `t_end`. A state without rates starts as at t = 0; one with rates continues,
+    /// after the device's step guard has checked it and set the next time step.
     /// Every size is checked against the adapter before the first buffer is made, and an
     /// out-of-memory or validation error the device raises while the buffers and pipelines are made
     /// comes back as an error naming the scene, not as wgpu's panic.
-    pub fn from_cpu_until(ctx: &'a GpuContext, cpu: &Solver<f32, D>, t_end: f64) -> Result<Self> {
-        let case = &cpu.case;
-        let n = cpu.state.len();
-        let slots = case.capacity(n, t_end - cpu.time);
+    pub fn from_state(ctx: &'a GpuContext, case: &Case, state: State<f32, D>, t_end: f64) -> Result<Self> {
+        let n = state.particles.len();
+        let next_id = state.tally.next_id;
+        let slots = case.capacity(n, t_end - state.time);
         ensure!(
-            slots < u32::MAX as usize && cpu.next_id + (slots - n) as u64 <= u32::MAX as u64,
+            slots < u32::MAX as usize && next_id + (slots - n) as u64 <= u32::MAX as u64,
             "{}: the run needs {slots} particle slots and ids up to {}, beyond the GPU path's u32; use --backend cpu",
             case.path.display(),
-            cpu.next_id + (slots - n) as u64
+            next_id + (slots - n) as u64
         );
         let what = format!("{}: {slots} particle slots ({n} particles + inflow to t = {t_end})", case.path.display());
         ctx.check_binding(&what, crate::step::resources::gpu_largest_buffer(case, slots as u64).0)?;
         let per_slot = crate::step::resources::bytes_per_particle(&crate::step::resources::gpu_arrays(case), 4);
         ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;
-        ctx.guarded(&what, || Self::build(ctx, cpu, slots as u32))
+        let restart = state.rates.is_some();
+        let mut solver = ctx.guarded(&what, || Self::build(ctx, case, &state, slots as u32))?;
+        if restart {
+            solver.run_stage(Stage::Control, 0.0)?.map_err(|b| anyhow::anyhow!("{}", restart_guard_message(&b)))?;
+        } else {
+            solver.start()?.map_err(|b| anyhow::anyhow!("{}", initial_guard_message(case, &b)))?;
+        }
+        Ok(solver)
     }
 
-    fn build(ctx: &'a GpuContext, cpu: &Solver<f32, D>, slots: u32) -> Result<Self> {
-        let case = cpu.case.clone();
-        let st = &cpu.state;
+    /// Runs the plan's start on the device: the sort, the rates and the control that sets the first
+    /// time step.
+    fn start(&mut self) -> Result<Result<(), BlowUp>> {
+        let ctx = self.ctx;
+        let mut e = ctx.device.create_command_encoder(&Default::default());
+        for stage in self.plan.start() {
+            if stage != Stage::Control {
+                self.record(stage, 0.0, &mut e);
+            }
+        }
+        self.control.record(ctx, &mut e);
+        ctx.queue.submit([e.finish()]);
+        let c = self.control.read(ctx)?;
+        self.apply_control(c)
+    }
+
+    /// A solver continuing exactly where a CPU f32 solver is (its state sorted, its rates, its last
+    /// sort's cell starts, its time step): the twin tests' start.
+    pub fn from_cpu(ctx: &'a GpuContext, cpu: &Solver<f32, D>) -> Result<Self> {
+        Self::from_cpu_until(ctx, cpu, cpu.case.t_end)
+    }
+
+    /// The same with slots enough to run to `t_end`.
+    pub fn from_cpu_until(ctx: &'a GpuContext, cpu: &Solver<f32, D>, t_end: f64) -> Result<Self> {
+        let mut s = Self::from_state(ctx, &cpu.case, cpu.state_now(), t_end)?;
+        // The CPU's own next step (the device's reduction in f32 may round its last digit otherwise).
+        s.dt = cpu.dt;
+        s.dt_limit = cpu.dt_limit;
+        s.max_speed = cpu.max_speed;
+        Ok(s)
+    }
+
+    fn build(ctx: &'a GpuContext, case: &Case, state: &State<f32, D>, slots: u32) -> Result<Self> {
+        let case = case.clone();
+        let st = &state.particles;
+        let tally = state.tally;
         let n = st.len();
         let upload = |label: &str, data: &[u8]| {
             let b = ctx.storage_buffer(label, data.len() as u64);
@@ -146,7 +192,10 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         };
         let pos4 = pad((0..n).map(|i| vec4(&st.pos[i], st.mass[i])).collect());
         let vel4 = pad((0..n).map(|i| vec4(&st.vel[i], st.rho[i])).collect());
-        let acc4 = pad((0..n).map(|i| vec4(&cpu.rates.acc[i], cpu.rates.drho[i])).collect());
+        let acc4 = match &state.rates {
+            Some(r) => pad((0..n).map(|i| vec4(&r.acc[i], r.drho[i])).collect()),
+            None => pad(Vec::new()),
+        };
         let mut kinds: Vec<u32> = st.kind.iter().map(|&k| k as u32).collect();
         kinds.resize(slots as usize, FREE_SLOT as u32);
         let mut ids: Vec<u32> = st.id.iter().map(|&i| i as u32).collect();
@@ -157,21 +206,29 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             upload("vel", bytemuck::cast_slice(&vel4)),
             upload("acc", bytemuck::cast_slice(&acc4)),
         );
-        let pred = ctx.storage_buffer("pred", bytes4);
+        // The predictions are the state until the first kick-drift: the start's sort and rates read them.
+        let pred = upload("pred", bytemuck::cast_slice(&vel4));
         let (kind, id) = (upload("kind", bytemuck::cast_slice(&kinds)), upload("id", bytemuck::cast_slice(&ids)));
         let ns = st.scalar_count;
         let scalars = (ns > 0).then(|| {
             let scal: Vec<[f32; 4]> = (0..slots as usize)
                 .map(|i| {
+                    // xy the state, zw its prediction (the state until the first kick-drift).
                     let mut v = [0.0; 4];
                     if i < n {
                         v[..ns].copy_from_slice(&st.scalars[i * ns..(i + 1) * ns]);
+                        v[2..2 + ns].copy_from_slice(&st.scalars[i * ns..(i + 1) * ns]);
                     }
                     v
                 })
                 .collect();
             let dscal: Vec<[f32; 2]> = (0..slots as usize)
-                .map(|i| std::array::from_fn(|k| if i < n && k < ns { cpu.rates.dscalar[i * ns + k] } else { 0.0 }))
+                .map(|i| {
+                    std::array::from_fn(|k| match &state.rates {
+                        Some(r) if i < n && k < ns => r.dscalar[i * ns + k],
+                        _ => 0.0,
+                    })
+                })
                 .collect();
             [
                 upload("scalars", bytemuck::cast_slice(&scal)),
@@ -192,25 +249,26 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let cell = ctx.storage_buffer("cell", slots as u64 * 4);
         // One more cell than the grid has: the free slots' sentinel.
         let count = ctx.storage_buffer("count", (cells as u64 + 1) * 4);
-        // The CPU's cell starts (the same grid), and the free slots' sentinel cell after them: the
-        // first step's outlet transfer looks up buffer particles through them before any GPU sort.
-        let mut starts = cpu.cell_starts().to_vec();
-        ensure!(starts.len() == cells as usize + 1, "the CPU's grid has {} cells, the GPU's {cells}", starts.len() - 1);
+        // The last sort's cell starts (the same grid as the CPU's), and the free slots' sentinel cell
+        // after them: the first step's outlet transfer looks up buffer particles through them before
+        // any GPU sort. Unknown (a snapshot's state), none: the start's sort, or the first step's, makes them.
+        let mut starts = state.cell_starts.clone().unwrap_or_else(|| vec![0; cells as usize + 1]);
+        ensure!(starts.len() == cells as usize + 1, "the state's grid has {} cells, the GPU's {cells}", starts.len() - 1);
         starts.push(slots);
         let start = upload("start", bytemuck::cast_slice(&starts));
         let order = ctx.storage_buffer("order", slots as u64 * 4);
         let p_term = ctx.storage_buffer("p_term", slots as u64 * 4);
         let mut counters = [0u32; counter::COUNT];
-        counters[counter::NEXT_ID] = cpu.next_id as u32;
-        counters[counter::INJECTED] = cpu.injected as u32;
-        counters[counter::REMOVED] = cpu.removed as u32;
+        counters[counter::NEXT_ID] = tally.next_id as u32;
+        counters[counter::INJECTED] = tally.injected as u32;
+        counters[counter::REMOVED] = tally.removed as u32;
         counters[counter::LIVE] = n as u32;
         let mass_unit = tally::mass_unit(st.mass.iter().map(|m| *m as f64).fold(0.0, f64::max));
-        counters[counter::ENTERED] = cpu.entered as u32;
+        counters[counter::ENTERED] = tally.entered as u32;
         for (at, mass) in [
-            (counter::INJECTED_MASS, cpu.injected_mass),
-            (counter::REMOVED_MASS, cpu.removed_mass),
-            (counter::ENTERED_MASS, cpu.entered_mass),
+            (counter::INJECTED_MASS, tally.injected_mass),
+            (counter::REMOVED_MASS, tally.removed_mass),
+            (counter::ENTERED_MASS, tally.entered_mass),
         ] {
             counters[at..at + 2].copy_from_slice(&tally::mass_words(mass, mass_unit));
         }
@@ -289,11 +347,13 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         }
         let shift_grad =
             case.effects.particle_shifting.map(|_| ctx.storage_buffer("shift gradients", slots as u64 * 80));
+        let eos = GpuEos::new(ctx, &case, slots, &EosBuffers { pred: &pred, p_term: &p_term, pos: &pos })?;
         let rates = GpuRates::new(
             ctx,
             &case,
             grid_u,
             &RatesBuffers {
+                diffusion: &eos.diffusion,
                 start: &start,
                 pos: &pos,
                 pred: &pred,
@@ -399,24 +459,19 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             scan,
             scatter,
             gathers,
+            eos,
             rates,
             shift,
             control,
-            max_speed: cpu.max_speed,
-            time: cpu.time,
-            step: cpu.step,
-            dt: cpu.dt,
-            dt_limit: cpu.dt_limit,
+            // Until the start's control or the restart's guard sets them.
+            max_speed: 0.0,
+            time: state.time,
+            step: state.step,
+            dt: 0.0,
+            dt_limit: DtLimit::Acoustic,
             case,
             clock: StageClock::default(),
         };
-        if solver.inject.is_some() {
-            // The first step's buffer density: the base's excess measured by the GPU's own reduction
-            // (not the CPU's f64 sum), so that a restart continues an uninterrupted run bit for bit.
-            let mut e = ctx.device.create_command_encoder(&Default::default());
-            solver.control.record(ctx, &mut e);
-            ctx.queue.submit([e.finish()]);
-        }
         Ok(solver)
     }
 
@@ -496,8 +551,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 }
             }
             Stage::Outlet => planned(&self.outlet, stage).record(e),
-            Stage::Eos => self.rates.record_eos(e),
-            Stage::Rates => self.rates.record_rates(e),
+            Stage::Eos => self.eos.record(e),
+            Stage::Rates => self.rates.record(e),
             Stage::Buoyancy => planned(&self.buoyancy, stage).record(e),
             Stage::Sponge => planned(&self.sponge, stage).record(e),
             Stage::Kick => self.integrate.record_kick(e),
@@ -648,6 +703,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             + self.scan.bytes()
             + self.scatter.bytes()
             + self.gathers.iter().map(GpuGather::bytes).sum::<u64>()
+            + self.eos.bytes()
             + self.rates.bytes()
             + self.control.bytes()
     }

@@ -10,6 +10,7 @@ use crate::output::xdmf::scan_series;
 use crate::real::Real;
 use crate::scene::{Case, DtLimit, Num};
 use crate::step::advance::{before, reached, step_towards};
+use crate::step::state::State;
 use crate::step::{Stepper, end_slack};
 use anyhow::{Context, Result, bail};
 
@@ -143,7 +144,18 @@ pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>)
         bytes,
         if bytes == 8 { "increase particles.spacing or use --precision f32" } else { "increase particles.spacing" },
     )?;
-    case.check_precision(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let state = make_state::<T, D>(case, restart)?;
+    let solver = Solver::from_state(case, state);
+    match restart {
+        Some(path) => solver.with_context(|| format!("cannot restart from {}", path.display())),
+        None => solver,
+    }
+}
+
+/// The state a run starts from: the scene's initial particles, or the restart snapshot's state
+/// (checked against the scene that made it).
+pub fn make_state<T: Real, const D: usize>(case: &Case, restart: Option<&Path>) -> Result<State<T, D>> {
+    case.check_precision(std::mem::size_of::<T>()).map_err(|e| anyhow::anyhow!("{e}"))?;
     match restart {
         Some(path) => {
             let snap = read_snapshot(path)?;
@@ -181,10 +193,9 @@ pub fn make_solver<T: Real, const D: usize>(case: &Case, restart: Option<&Path>)
                     case.path.display()
                 );
             }
-            Solver::from_snapshot(case, &snap).with_context(|| format!("cannot restart from {}", path.display()))
+            State::from_snapshot(case, &snap).with_context(|| format!("cannot restart from {}", path.display()))
         }
-        None => Solver::new(case, initial_particles::<T, D>(case))
-            .map_err(|b| anyhow::anyhow!("{}: the initial state fails the guard: {b}", case.path.display())),
+        None => Ok(State::initial(initial_particles::<T, D>(case))),
     }
 }
 
@@ -212,12 +223,15 @@ fn run_typed<T: Real, const D: usize>(case: &Case, opts: &RunOptions) -> Result<
 /// Runs a scene on the GPU: the initial (or restart) state is built by the CPU in f32, then lives on
 /// the device.
 fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> Result<RunSummary> {
-    let cpu = make_solver::<f32, D>(case, opts.restart.as_deref())?;
+    let state = make_state::<f32, D>(case, opts.restart.as_deref())?;
     // Slots for the inflow this run can inject: to its end time, or as far as `--steps` can reach.
     let until = opts.until.unwrap_or(case.t_end);
-    let until = opts.max_steps.map_or(until, |n| until.min(cpu.time + n as f64 * case.longest_dt()));
-    let gpu = GpuSolver::<D>::from_cpu_until(ctx, &cpu, until)?;
-    drop(cpu);
+    let until = opts.max_steps.map_or(until, |n| until.min(state.time + n as f64 * case.longest_dt()));
+    let gpu = GpuSolver::<D>::from_state(ctx, case, state, until);
+    let gpu = match opts.restart.as_deref() {
+        Some(path) => gpu.with_context(|| format!("cannot restart from {}", path.display()))?,
+        None => gpu?,
+    };
     run_loop(case, opts, gpu)
 }
 

@@ -9,6 +9,8 @@ pub mod guard;
 pub mod layout;
 pub mod plan;
 pub mod resources;
+pub mod state;
+pub mod terms;
 
 pub use advance::{Stepper, advance_to, end_slack};
 pub use clock::StageClock;

@@ -84,7 +84,7 @@ impl Stage {
     /// What the stage does for this scene, as `check --plan` prints it.
     pub fn describe(self, case: &Case) -> String {
         let e = &case.effects;
-        let scalars = scalar_names(case);
+        let scalars = super::terms::scalar_names(case);
         match self {
             Stage::KickDrift => {
                 let mut quantities = "velocity, density".to_string();
@@ -117,27 +117,7 @@ impl Stage {
                 });
                 s
             }
-            Stage::Rates => {
-                let mut terms = vec!["continuity".to_string()];
-                let named = [
-                    (e.pressure.is_some(), "pressure"),
-                    (e.artificial_viscosity.is_some(), "artificial viscosity"),
-                    (e.viscosity.is_some(), "viscosity"),
-                ];
-                terms.extend(named.iter().filter(|(on, _)| *on).map(|(_, name)| name.to_string()));
-                if let Some(dd) = &e.density_diffusion {
-                    terms.push(if dd.hydrostatic {
-                        "density diffusion (delta-SPH, hydrostatic correction)".into()
-                    } else {
-                        "density diffusion (delta-SPH)".into()
-                    });
-                }
-                if e.particle_shifting.is_some() {
-                    terms.push("shifting gradients".into());
-                }
-                terms.extend(scalars.iter().map(|name| format!("{name} diffusion")));
-                format!("rates, one neighbour pass ({})", terms.join(", "))
-            }
+            Stage::Rates => format!("rates, one neighbour pass ({})", super::terms::describe(case)),
             Stage::Buoyancy => match &e.buoyancy {
                 Some(b) if b.stratification > 0.0 => "buoyancy (b along the vertical, -w N^2)".into(),
                 _ => "buoyancy (b along the vertical)".into(),
@@ -152,15 +132,6 @@ impl Stage {
             Stage::Control => "control (the next time step and the step guard)".into(),
         }
     }
-}
-
-fn scalar_names(case: &Case) -> Vec<&'static str> {
-    let e = &case.effects;
-    [(e.buoyancy.is_some(), "buoyancy"), (e.tracer.is_some(), "tracer")]
-        .into_iter()
-        .filter(|(on, _)| *on)
-        .map(|(_, name)| name)
-        .collect()
 }
 
 /// The stages of a step for one scene, in the order they run.

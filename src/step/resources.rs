@@ -3,7 +3,6 @@
 //! its size. `plumesph check --plan` prints it; the CPU memory estimate and the GPU's override
 //! constants are taken from here, so the report is what runs.
 
-use crate::kernel::KernelKind;
 use crate::scene::Case;
 use std::fmt::Write;
 
@@ -98,40 +97,9 @@ pub fn cpu_memory(case: &Case, real_bytes: usize) -> usize {
     case.particle_count() * cpu_bytes_per_particle(case, real_bytes) + 12 * case.cell_count() as usize
 }
 
-/// The override constants that specialise shaders/rates.wgsl to the scene's effects.
-pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
-    let flag = |on: bool| if on { 1.0 } else { 0.0 };
-    let e = &case.effects;
-    vec![
-        ("PRESSURE", flag(e.pressure.is_some())),
-        ("ARTIFICIAL_VISCOSITY", flag(e.artificial_viscosity.is_some())),
-        ("VISCOSITY", flag(e.viscosity.is_some())),
-        ("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }),
-        ("SHIFTING", flag(e.particle_shifting.is_some())),
-        ("SCALARS", case.scalar_count() as f64),
-        ("EDDY", flag(e.eddy_profile.is_some())),
-        ("DENSITY_DIFFUSION", flag(e.density_diffusion.is_some())),
-    ]
-}
-
 /// The override constants of shaders/eos.wgsl (it also writes rho - rho_H for density diffusion).
 pub fn eos_constants(case: &Case) -> Vec<(&'static str, f64)> {
     vec![("DENSITY_DIFFUSION", if case.effects.density_diffusion.is_some() { 1.0 } else { 0.0 })]
-}
-
-/// The CPU rates pass's monomorphised variant (src/cpu/rates.rs).
-pub fn cpu_rates_variant(case: &Case) -> String {
-    let e = &case.effects;
-    format!(
-        "rates::<{}, PRESSURE={}, AV={}, VISC={}, SHIFT={}, DDIFF={}, SCALARS={}>",
-        case.kernel.name(),
-        e.pressure.is_some(),
-        e.artificial_viscosity.is_some(),
-        e.viscosity.is_some(),
-        e.particle_shifting.is_some(),
-        e.density_diffusion.is_some(),
-        case.scalar_count()
-    )
 }
 
 /// The widest per-slot GPU array of every scene (a vec4<f32>: position and mass, velocity and density).
@@ -163,13 +131,14 @@ pub fn report(case: &Case) -> String {
     for (i, st) in crate::step::Plan::of(case).describe(case).iter().enumerate() {
         let _ = writeln!(s, "  {}. {st}", i + 1);
     }
-    let _ = writeln!(s, "CPU rates pass: {}", cpu_rates_variant(case));
+    let _ = writeln!(s, "CPU rates pass: {}", super::terms::cpu_variant(case));
     match gpu_unsupported(case) {
         Some(why) => {
             let _ = writeln!(s, "GPU: not available for this scene ({why})");
         }
         None => {
-            let constants: Vec<String> = rates_constants(case).iter().map(|(k, v)| format!("{k}={v}")).collect();
+            let constants: Vec<String> =
+                super::terms::rates_constants(case).iter().map(|(k, v)| format!("{k}={v}")).collect();
             let _ = writeln!(s, "GPU rates shader overrides: {}", constants.join(", "));
             let periodic = case.periodic.iter().any(|&p| p);
             let _ = writeln!(s, "GPU drift shader overrides: PERIODIC={}", periodic as u8);

@@ -297,6 +297,7 @@ fn check_rates_of<const D: usize>(
     particles: plumesph::cpu::Particles<f32, D>,
 ) {
     use plumesph::cpu::Solver;
+    use plumesph::gpu::eos::{EosBuffers, GpuEos};
     use plumesph::gpu::rates::{GpuRates, RatesBuffers};
     let s = Solver::<f32, D>::new(case, particles).unwrap();
     let st = &s.state;
@@ -333,7 +334,9 @@ fn check_rates_of<const D: usize>(
     );
     let p_term = g.storage_buffer("p_term", n as u64 * 4);
     let acc = g.storage_buffer("acc", n as u64 * 16);
+    let eos = GpuEos::new(g, case, n as u32, &EosBuffers { pred: &pred_b, p_term: &p_term, pos: &pos_b }).unwrap();
     let b = RatesBuffers {
+        diffusion: &eos.diffusion,
         start: &start_b,
         pos: &pos_b,
         pred: &pred_b,
@@ -345,6 +348,7 @@ fn check_rates_of<const D: usize>(
     };
     let stage = GpuRates::new(g, case, GridUniform::new(&grid, n as u32), &b).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
+    eos.record(&mut encoder);
     stage.record(&mut encoder);
     g.queue.submit([encoder.finish()]);
     let got: Vec<[f32; 4]> = bytemuck::cast_slice(&g.read_back(&acc, n as u64 * 16).unwrap()).to_vec();
@@ -592,4 +596,48 @@ fn every_stage_of_a_step_matches_its_cpu_twin() {
     walk_stages::<2>(g, &stratified, 150, 2);
     let vortex = crate::common::load("taylor_green_2d.toml");
     walk_stages::<2>(g, &vortex, 20, 2);
+}
+
+/// The GPU solver built from the scene's initial particles (`GpuSolver::new`: no CPU solver) runs the
+/// plan's start on the device, its own sort included. Its state, rates and first time step must be
+/// the CPU solver's start, and a few steps on (each with the CPU's dt, as `compare` does) every
+/// field must still agree within the stage walk's bound.
+fn check_start<const D: usize>(g: &GpuContext, scene: &str, steps: usize) {
+    use plumesph::gpu::solver::GpuSolver;
+    let case = crate::common::load(scene);
+    let mut cpu = plumesph::cpu::Solver::<f32, D>::new(&case, plumesph::init::initial_particles(&case)).unwrap();
+    let mut gpu = GpuSolver::<D>::new(g, &case, plumesph::init::initial_particles(&case), case.t_end).unwrap();
+    // The stage walk's bound: f32 sums in another order, over a few steps.
+    let bound = 2e-4;
+    assert_eq!((gpu.time, gpu.step), (0.0, 0), "{scene}");
+    assert_eq!(gpu.dt_limit, cpu.dt_limit, "{scene}: the first step's limit");
+    let dt_error = (gpu.dt - cpu.dt).abs() / cpu.dt;
+    assert!(dt_error < bound, "{scene}: first dt {} on the GPU, {} on the CPU", gpu.dt, cpu.dt);
+    for step in 0..=steps {
+        if step > 0 {
+            let dt = cpu.dt;
+            cpu.advance(dt).unwrap();
+            gpu.advance(dt).unwrap().unwrap();
+        }
+        let (fields, mismatched) = field_differences(&case, &gpu.snapshot().unwrap(), &cpu.snapshot());
+        assert_eq!(mismatched, 0, "{scene}, step {step}: particles on one side only or of another kind");
+        assert!(fields.iter().any(|(f, _)| f == "acceleration"), "{scene}: the rates are compared");
+        let worst = fields.iter().cloned().fold((String::new(), 0.0f64), |w, f| if f.1 > w.1 { f } else { w });
+        if step == 0 || step == steps {
+            eprintln!("{scene}: started on the GPU, step {step}: largest difference {:.1e} ({})", worst.1, worst.0);
+        }
+        assert!(worst.1 < bound, "{scene}, step {step}: {} differs by {:.2e} (bound {bound:.0e})", worst.0, worst.1);
+    }
+}
+
+#[test]
+fn the_gpu_starts_from_the_scene_as_the_cpu_does() {
+    let Some(g) = gpu() else { return };
+    // A source with an outlet, buoyancy, a tracer and the eddy profile; stratification and a sponge;
+    // periodic shifting; a base under gravity; and a 3-D source.
+    check_start::<2>(g, "plume_2d_quick.toml", 3);
+    check_start::<2>(g, "stratified_plume_2d_quick.toml", 3);
+    check_start::<2>(g, "taylor_green_2d.toml", 3);
+    check_start::<2>(g, "hydrostatic_2d.toml", 3);
+    check_start::<3>(g, "stratified_plume_3d_quick.toml", 1);
 }

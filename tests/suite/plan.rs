@@ -4,7 +4,8 @@
 
 use crate::common::*;
 use plumesph::scene::Case;
-use plumesph::step::resources::{cpu_arrays, cpu_rates_variant};
+use plumesph::step::resources::cpu_arrays;
+use plumesph::step::terms::cpu_variant as cpu_rates_variant;
 use plumesph::step::{Plan, Stage};
 use toml::Value;
 
@@ -133,7 +134,7 @@ fn density_diffusion_is_planned_in_both_twins_and_sets_a_time_step_limit() {
     assert!(cpu_rates_variant(&case).contains("DDIFF=true"));
     assert!(cpu_arrays(&case).iter().any(|a| a.name.contains("rho - rho_H")));
     assert!(plumesph::step::resources::gpu_arrays(&case).iter().any(|a| a.name.contains("rho - rho_H")));
-    assert!(plumesph::step::resources::rates_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
+    assert!(plumesph::step::terms::rates_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
     assert!(plumesph::step::resources::eos_constants(&case).contains(&("DENSITY_DIFFUSION", 1.0)));
     let report = plumesph::step::resources::report(&case);
     assert!(report.contains("DENSITY_DIFFUSION=1") && report.contains("DDIFF=true"), "{report}");
@@ -143,7 +144,7 @@ fn density_diffusion_is_planned_in_both_twins_and_sets_a_time_step_limit() {
     assert!((dt - 0.125 * case.h / case.c0).abs() < 1e-15);
     // Without it, nothing of it is planned.
     let plain = load("hydrostatic_2d.toml");
-    assert!(plumesph::step::resources::rates_constants(&plain).contains(&("DENSITY_DIFFUSION", 0.0)));
+    assert!(plumesph::step::terms::rates_constants(&plain).contains(&("DENSITY_DIFFUSION", 0.0)));
     assert!(!Plan::of(&plain).describe(&plain).join("\n").contains("density diffusion"));
 }
 

@@ -5,6 +5,18 @@ use plumesph::output::snapshot::read_snapshot;
 use plumesph::run::{Precision, RunOptions, run};
 
 fn check_restart(name: &str, spacing: f64, end: f64, interval: f64, precision: Precision) {
+    check_restart_on(name, spacing, end, interval, precision, None);
+}
+
+/// The same on the GPU when `gpu` is given (f32).
+fn check_restart_on(
+    name: &str,
+    spacing: f64,
+    end: f64,
+    interval: f64,
+    precision: Precision,
+    gpu: Option<std::sync::Arc<plumesph::gpu::GpuContext>>,
+) {
     let case = variant(
         name,
         &[
@@ -16,6 +28,7 @@ fn check_restart(name: &str, spacing: f64, end: f64, interval: f64, precision: P
     let full_dir = temp_dir(&format!("restart-full-{name}-{precision:?}"));
     let mut opts = RunOptions::new(&full_dir);
     opts.precision = precision;
+    opts.gpu = gpu.clone();
     let full = run(&case, &opts).unwrap();
     let full_last = read_snapshot(full.last_snapshot.as_ref().unwrap()).unwrap();
 
@@ -25,6 +38,7 @@ fn check_restart(name: &str, spacing: f64, end: f64, interval: f64, precision: P
     let restart_dir = temp_dir(&format!("restart-cont-{name}-{precision:?}"));
     let mut opts = RunOptions::new(&restart_dir);
     opts.precision = precision;
+    opts.gpu = gpu;
     opts.restart = Some(snaps[1].clone());
     let cont = run(&case, &opts).unwrap();
     let cont_last = read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap();
@@ -48,6 +62,18 @@ fn restart_reproduces_f32_hydrostatic_exactly() {
 fn restart_reproduces_a_jet_with_injection_and_removal_exactly() {
     // Injection, removal and the tracer all carry over: counters, ids and scalars.
     check_restart("jet_2d_quick.toml", 0.025, 0.06, 0.02, Precision::F64);
+}
+
+#[test]
+fn a_gpu_restart_reproduces_the_uninterrupted_gpu_run_exactly() {
+    // The GPU solver is built from the snapshot's state alone (no CPU solver); its step guard on the
+    // device sets the next step as the uninterrupted run's did. Injection, removal, the outlet and
+    // the tracer carry over.
+    let gpu = match plumesph::gpu::GpuContext::new(None) {
+        Ok(g) => std::sync::Arc::new(g),
+        Err(e) => return eprintln!("GPU TEST DID NOT RUN: {e:#}"),
+    };
+    check_restart_on("jet_2d_quick.toml", 0.025, 0.06, 0.02, Precision::F32, Some(gpu));
 }
 
 #[test]

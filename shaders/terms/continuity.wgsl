@@ -1,0 +1,8 @@
+// Term `continuity` (CPU twin and source: src/cpu/terms/continuity.rs): m_j u_ij . grad_i W_ij, over
+// the vertically symmetric band of a fixed particle's support.
+fn continuity(me: Pivot, q: Pair) -> f32 {
+    if (!me.fluid && -q.r[params.axes.x] > me.band) {
+        return 0.0;
+    }
+    return q.m_j * q.f * q.v_dot_r;
+}

@@ -1,0 +1,24 @@
+// Morris's diffusion operator, shared by the viscosity and scalar diffusion terms (CPU twin and source:
+// src/cpu/terms/morris.rs): x, m_j (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2); y, the eddy
+// profile's pair factor (phi_i + phi_j) / 2 (1 without a profile).
+// A height-dependent eddy viscosity nu0 phi(z) (`effects.viscosity.profile`), phi(z) =
+// (1 + (z - column.y)^+ column.z)^(1/2 if column.w = 1, else 1).
+override EDDY: bool = false;
+
+fn eddy_factor(z: f32) -> f32 {
+    let x = 1.0 + max(z - params.column.y, 0.0) * params.column.z;
+    if (params.column.w != 0.0) {
+        return sqrt(x);
+    }
+    return x;
+}
+
+fn morris(me: Pivot, q: Pair) -> vec2<f32> {
+    let h = params.kernel.h.x;
+    let coefficient = q.m_j * q.f * q.r2 * (me.rho + q.rho_j) / (me.rho * q.rho_j * (q.r2 + 0.01 * h * h));
+    var eddy = 1.0;
+    if (EDDY) {
+        eddy = 0.5 * (me.eddy + eddy_factor(pos[q.j][params.axes.x]));
+    }
+    return vec2<f32>(coefficient, eddy);
+}
