@@ -311,13 +311,16 @@ fn run_command(args: RunArgs) -> Result<()> {
             r.is_file(),
             "--restart {}: {}; give a snapshot of the run (its --out directory's snap_*.h5)",
             r.display(),
-            if r.is_dir() { "is a directory" } else { "no such file" }
+            if r.is_dir() {
+                "is a directory"
+            } else if r.exists() {
+                "is not a regular file (a device, FIFO or socket)"
+            } else {
+                "no such file"
+            }
         );
     }
-    if let Some(n) = threads {
-        anyhow::ensure!(n > 0, "--threads 0: give at least 1");
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("cannot start the thread pool")?;
-    }
+    set_threads(threads)?;
     let out = out.unwrap_or_else(|| {
         PathBuf::from("runs").join(case.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
     });
@@ -626,9 +629,18 @@ fn choose_backend(backend: Backend, adapter: Option<&str>) -> Result<Option<plum
     }
 }
 
+/// More threads than this many per core only add switching (and thousands of them hang the start).
+const THREADS_PER_CORE: usize = 4;
+
 fn set_threads(threads: Option<usize>) -> Result<()> {
     if let Some(n) = threads {
         anyhow::ensure!(n > 0, "--threads 0: give at least 1");
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let most = THREADS_PER_CORE * cores;
+        anyhow::ensure!(
+            n <= most,
+            "--threads {n}: this machine has {cores} cores; give at most {most} ({THREADS_PER_CORE} per core), or leave it out for one per core"
+        );
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("cannot start the thread pool")?;
     }
     Ok(())

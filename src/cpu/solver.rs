@@ -498,6 +498,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 ("entered".into(), self.entered),
                 ("next_id".into(), self.next_id),
             ],
+            cell_starts: if self.case.effects.outlet.is_some() { self.start.clone() } else { Vec::new() },
         }
     }
 }

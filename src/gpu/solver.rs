@@ -753,7 +753,19 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 ("next_id".into(), self.next_id()),
             ],
             id: p.id.iter().map(|&i| i as u64).collect(),
+            cell_starts: self.snapshot_cell_starts()?,
         })
+    }
+
+    /// The step's sort's cell starts, for a snapshot of a scene with an outlet (`Snapshot::cell_starts`).
+    /// After a step the live particles hold the first slots in the sort's order (removal and injection
+    /// come before it), so the snapshot's order is the sort's.
+    fn snapshot_cell_starts(&self) -> Result<Vec<u32>> {
+        if self.case.effects.outlet.is_none() {
+            return Ok(Vec::new());
+        }
+        let bytes = self.live_offset + 4;
+        Ok(bytemuck::cast_slice(&self.ctx.read_back(&self.work[2], bytes)?).to_vec())
     }
 
     /// Every particle buffer read back, free slots left out.

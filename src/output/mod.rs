@@ -41,6 +41,10 @@ pub struct Snapshot {
     pub id: Vec<u64>,
     /// Run counters stored as root attributes (see [`snapshot::COUNTERS`]), e.g. particles injected.
     pub counters: Vec<(String, u64)>,
+    /// Where each cell's particles begin in this snapshot's order after the step's sort (and the
+    /// count at the end): the next step's outlet transfer looks buffer particles up through them, so
+    /// an exact restart of a scene with an outlet needs them. Empty without an outlet.
+    pub cell_starts: Vec<u32>,
 }
 
 impl Snapshot {

@@ -149,6 +149,10 @@ fn write_h5(path: &Path, s: &Snapshot) -> Result<()> {
     }
     file.new_dataset::<u8>().shape(n).create("kind")?.write_raw(s.kind.as_slice())?;
     file.new_dataset::<u64>().shape(n).create("id")?.write_raw(s.id.as_slice())?;
+    if !s.cell_starts.is_empty() {
+        let restart = file.create_group(RESTART_GROUP)?;
+        restart.new_dataset::<u32>().shape(s.cell_starts.len()).create("cell_starts")?.write_raw(s.cell_starts.as_slice())?;
+    }
     // Closing explicitly surfaces errors that dropping would swallow.
     file.close()?;
     Ok(())
@@ -246,6 +250,23 @@ fn datasets(path: &Path, file: &hdf5::File, h: &Header) -> Result<Datasets> {
     Ok((fields, kind, id))
 }
 
+/// The group of what only a restart reads (the root's datasets are the per-particle fields).
+const RESTART_GROUP: &str = "restart";
+
+/// The `restart/cell_starts` dataset, or none where the snapshot has none.
+fn read_cell_starts(path: &Path, file: &hdf5::File) -> Result<Vec<u32>> {
+    let Ok(group) = file.group(RESTART_GROUP) else { return Ok(Vec::new()) };
+    let Ok(ds) = group.dataset("cell_starts") else { return Ok(Vec::new()) };
+    let shape = ds.shape();
+    ensure!(shape.len() == 1, "dataset `restart/cell_starts` has shape {shape:?}, not 1-D");
+    let file_size = std::fs::metadata(path)?.len();
+    ensure!(
+        (shape[0] as u64).saturating_mul(4) <= file_size,
+        "dataset `restart/cell_starts` claims more bytes than the file's {file_size}"
+    );
+    ds.read_raw::<u32>().map_err(|e| anyhow!("cannot read dataset `restart/cell_starts` ({e})"))
+}
+
 fn read(path: &Path) -> Result<Snapshot> {
     let file = open(path)?;
     let h = header(&file)?;
@@ -272,5 +293,6 @@ fn read(path: &Path) -> Result<Snapshot> {
             .filter(|&&c| file.attr(c).is_ok())
             .map(|&c| Ok((c.to_string(), attr::<u64>(&file, c)?)))
             .collect::<Result<Vec<_>>>()?,
+        cell_starts: read_cell_starts(path, &file)?,
     })
 }

@@ -19,7 +19,7 @@ mod progress;
 
 pub use crate::memory::{available_memory, ensure_fits, ensure_memory};
 pub use directory::{BLOW_UP_REPORT, snapshot_name};
-use directory::{Output, ensure_own_directory, remove_later_snapshots, write_blow_up_report};
+use directory::{DirectoryLock, Output, ensure_own_directory, remove_later_snapshots, write_blow_up_report};
 use progress::Progress;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -111,6 +111,8 @@ impl std::fmt::Display for RunSummary {
 
 /// Runs a scene to its end (or the options' limits) on the CPU.
 pub fn run(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
+    // Held to the end of the run: a second run into the same directory meanwhile is refused.
+    let _lock = if opts.write_output { Some(DirectoryLock::take(&opts.out_dir)?) } else { None };
     if opts.write_output && !opts.overwrite {
         ensure_own_directory(case, &opts.out_dir)?;
     }
@@ -238,11 +240,15 @@ fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> 
 fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<RunSummary> {
     let t_end = opts.until.unwrap_or(case.t_end);
     let interval = case.snapshot_interval;
+    let (end, fix) = match opts.until {
+        Some(_) => (format!("--until {}", Num(t_end)), "give a later --until"),
+        None => (format!("time.end = {}", Num(t_end)), "give a later --until, or a later time.end"),
+    };
     anyhow::ensure!(
         t_end >= solver.time() - end_slack(t_end),
-        "{}: --until {t_end} is before the start, t = {} (the restart snapshot's time): nothing to run; give a later --until",
+        "{}: {end} is before the start, t = {} (the restart snapshot's time): nothing to run; {fix}",
         case.path.display(),
-        solver.time()
+        Num(solver.time())
     );
     let mut output = None;
     if opts.write_output {
@@ -264,8 +270,11 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         }
         output = Some(out);
     }
-    // Snapshot times are whole multiples of the interval; steps are shortened to land on them.
-    let mut next_snapshot = ((solver.time() / interval + 1e-9).floor() + 1.0) * interval;
+    // Snapshot times are whole multiples of the interval, k x interval with an integer k (not a sum of
+    // intervals, whose rounding a restart from a snapshot could not repeat); steps are shortened to
+    // land on them.
+    let mut snapshot_index = (solver.time() / interval + 1e-9).floor() + 1.0;
+    let mut next_snapshot = snapshot_index * interval;
     let progress = Progress::new(opts.progress, solver.time(), t_end);
     let start_step = solver.step();
     let wall = Instant::now();
@@ -311,7 +320,8 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
             if let Some(out) = output.as_mut() {
                 out.write(&solver)?;
             }
-            next_snapshot += interval;
+            snapshot_index += 1.0;
+            next_snapshot = snapshot_index * interval;
         }
         progress.update(solver.time(), solver.step() - start_step, &wall, solver.dt());
     }

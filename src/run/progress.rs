@@ -48,9 +48,10 @@ impl Progress {
             self.last_line.set(Instant::now());
             let left = wall.elapsed().as_secs_f64() * (1.0 - frac) / frac.max(1e-9);
             eprintln!(
-                "t = {t:.4e} / {:.4e} ({:.1} %), {steps} steps, {rate:.1} steps/s, about {left:.0} s left; dt {:.3e} set by {}",
+                "t = {t:.4e} / {:.4e} ({:.1} %), {steps} steps, {rate:.1} steps/s, about {:.0} s left; dt {:.3e} set by {}",
                 self.t_end,
                 100.0 * frac,
+                crate::scene::Num(left),
                 dt.0,
                 dt.1.short()
             );

@@ -34,6 +34,27 @@ pub struct Effects {
     pub outlet: Option<Outlet>,
 }
 
+impl Effects {
+    /// The effects the scene simulates, by their `[effects.*]` names.
+    pub fn names(&self) -> Vec<&'static str> {
+        [
+            (self.pressure.is_some(), "pressure"),
+            (self.artificial_viscosity.is_some(), "artificial_viscosity"),
+            (self.viscosity.is_some(), "viscosity"),
+            (self.body_force.is_some(), "body_force"),
+            (self.particle_shifting.is_some(), "particle_shifting"),
+            (self.buoyancy.is_some(), "buoyancy"),
+            (self.tracer.is_some(), "tracer"),
+            (self.density_diffusion.is_some(), "density_diffusion"),
+            (self.sponge.is_some(), "sponge"),
+            (self.outlet.is_some(), "outlet"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect()
+    }
+}
+
 /// The open outlet under the top: a buffer `depth` = layers dx thick (`cpu::outlet`).
 #[derive(Clone, Copy, Debug)]
 pub struct Outlet {

@@ -2,7 +2,7 @@
 //! particles to a [`Reduction`] (the CPU in `cpu::control`, the GPU in shaders/control.wgsl), and
 //! [`check`] turns it into the next time step or the [`BlowUp`] that stops the run.
 
-use crate::scene::{Case, DtLimit};
+use crate::scene::{Case, DtLimit, Num};
 
 pub use crate::scene::MAX_DENSITY_DEVIATION;
 
@@ -122,10 +122,10 @@ pub fn check(
             quantity: "density",
             particle_id: p.id,
             detail: format!(
-                "{:.4e} at {:.4?}, {:.0} % from rho0 = {} (the guard allows {:.0} %): {}",
+                "{:.4e} at [{}], {:.0} % from rho0 = {} (the guard allows {:.0} %): {}",
                 p.density,
-                p.position,
-                100.0 * r.max_density_deviation,
+                p.position.iter().map(|x| format!("{:.4}", Num(*x))).collect::<Vec<_>>().join(", "),
+                Num(100.0 * r.max_density_deviation),
                 case.rho0,
                 100.0 * MAX_DENSITY_DEVIATION,
                 // Far below rho0 the continuity sum also falls when a particle loses its neighbours

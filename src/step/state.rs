@@ -233,9 +233,38 @@ impl<T: Real, const D: usize> State<T, D> {
             next_id: counter("next_id")?,
             ..Tally::default()
         };
-        Ok(State { particles, tally, time: snap.time, step: snap.step, rates: Some(rates), cell_starts: None })
+        if let Some(&largest) = particles.id.iter().max() {
+            anyhow::ensure!(
+                tally.next_id > largest,
+                "the snapshot's `next_id` counter is {} but it holds particle id {largest}: new particles would repeat ids; the snapshot is damaged, restart from an earlier one",
+                tally.next_id
+            );
+        }
+        anyhow::ensure!(
+            snap.step < LARGEST_STEP,
+            "the snapshot's step is {}, beyond any run's ({LARGEST_STEP}); the snapshot is damaged, restart from an earlier one",
+            snap.step
+        );
+        let cell_starts = match snap.cell_starts.as_slice() {
+            [] => None,
+            starts => {
+                let cells = case.cell_count() as usize;
+                anyhow::ensure!(
+                    starts.len() == cells + 1
+                        && starts.windows(2).all(|w| w[0] <= w[1])
+                        && starts.last() == Some(&(n as u32)),
+                    "the snapshot's `restart/cell_starts` are not the starts of this scene's {cells} cells for {n} particles; the snapshot is damaged, or from another scene"
+                );
+                Some(starts.to_vec())
+            }
+        };
+        Ok(State { particles, tally, time: snap.time, step: snap.step, rates: Some(rates), cell_starts })
     }
 }
+
+/// A step count no run reaches (2^53, where f64 stops counting whole numbers): a snapshot's step beyond it is
+/// damaged, and a run from it would wrap its step counter.
+pub const LARGEST_STEP: u64 = 1 << 53;
 
 /// The message a solver gives when the scene's initial state fails the step guard.
 pub fn initial_guard_message(case: &Case, blow_up: &impl std::fmt::Display) -> String {

@@ -65,6 +65,7 @@ fn write(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P]
         kind: particles.iter().map(|p| p.kind).collect(),
         id: (0..n as u64).collect(),
         counters: Vec::new(),
+        cell_starts: Vec::new(),
     };
     write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
 }

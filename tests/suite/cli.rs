@@ -254,3 +254,71 @@ fn probing_the_adapters_on_a_headless_machine_prints_no_error() {
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("XDG_RUNTIME_DIR") && !stderr.contains("error"), "{stderr}");
 }
+
+/// Two runs given the same `--out` at once: the second is refused at once, naming the first's pid, and
+/// touches nothing of the first run's; a run killed with SIGKILL leaves the directory free.
+#[test]
+fn a_second_run_into_a_directory_in_use_is_refused_and_a_killed_run_leaves_it_free() {
+    let dir = TempDir::new("in-use");
+    let out_dir = dir.0.to_str().unwrap();
+    let args = ["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--out", out_dir];
+    let mut first = Command::new(env!("CARGO_BIN_EXE_plumesph"))
+        .args(args)
+        .args(["--until", "1000"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("cannot start plumesph");
+    // Running: its first snapshots are written.
+    let started = std::time::Instant::now();
+    while snapshots_in(&dir.0).len() < 2 {
+        assert!(started.elapsed().as_secs() < 120, "the first run wrote no snapshots");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let second = plumesph(&[&args[..], &["--until", "0.01"]].concat());
+    let stderr = text(&second.stderr);
+    assert!(!second.status.success(), "the second run was let in: {stderr}");
+    let holder = format!("in use by another plumesph run (pid {})", first.id());
+    assert!(stderr.contains(&holder), "{stderr}");
+    first.kill().unwrap();
+    first.wait().unwrap();
+    // The first run's series lists only snapshots that exist: the second removed none of them.
+    let series = std::fs::read_to_string(dir.0.join("series.xdmf")).unwrap();
+    // Its data items read `snap_NNNNNNNN.h5:/field`.
+    let files: Vec<&str> =
+        series.split('>').filter_map(|s| s.split(":/").next().filter(|f| f.ends_with(".h5"))).collect();
+    assert!(!files.is_empty(), "{series}");
+    for name in files {
+        assert!(dir.0.join(name).is_file(), "series.xdmf lists {name}, which is gone");
+    }
+    // Killed, the first run holds nothing: the next run goes ahead.
+    let third = plumesph(&[&args[..], &["--until", "0.01"]].concat());
+    assert!(third.status.success(), "{}", text(&third.stderr));
+}
+
+/// The earlier run in a directory is recognised by its scene's content, not its file name: another
+/// scene under the same file name is refused, an edit of the same scene is not.
+#[test]
+fn a_directory_is_claimed_by_the_scene_it_holds_not_by_the_file_name() {
+    let dir = TempDir::new("claimed");
+    let out_dir = dir.0.join("out");
+    let out_dir = out_dir.to_str().unwrap();
+    let tg = plumesph(&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--until", "0.01", "--out", out_dir]);
+    assert!(tg.status.success(), "{}", text(&tg.stderr));
+    // A jet under the Taylor-Green's file name.
+    let other = dir.0.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let jet = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/jet_2d_quick.toml")).unwrap();
+    let impostor = other.join("taylor_green_2d.toml");
+    std::fs::write(&impostor, jet).unwrap();
+    let out = plumesph(&["run", impostor.to_str().unwrap(), "--backend", "cpu", "--steps", "1", "--out", out_dir]);
+    let stderr = text(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("holds the run of"), "{stderr}");
+    assert!(stderr.contains("--overwrite"), "{stderr}");
+    // The same scene edited (a later end time) reruns into its own directory.
+    let tg_text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
+    let edited = other.join("taylor_green_2d_edited.toml");
+    std::fs::write(&edited, tg_text.replace("[time]", "[time]\n# edited")).unwrap();
+    let out = plumesph(&["run", edited.to_str().unwrap(), "--backend", "cpu", "--until", "0.01", "--out", out_dir]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+}

@@ -56,6 +56,7 @@ fn snapshot(dimension: usize, n: usize, step: u64, time: f64) -> Snapshot {
         kind: (0..n).map(|i| (i % 3 == 0) as u8).collect(),
         id: (0..n as u64).map(|i| i * 0x1_0000_0001 + u64::MAX / 2).collect(),
         counters: vec![("injected".into(), 7), ("next_id".into(), u64::MAX - 1)],
+        cell_starts: vec![0, 3, 3, n as u32],
     }
 }
 

@@ -32,20 +32,27 @@ fn check_restart_on(
     let full = run(&case, &opts).unwrap();
     let full_last = read_snapshot(full.last_snapshot.as_ref().unwrap()).unwrap();
 
-    // Restart from the second snapshot (not the initial one), into another directory.
+    // Restart from every snapshot but the initial and the last one, each into another directory.
     let snaps = snapshots(&full_dir);
     assert!(snaps.len() >= 3, "expected several snapshots, got {snaps:?}");
-    let restart_dir = temp_dir(&format!("restart-cont-{name}-{precision:?}"));
-    let mut opts = RunOptions::new(&restart_dir);
-    opts.precision = precision;
-    opts.gpu = gpu;
-    opts.restart = Some(snaps[1].clone());
-    let cont = run(&case, &opts).unwrap();
-    let cont_last = read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap();
-    assert_eq!(full_last.step, cont_last.step);
-    assert!(full_last == cont_last, "{name}: the restarted run differs from the uninterrupted one");
+    for (k, from) in snaps.iter().enumerate().take(snaps.len() - 1).skip(1) {
+        let restart_dir = temp_dir(&format!("restart-cont-{name}-{precision:?}-{k}"));
+        let mut opts = RunOptions::new(&restart_dir);
+        opts.precision = precision;
+        opts.gpu = gpu.clone();
+        opts.restart = Some(from.clone());
+        let cont = run(&case, &opts).unwrap();
+        let cont_last = read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap();
+        assert_eq!(full_last.step, cont_last.step, "{name}: restarted from {}", from.display());
+        assert_eq!(full_last.time.to_bits(), cont_last.time.to_bits(), "{name}: the end time differs");
+        assert!(
+            full_last == cont_last,
+            "{name}: the run restarted from {} differs from the uninterrupted one",
+            from.display()
+        );
+        let _ = std::fs::remove_dir_all(restart_dir);
+    }
     let _ = std::fs::remove_dir_all(full_dir);
-    let _ = std::fs::remove_dir_all(restart_dir);
 }
 
 #[test]
@@ -62,6 +69,16 @@ fn restart_reproduces_f32_hydrostatic_exactly() {
 fn restart_reproduces_a_jet_with_injection_and_removal_exactly() {
     // Injection, removal and the tracer all carry over: counters, ids and scalars.
     check_restart("jet_2d_quick.toml", 0.025, 0.06, 0.02, Precision::F64);
+}
+
+#[test]
+fn a_restart_from_any_snapshot_is_exact_with_an_interval_binary_cannot_hold() {
+    // 0.007 and 0.0075 are not binary fractions: snapshot times summed interval by interval round
+    // differently from those a restart computes, and the run after the restart departed by 1e-16.
+    check_restart("taylor_green_2d.toml", 1.0 / 25.0, 0.035, 0.007, Precision::F64);
+    // f32, with the outlet's transfers (their lookup uses the last sort's cell starts, which the
+    // snapshot keeps for the restart).
+    check_restart("jet_2d_quick.toml", 0.025, 0.045, 0.0075, Precision::F32);
 }
 
 #[test]
@@ -108,6 +125,17 @@ fn a_restart_snapshot_with_bad_masses_kinds_ids_rates_or_positions_is_refused() 
     far.fields.iter_mut().find(|f| f.name == "position").unwrap().data[0] = 1e300;
     let e = refused(far);
     assert!(e.contains("outside the domain"), "{e}");
+    // A `next_id` at or below an id the snapshot holds would give new particles repeated ids.
+    let mut stale_next = good.clone();
+    let largest = *good.id.iter().max().unwrap();
+    stale_next.counters.iter_mut().find(|(n, _)| n == "next_id").unwrap().1 = largest;
+    let e = refused(stale_next);
+    assert!(e.contains("`next_id` counter") && e.contains(&format!("particle id {largest}")), "{e}");
+    // A step no run reaches would wrap the step counter.
+    let mut wrapped = good.clone();
+    wrapped.step = u64::MAX;
+    let e = refused(wrapped);
+    assert!(e.contains("beyond any run's"), "{e}");
 }
 
 #[test]
