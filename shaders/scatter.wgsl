@@ -1,11 +1,14 @@
 // Stage `scatter` (CPU twin: src/cpu/scatter.rs, `scatter_order`): the last pass of the counting sort.
-// Each particle takes the next free slot of its cell: order[slot] = particle. Slots within a cell are
-// taken in the order the atomics run, so unlike the CPU twin the order inside a cell is not stable;
-// cells hold the same particles. `next` must be zeroed before the dispatch.
+// `main`: each particle takes the next free slot of its cell, order[slot] = particle, in the order the
+// atomics run, which is the device's. `order_cells`, after it: each cell's run of slots is put back in
+// increasing particle order, so the order is stable as the CPU twin's (the same on every device and
+// every run: a run repeats itself bit for bit and a restart repeats the uninterrupted run). Cells hold
+// a few particles; the free slots' sentinel cell, whose order nothing reads, is left as it is.
+// `next` must be zeroed before `main`.
 //#include common/dispatch.wgsl
 
 struct ScatterParams {
-    // x: particle count
+    // x: particle count, y: the grid's cells (the sentinel after them not counted)
     n: vec4<u32>,
 }
 
@@ -24,4 +27,25 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let c = cell[i];
     order[start[c] + atomicAdd(&next[c], 1u)] = i;
+}
+
+// One invocation per cell: an insertion sort of the cell's slots by particle index.
+@compute @workgroup_size(64)
+fn order_cells(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+               @builtin(local_invocation_index) lid: u32) {
+    let c = item_index(wid, nwg, lid);
+    if (c >= params.n.y) {
+        return;
+    }
+    let first = start[c];
+    let end = start[c + 1u];
+    for (var a = first + 1u; a < end; a = a + 1u) {
+        let particle = order[a];
+        var b = a;
+        while (b > first && order[b - 1u] > particle) {
+            order[b] = order[b - 1u];
+            b = b - 1u;
+        }
+        order[b] = particle;
+    }
 }

@@ -46,9 +46,65 @@ pub fn compare<const D: usize>(ctx: &GpuContext, case: &Case, steps: usize) -> R
     Ok(differences::<D>(case, &gpu.snapshot()?, &cpu.snapshot(), steps))
 }
 
+/// For each CPU particle, the GPU snapshot's slot of the particle with its id, if any.
+fn matched_slots(gpu: &Snapshot, cpu: &Snapshot) -> Vec<Option<usize>> {
+    let slot_of: HashMap<u64, usize> = gpu.id.iter().enumerate().map(|(slot, &i)| (i, slot)).collect();
+    cpu.id.iter().map(|i| slot_of.get(i).copied()).collect()
+}
+
+/// A difference of coordinate `k`, periodic images taken into account.
+fn position_difference(case: &Case, k: usize, d: f64) -> f64 {
+    if case.periodic[k] {
+        let l = case.hi[k] - case.lo[k];
+        d - l * (d / l).round()
+    } else {
+        d
+    }
+}
+
+/// The largest difference of every field of two snapshots of one scene, particles matched by id, each
+/// relative to the field's largest magnitude on the CPU, or to the floor `floors` gives that field
+/// where it is larger (positions: to dx, periodic images taken into account); and the count of
+/// particles found on one side only, or with another kind.
+pub fn field_differences(
+    case: &Case,
+    gpu: &Snapshot,
+    cpu: &Snapshot,
+    floors: &[(&str, f64)],
+) -> (Vec<(String, f64)>, usize) {
+    let slots = matched_slots(gpu, cpu);
+    let mismatched = (0..cpu.len()).filter(|&i| slots[i].is_none_or(|s| gpu.kind[s] != cpu.kind[i])).count()
+        + gpu.len().saturating_sub(cpu.len());
+    let mut out = Vec::new();
+    for f in &cpu.fields {
+        let Some(g) = gpu.field(&f.name) else { continue };
+        let c = f.components;
+        let scale = if f.name == "position" {
+            case.dx
+        } else {
+            let floor = floors.iter().find(|(name, _)| *name == f.name).map_or(0.0, |&(_, v)| v);
+            let top = f.data.iter().fold(floor, |m, x| m.max(x.abs()));
+            if top > 0.0 { top } else { 1.0 }
+        };
+        let mut worst = 0.0f64;
+        for (i, slot) in slots.iter().enumerate() {
+            let Some(s) = *slot else { continue };
+            for k in 0..c {
+                let mut d = g.data[s * c + k] - f.data[i * c + k];
+                if f.name == "position" {
+                    d = position_difference(case, k, d);
+                }
+                worst = worst.max(d.abs() / scale);
+            }
+        }
+        out.push((f.name.clone(), worst));
+    }
+    (out, mismatched)
+}
+
 /// The largest differences between two snapshots of one scene, particles matched by id.
 pub fn differences<const D: usize>(case: &Case, gpu: &Snapshot, cpu: &Snapshot, steps: usize) -> Differences {
-    let slot_of: HashMap<u64, usize> = gpu.id.iter().enumerate().map(|(slot, &i)| (i, slot)).collect();
+    let slots = matched_slots(gpu, cpu);
     let field = |s: &'_ Snapshot, name: &str| s.field(name).map(|f| f.data.clone()).unwrap_or_default();
     let (gx, cx) = (field(gpu, "position"), field(cpu, "position"));
     let (gu, cu) = (field(gpu, "velocity"), field(cpu, "velocity"));
@@ -81,15 +137,11 @@ pub fn differences<const D: usize>(case: &Case, gpu: &Snapshot, cpu: &Snapshot, 
         .collect();
     let mut scalar_diff = vec![0.0f64; scalars.len()];
     let mut matched = 0;
-    for i in 0..cpu.len() {
-        let Some(&s) = slot_of.get(&cpu.id[i]) else { continue };
+    for (i, slot) in slots.iter().enumerate() {
+        let Some(s) = *slot else { continue };
         matched += 1;
         for k in 0..D {
-            let mut dx = gx[s * D + k] - cx[i * D + k];
-            if case.periodic[k] {
-                let l = case.hi[k] - case.lo[k];
-                dx -= l * (dx / l).round();
-            }
+            let dx = position_difference(case, k, gx[s * D + k] - cx[i * D + k]);
             d.position = d.position.max(dx.abs() / case.dx);
             d.velocity = d.velocity.max((gu[s * D + k] - cu[i * D + k]).abs() / scale);
         }

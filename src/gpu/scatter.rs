@@ -1,5 +1,5 @@
 //! Host of stage `scatter` (shaders/scatter.wgsl; CPU twin src/cpu/scatter.rs): each particle's place
-//! in cell order.
+//! in cell order, stable within a cell as the CPU twin's.
 
 use super::GpuContext;
 use super::dispatch::Dispatch;
@@ -7,26 +7,30 @@ use anyhow::Result;
 use glam::UVec4;
 
 pub struct GpuScatter {
-    dispatch: Dispatch,
+    scatter: Dispatch,
+    order_cells: Dispatch,
     next: wgpu::Buffer,
     _params: wgpu::Buffer,
 }
 
 impl GpuScatter {
-    /// Writes `order` (u32 per particle) from `cell` (per particle) and `start` (per cell, scanned).
+    /// Writes `order` (u32 per particle) from `cell` (per particle) and `start` (per cell, scanned)
+    /// for a grid of `grid_cells` cells and the free slots' sentinel cell after them.
     pub fn new(
         ctx: &GpuContext,
         n: u32,
-        cells: u32,
+        grid_cells: u32,
         cell: &wgpu::Buffer,
         start: &wgpu::Buffer,
         order: &wgpu::Buffer,
     ) -> Result<GpuScatter> {
         ctx.check_binding("the sort order", n as u64 * 4)?;
-        let params = ctx.uniform("scatter params", &UVec4::new(n, 0, 0, 0));
-        let next = ctx.storage_buffer("scatter next slot", cells as u64 * 4);
-        let dispatch = Dispatch::new(ctx, "scatter", &[&params, cell, start, &next, order], n)?;
-        Ok(GpuScatter { dispatch, next, _params: params })
+        let params = ctx.uniform("scatter params", &UVec4::new(n, grid_cells, 0, 0));
+        let next = ctx.storage_buffer("scatter next slot", (grid_cells as u64 + 1) * 4);
+        let scatter = Dispatch::new(ctx, "scatter", &[&params, cell, start, &next, order], n)?;
+        let order_cells =
+            Dispatch::entry(ctx, "scatter", "order_cells", &[(0, &params), (2, start), (4, order)], grid_cells, &[])?;
+        Ok(GpuScatter { scatter, order_cells, next, _params: params })
     }
 
     /// Bytes of the buffers this stage allocated.
@@ -36,6 +40,7 @@ impl GpuScatter {
 
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {
         encoder.clear_buffer(&self.next, 0, None);
-        self.dispatch.record_pass(encoder, "scatter");
+        self.scatter.record_pass(encoder, "scatter");
+        self.order_cells.record_pass(encoder, "scatter: order cells");
     }
 }

@@ -333,7 +333,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         };
         let bin = GpuBin::new(ctx, grid_u, &pos, &kind, &cell, &count)?;
         let scan = GpuScan::new(ctx, &count, &start, cells + 1)?;
-        let scatter = GpuScatter::new(ctx, slots, cells + 1, &cell, &start, &order)?;
+        let scatter = GpuScatter::new(ctx, slots, cells, &cell, &start, &order)?;
         let mut gathers = vec![
             GpuGather::new(ctx, slots, &order, &pos, &sorted[0])?,
             GpuGather::new(ctx, slots, &order, &vel, &sorted[1])?,

@@ -137,8 +137,8 @@ fn buoyancy_switched_on_but_zero_changes_nothing_on_the_gpu() {
         gpu.snapshot().unwrap()
     };
     let (a, b) = (run(&plain), run(&with));
-    // The buoyancy stage adds exact zeros; what is left is the summation order of the GPU's
-    // (unstable within a cell) sort: the GPU-vs-CPU bounds hold, and the buoyancy stays exactly 0.
+    // The buoyancy stage adds exact zeros; what is left is the GPU's f32 arithmetic against the
+    // CPU's: the GPU-vs-CPU bounds hold, and the buoyancy stays exactly 0.
     assert_close("jet with zero buoyancy", &differences::<2>(&plain, &b, &a, 200));
     assert!(b.field("buoyancy").unwrap().data.iter().all(|&x| x == 0.0));
     assert!(a.field("buoyancy").is_none());

@@ -176,9 +176,9 @@ fn check_gpu_restart(g: &std::sync::Arc<GpuContext>, name: &str, end: f64, inter
         read_snapshot(cont.last_snapshot.as_ref().unwrap()).unwrap(),
     );
     assert_eq!(a.step, b.step);
-    // Per-particle sums run in a fixed order, the max reductions are order-free, and the sort,
-    // though not stable within a cell, runs its atomics in the same order on lavapipe for the same
-    // layout; a snapshot holds the f32 state exactly, so a restart continues bit for bit.
+    // Per-particle sums run in a fixed order, the max reductions are order-free, and the sort is
+    // stable whatever order the device's atomics run in; a snapshot holds the f32 state exactly, so a
+    // restart continues bit for bit.
     assert!(a == b, "{name}: the restarted GPU run differs from the uninterrupted one");
     let _ = std::fs::remove_dir_all(full_dir);
     let _ = std::fs::remove_dir_all(cont_dir);

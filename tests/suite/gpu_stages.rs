@@ -7,6 +7,7 @@ use plumesph::cpu::grid::Grid;
 use plumesph::cpu::scan::scan;
 use plumesph::gpu::GpuContext;
 use plumesph::gpu::bin::GpuBin;
+use plumesph::gpu::compare::field_differences;
 use plumesph::gpu::grid::GridUniform;
 use plumesph::gpu::scan::GpuScan;
 use std::sync::OnceLock;
@@ -172,14 +173,11 @@ fn bin_scan_scatter_sort_like_the_cpu() {
     sc.record(&mut encoder);
     g.queue.submit([encoder.finish()]);
     let gpu_start: Vec<u32> = bytemuck::cast_slice(&g.read_back(&start_buf, (cells as u64 + 1) * 4).unwrap()).to_vec();
-    let mut gpu_order: Vec<u32> = bytemuck::cast_slice(&g.read_back(&order_buf, n as u64 * 4).unwrap()).to_vec();
+    let gpu_order: Vec<u32> = bytemuck::cast_slice(&g.read_back(&order_buf, n as u64 * 4).unwrap()).to_vec();
     assert_eq!(gpu_start, start, "cell starts differ");
-    // The GPU's order within a cell depends on the atomics; each cell must hold the same particles.
-    for c in 0..cells {
-        let (a, b) = (start[c] as usize, start[c + 1] as usize);
-        gpu_order[a..b].sort();
-        assert_eq!(gpu_order[a..b], order[a..b], "cell {c} holds different particles");
-    }
+    // The atomics fill a cell in the device's order; `order_cells` makes it the CPU's stable one.
+    let first_difference = (0..n).find(|&s| gpu_order[s] != order[s]);
+    assert_eq!(first_difference, None, "the sort orders differ (from this slot on)");
 }
 
 #[test]
@@ -505,45 +503,6 @@ fn control_reduction_matches_cpu() {
     assert_eq!(run(&vel).non_finite, Some(123_457), "the lowest non-finite particle");
 }
 
-/// Largest difference of every field of two snapshots of one scene, particles matched by id, each
-/// relative to the field's largest magnitude on the CPU (positions: to dx, periodic images taken
-/// into account); and the ids found on one side only, or with another kind.
-fn field_differences(
-    case: &plumesph::scene::Case,
-    gpu: &plumesph::output::Snapshot,
-    cpu: &plumesph::output::Snapshot,
-) -> (Vec<(String, f64)>, usize) {
-    let slot_of: std::collections::HashMap<u64, usize> = gpu.id.iter().enumerate().map(|(s, &i)| (i, s)).collect();
-    let mismatched =
-        (0..cpu.len()).filter(|&i| slot_of.get(&cpu.id[i]).is_none_or(|&s| gpu.kind[s] != cpu.kind[i])).count()
-            + gpu.len().saturating_sub(cpu.len());
-    let mut out = Vec::new();
-    for f in &cpu.fields {
-        let Some(g) = gpu.field(&f.name) else { continue };
-        let c = f.components;
-        let scale = if f.name == "position" {
-            case.dx
-        } else {
-            let top = f.data.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            if top > 0.0 { top } else { 1.0 }
-        };
-        let mut worst = 0.0f64;
-        for i in 0..cpu.len() {
-            let Some(&s) = slot_of.get(&cpu.id[i]) else { continue };
-            for k in 0..c {
-                let mut d = g.data[s * c + k] - f.data[i * c + k];
-                if f.name == "position" && case.periodic[k] {
-                    let l = case.hi[k] - case.lo[k];
-                    d -= l * (d / l).round();
-                }
-                worst = worst.max(d.abs() / scale);
-            }
-        }
-        out.push((f.name.clone(), worst));
-    }
-    (out, mismatched)
-}
-
 /// Walks `steps` steps of a scene stage by stage on both backends from the same state (the CPU's
 /// f32 solver after `warm_up` steps, uploaded) and compares every field after every stage, so that a
 /// stage whose twin disagrees is named, not found later as a drifting run.
@@ -572,7 +531,7 @@ fn walk_stages<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case, war
                 assert!((gpu.dt - cpu.dt).abs() <= 1e-4 * cpu.dt, "{name}: dt {} against {}", gpu.dt, cpu.dt);
                 continue;
             }
-            let (fields, mismatched) = field_differences(case, &gpu.snapshot().unwrap(), &cpu.snapshot());
+            let (fields, mismatched) = field_differences(case, &gpu.snapshot().unwrap(), &cpu.snapshot(), &[]);
             assert_eq!(mismatched, 0, "{name}, step {step}, after {}: particles differ", stage.name());
             for (field, d) in &fields {
                 assert!(*d <= bound, "{name}, step {step}, after {}: {field} differs by {d:.2e}", stage.name());
@@ -619,7 +578,21 @@ fn check_start<const D: usize>(g: &GpuContext, scene: &str, steps: usize) {
             cpu.advance(dt).unwrap();
             gpu.advance(dt).unwrap().unwrap();
         }
-        let (fields, mismatched) = field_differences(&case, &gpu.snapshot().unwrap(), &cpu.snapshot());
+        let (cpu_snap, gpu_snap) = (cpu.snapshot(), gpu.snapshot().unwrap());
+        // Rates that are sums of large terms cancelling to a small residual are measured on a term's
+        // size, since their f32 round-off is a fraction of a term, not of the residual: a
+        // divergence-free start's (Taylor-Green) density rates, pair terms of rho0 |u| / h; a column
+        // at rest's accelerations, pressure gradients that balance gravity, |g|, and so its velocities,
+        // their sum over the steps, |g| t.
+        let speed = cpu_snap.field("velocity").unwrap().data.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let gravity = case.effects.body_force.as_ref().map_or(0.0, |g| g.iter().map(|x| x * x).sum::<f64>().sqrt());
+        let velocity_floor = gravity * cpu_snap.time;
+        let floors = [
+            ("density_rate", case.rho0 * speed.max(velocity_floor) / case.h),
+            ("acceleration", gravity),
+            ("velocity", velocity_floor),
+        ];
+        let (fields, mismatched) = field_differences(&case, &gpu_snap, &cpu_snap, &floors);
         assert_eq!(mismatched, 0, "{scene}, step {step}: particles on one side only or of another kind");
         assert!(fields.iter().any(|(f, _)| f == "acceleration"), "{scene}: the rates are compared");
         let worst = fields.iter().cloned().fold((String::new(), 0.0f64), |w, f| if f.1 > w.1 { f } else { w });
