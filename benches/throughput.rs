@@ -27,5 +27,11 @@ fn throughput(c: &mut Criterion) {
     bench_case::<3>(c, "step_3d_100k", 46);
 }
 
-criterion_group!(benches, throughput);
+// No plots: criterion draws them with system fonts, which a headless machine may not have (it
+// panicked with FontUnavailable on a fresh one); the figures are in the terminal and target/criterion.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = throughput
+}
 criterion_main!(benches);
