@@ -10,21 +10,11 @@ hydrostatic density rho0 (1 + gamma g d/c0^2)^(1/gamma).
 For runs of cases/hydrostatic_2d.toml and its variants (rho0 = 1000, c0 = 31.3, gamma = 7, g = 9.81,
 fill top 1.0, dx = 0.02: the constants below). Needs only h5dump, not h5py.
 """
-import glob, re, subprocess, sys
+import glob, sys
+
+from h5read import dataset, time_of
 
 RHO0, C0, GAMMA, G, SURFACE, DX = 1000.0, 31.3, 7.0, 9.81, 1.0, 0.02
-
-
-def dataset(path, name):
-    out = subprocess.run(["h5dump", "-d", name, "-y", "-w", "0", "-m", "%.17g", path],
-                         capture_output=True, text=True, check=True).stdout
-    body = out.split("DATA {", 1)[1].rsplit("}", 2)[0]
-    return [float(v) for v in re.findall(r"[-+0-9.eE]+", body)]
-
-
-def time_of(path):
-    out = subprocess.run(["h5dump", "-a", "time", path], capture_output=True, text=True, check=True).stdout
-    return float(re.search(r"\(0\): ([-+0-9.eE]+)", out).group(1))
 
 
 def main():

@@ -7,19 +7,9 @@ bands, over the snapshots with t >= T0 (default 4): how steady the jet is (docs/
 Needs only h5dump (the HDF5 tools that .ci/run installs), not h5py. Fluid particles only (kind 0),
 in bins one particle spacing wide: the quick jet's 0.0125, or the environment's DX.
 """
-import glob, math, os, re, subprocess, sys
+import glob, math, os, sys
 
-
-def dataset(path, name):
-    out = subprocess.run(["h5dump", "-d", name, "-y", "-w", "0", "-m", "%.9g", path],
-                         capture_output=True, text=True, check=True).stdout
-    body = out.split("DATA {", 1)[1].rsplit("}", 2)[0]
-    return [float(v) for v in re.findall(r"[-+0-9.eE]+", body)]
-
-
-def time_of(path):
-    out = subprocess.run(["h5dump", "-a", "time", path], capture_output=True, text=True, check=True).stdout
-    return float(re.search(r"\(0\): ([-+0-9.eE]+)", out).group(1))
+from h5read import dataset, time_of
 
 
 def main():
