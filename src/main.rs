@@ -298,7 +298,7 @@ fn main_inner() -> Result<()> {
 fn run_command(args: RunArgs) -> Result<()> {
     let RunArgs { case, backend, adapter, out, until, steps, threads, restart, precision, overwrite } = args;
     if let Some(u) = until {
-        anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
+        anyhow::ensure!(u.is_finite() && u > 0.0, "--until {}: give a finite time > 0", plumesph::scene::Num(u));
     }
     anyhow::ensure!(steps != Some(0), "--steps 0: give at least 1 step (or leave --steps out to run to the end)");
     let scene = Case::load(&case)?;
@@ -552,7 +552,7 @@ fn stress_command(args: StressArgs) -> Result<()> {
 fn validate_command(args: ValidateArgs) -> Result<()> {
     let ValidateArgs { cases, out, until, reuse, threads } = args;
     if let Some(u) = until {
-        anyhow::ensure!(u.is_finite() && u > 0.0, "--until {u}: give a finite time > 0");
+        anyhow::ensure!(u.is_finite() && u > 0.0, "--until {}: give a finite time > 0", plumesph::scene::Num(u));
     }
     set_threads(threads)?;
     let opts = plumesph::commands::validate::ValidateOptions { cases, out: out.clone(), until, reuse, progress: true };

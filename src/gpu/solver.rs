@@ -130,7 +130,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             case.path.display(),
             next_id + (slots - n) as u64
         );
-        let what = format!("{}: {slots} particle slots ({n} particles + inflow to t = {t_end})", case.path.display());
+        let what = format!("{}: {slots} particle slots ({n} particles + inflow to t = {})", case.path.display(), crate::scene::Num(t_end));
         ctx.check_binding(&what, crate::step::resources::gpu_largest_buffer(case, slots as u64).0)?;
         let per_slot = crate::step::resources::bytes_per_particle(&crate::step::resources::gpu_arrays(case), 4);
         ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;

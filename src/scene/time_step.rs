@@ -1,7 +1,7 @@
 //! The time step: the stable step of a scene and what limits it, the step count to an end time, and
 //! the limits on steps, snapshots and the CFL number.
 
-use super::Case;
+use super::{Case, Num};
 
 /// The largest acoustic CFL number a scene may give (dt = cfl h / (c + max|u|)). Leapfrog is stable
 /// while the fastest mode's omega dt < 2; measured with the Wendland C2 kernel at h/dx = 1.3 (session
@@ -154,7 +154,8 @@ impl Case {
         let (steps, dt, which) = self.steps_to(t_end);
         if !(steps <= MAX_STEPS) {
             return Err(format!(
-                "{flag} {t_end}: {} would need about {steps:.2e} steps of {dt:.3e} ({}) to get there, more than {MAX_STEPS:.0e}, which cannot finish; give a smaller {flag}",
+                "{flag} {}: {} would need about {steps:.2e} steps of {dt:.3e} ({}) to get there, more than {MAX_STEPS:.0e}, which cannot finish; give a smaller {flag}",
+                Num(t_end),
                 self.path.display(),
                 which.set_by()
             ));
@@ -162,9 +163,10 @@ impl Case {
         let snapshots = t_end / self.snapshot_interval;
         if !(snapshots <= MAX_SNAPSHOTS) {
             return Err(format!(
-                "{flag} {t_end}: {} would write {snapshots:.3e} snapshots (time.snapshot_interval = {}), more than {MAX_SNAPSHOTS}; give a smaller {flag} or raise time.snapshot_interval",
+                "{flag} {}: {} would write {snapshots:.3e} snapshots (time.snapshot_interval = {}), more than {MAX_SNAPSHOTS}; give a smaller {flag} or raise time.snapshot_interval",
+                Num(t_end),
                 self.path.display(),
-                self.snapshot_interval
+                Num(self.snapshot_interval)
             ));
         }
         Ok(())

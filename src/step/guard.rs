@@ -126,17 +126,17 @@ pub fn check(
                 p.density,
                 p.position.iter().map(|x| format!("{:.4}", Num(*x))).collect::<Vec<_>>().join(", "),
                 Num(100.0 * r.max_density_deviation),
-                case.rho0,
+                Num(case.rho0),
                 100.0 * MAX_DENSITY_DEVIATION,
                 // Far below rho0 the continuity sum also falls when a particle loses its neighbours
                 // (a void opening around it), so the message names both causes.
                 if p.density < case.rho0 {
                     format!(
                         "the particle has lost most of its neighbours (a void), or the flow is too fast for c0 = {}; raise the sound speed, or add density diffusion or particle shifting",
-                        case.c0
+                        Num(case.c0)
                     )
                 } else {
-                    format!("the flow is too fast or too deep for c0 = {}; raise the sound speed", case.c0)
+                    format!("the flow is too fast or too deep for c0 = {}; raise the sound speed", Num(case.c0))
                 }
             ),
         });

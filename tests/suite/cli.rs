@@ -218,7 +218,7 @@ fn commands_refuse_scenes_and_settings_they_cannot_use() {
     let missing = missing.to_str().unwrap();
     let cases: [(&[&str], &str); 11] = [
         (&["sweep", sweep.to_str().unwrap()], "`study` = \"jet\" needs a jet scene"),
-        (&["sweep", far.to_str().unwrap()], "until 1000000000"),
+        (&["sweep", far.to_str().unwrap()], "until 1e9:"),
         (&["verify-taylor-green", "cases/plume_2d_quick.toml", "--particles", "16"], "needs a Taylor-Green scene"),
         // 2.1e9 particles (just under the index limit): about 1 TB in f64.
         (&["verify-taylor-green", tg, "--particles", "46000"], "lower --particles"),
@@ -321,4 +321,52 @@ fn a_directory_is_claimed_by_the_scene_it_holds_not_by_the_file_name() {
     std::fs::write(&edited, tg_text.replace("[time]", "[time]\n# edited")).unwrap();
     let out = plumesph(&["run", edited.to_str().unwrap(), "--backend", "cpu", "--until", "0.01", "--out", out_dir]);
     assert!(out.status.success(), "{}", text(&out.stderr));
+}
+
+/// Odd flags and files are refused for what they are, with numbers a person can read.
+#[test]
+fn odd_flags_and_restart_files_are_refused_for_what_they_are() {
+    let dir = TempDir::new("odd");
+    let out_dir = dir.0.join("out");
+    let out = out_dir.to_str().unwrap();
+    let run = |extra: &[&str]| plumesph(&[&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--out", out], extra].concat());
+    // Thousands of threads: refused at once (starting them hung), naming the most that make sense.
+    let many = run(&["--threads", "100000"]);
+    let e = text(&many.stderr);
+    assert!(!many.status.success() && e.contains("--threads 100000") && e.contains("give at most"), "{e}");
+    // A device or a FIFO is not a missing file.
+    let mut not_files = vec![PathBuf::from("/dev/zero")];
+    let fifo = dir.0.join("fifo");
+    if Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success()) {
+        not_files.push(fifo);
+    }
+    for path in &not_files {
+        let odd = run(&["--restart", path.to_str().unwrap()]);
+        let e = text(&odd.stderr);
+        assert!(!odd.status.success() && e.contains("is not a regular file") && !e.contains("no such file"), "{e}");
+    }
+    // An end no run reaches is printed as 1e300, not as its 301 digits.
+    let far = run(&["--until", "1e300"]);
+    let e = text(&far.stderr);
+    assert!(!far.status.success() && e.contains("--until 1e300") && !e.contains("0000000000"), "{e}");
+    // A restart past the scene's end without --until names time.end, the end it was given.
+    let first = run(&["--until", "0.02"]);
+    assert!(first.status.success(), "{}", text(&first.stderr));
+    let last = out_dir.join(snapshots_in(&out_dir).last().unwrap());
+    let scene = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
+    let short = dir.0.join("short.toml");
+    std::fs::write(&short, scene.replace("end = 1.0", "end = 0.01")).unwrap();
+    let again_dir = dir.0.join("again");
+    let again = plumesph(&[
+        "run",
+        short.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--restart",
+        last.to_str().unwrap(),
+        "--out",
+        again_dir.to_str().unwrap(),
+    ]);
+    let e = text(&again.stderr);
+    assert!(!again.status.success() && e.contains("time.end = 0.01 is before the start") && !e.contains("--until 0.01"), "{e}");
 }
