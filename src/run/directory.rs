@@ -254,6 +254,12 @@ mod tests {
         };
         let random = write("snap_00000009.h5", "random bytes, not HDF5");
         assert!(!written_by_a_run("snap_00000009.h5", &random));
+        // An HDF5 file that is not a snapshot (a copied analysis.h5) under a snapshot's name.
+        let analysis = dir.join("snap_00000010.h5");
+        let file = hdf5_metno::File::create(&analysis).unwrap();
+        file.new_dataset::<f64>().shape(3).create("alpha").unwrap().write_raw(&[0.1, 0.2, 0.3]).unwrap();
+        file.close().unwrap();
+        assert!(!written_by_a_run("snap_00000010.h5", &analysis));
         let report = write(BLOW_UP_REPORT, "quantity = \"density\"\nstep = 3\n");
         assert!(written_by_a_run(BLOW_UP_REPORT, &report));
         let foreign = write("other.toml", "quantity = 1");
@@ -269,7 +275,7 @@ mod tests {
         }
         // The clean-up leaves what it cannot show a run wrote.
         remove_later_snapshots(&dir, 0).unwrap();
-        assert!(random.exists(), "a file plumesph did not write was removed");
+        assert!(random.exists() && analysis.exists(), "a file plumesph did not write was removed");
         assert!(!report.exists(), "the earlier stop's report stays");
         let _ = std::fs::remove_dir_all(&dir);
     }
