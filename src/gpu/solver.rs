@@ -8,12 +8,12 @@ use super::GpuContext;
 use super::bin::GpuBin;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
 use super::control::{BaseLayer, ControlBuffers, ControlResult, GpuControl};
+use super::eos::{EosBuffers, GpuEos};
 use super::gather::GpuGather;
 use super::grid::GridUniform;
 use super::inject::{self as tally, GpuInject, GpuRemove, InflowSpec, InjectBuffers};
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
 use super::outlet::{GpuOutlet, OutletBuffers, OutletSpec};
-use super::eos::{EosBuffers, GpuEos};
 use super::rates::{GpuRates, RatesBuffers};
 use super::scan::GpuScan;
 use super::scatter::GpuScatter;
@@ -22,12 +22,12 @@ use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::Solver;
 use crate::cpu::eos::EquationOfState;
 use crate::cpu::grid::Grid;
-use crate::step::state::{Particles, State, initial_guard_message, restart_guard_message};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
 use crate::step::layout::{FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars, counter};
 use crate::step::plan::planned;
+use crate::step::state::{Particles, State, initial_guard_message, restart_guard_message};
 use crate::step::{Plan, Stage, StageClock, Stepper};
 use anyhow::{Context, Result, ensure};
 use glam::{UVec4, Vec4};
@@ -94,6 +94,177 @@ struct Live {
     dscal: Vec<[f32; 2]>,
 }
 
+/// The primary particle buffers, each of `slots` entries.
+struct Uploaded {
+    pos: wgpu::Buffer,
+    vel: wgpu::Buffer,
+    acc: wgpu::Buffer,
+    pred: wgpu::Buffer,
+    kind: wgpu::Buffer,
+    id: wgpu::Buffer,
+    scalars: Option<[wgpu::Buffer; 3]>,
+}
+
+/// A buffer holding `data`.
+fn upload(ctx: &GpuContext, label: &str, data: &[u8]) -> wgpu::Buffer {
+    let b = ctx.storage_buffer(label, data.len() as u64);
+    ctx.queue.write_buffer(&b, 0, data);
+    b
+}
+
+/// The state's particles (and rates, when it has them) in `slots` slots, the free ones after them.
+fn upload_particles<const D: usize>(ctx: &GpuContext, state: &State<f32, D>, slots: u32) -> Uploaded {
+    let st = &state.particles;
+    let n = st.len();
+    let upload = |label: &str, data: &[u8]| upload(ctx, label, data);
+    let pad = |mut v: Vec<[f32; 4]>| {
+        v.resize(slots as usize, [0.0; 4]);
+        v
+    };
+    let pos4 = pad((0..n).map(|i| vec4(&st.pos[i], st.mass[i])).collect());
+    let vel4 = pad((0..n).map(|i| vec4(&st.vel[i], st.rho[i])).collect());
+    let acc4 = match &state.rates {
+        Some(r) => pad((0..n).map(|i| vec4(&r.acc[i], r.drho[i])).collect()),
+        None => pad(Vec::new()),
+    };
+    let mut kinds: Vec<u32> = st.kind.iter().map(|&k| k as u32).collect();
+    kinds.resize(slots as usize, FREE_SLOT as u32);
+    let mut ids: Vec<u32> = st.id.iter().map(|&i| i as u32).collect();
+    ids.resize(slots as usize, u32::MAX);
+    let ns = st.scalar_count;
+    let scalars = (ns > 0).then(|| {
+        let scal: Vec<[f32; 4]> = (0..slots as usize)
+            .map(|i| {
+                // xy the state, zw its prediction (the state until the first kick-drift).
+                let mut v = [0.0; 4];
+                if i < n {
+                    v[..ns].copy_from_slice(&st.scalars[i * ns..(i + 1) * ns]);
+                    v[2..2 + ns].copy_from_slice(&st.scalars[i * ns..(i + 1) * ns]);
+                }
+                v
+            })
+            .collect();
+        let dscal: Vec<[f32; 2]> = (0..slots as usize)
+            .map(|i| {
+                std::array::from_fn(|k| match &state.rates {
+                    Some(r) if i < n && k < ns => r.dscalar[i * ns + k],
+                    _ => 0.0,
+                })
+            })
+            .collect();
+        [
+            upload("scalars", bytemuck::cast_slice(&scal)),
+            ctx.storage_buffer("scalars sorted", slots as u64 * 16),
+            upload("scalar rates", bytemuck::cast_slice(&dscal)),
+        ]
+    });
+    Uploaded {
+        pos: upload("pos", bytemuck::cast_slice(&pos4)),
+        vel: upload("vel", bytemuck::cast_slice(&vel4)),
+        acc: upload("acc", bytemuck::cast_slice(&acc4)),
+        // The predictions are the state until the first kick-drift: the start's sort and rates read them.
+        pred: upload("pred", bytemuck::cast_slice(&vel4)),
+        kind: upload("kind", bytemuck::cast_slice(&kinds)),
+        id: upload("id", bytemuck::cast_slice(&ids)),
+        scalars,
+    }
+}
+
+/// The run's counters at the state's tally, with `n` live particles.
+fn initial_counters(tally: &crate::step::state::Tally, n: usize, mass_unit: f64) -> [u32; counter::COUNT] {
+    let mut counters = [0u32; counter::COUNT];
+    counters[counter::NEXT_ID] = tally.next_id as u32;
+    counters[counter::INJECTED] = tally.injected as u32;
+    counters[counter::REMOVED] = tally.removed as u32;
+    counters[counter::LIVE] = n as u32;
+    counters[counter::ENTERED] = tally.entered as u32;
+    for (at, mass) in [
+        (counter::INJECTED_MASS, tally.injected_mass),
+        (counter::REMOVED_MASS, tally.removed_mass),
+        (counter::ENTERED_MASS, tally.entered_mass),
+    ] {
+        counters[at..at + 2].copy_from_slice(&tally::mass_words(mass, mass_unit));
+    }
+    counters
+}
+
+/// The host of stage `inject` for a scene with a source.
+fn inject_host<const D: usize>(
+    ctx: &GpuContext,
+    case: &Case,
+    st: &Particles<f32, D>,
+    slots: u32,
+    mass_unit: f64,
+    buffers: &InjectBuffers,
+) -> Result<Option<GpuInject>> {
+    let vertical = (D - 1) as u32;
+    Ok(match &case.source {
+        Some(src) => {
+            let inflow_ids: Vec<u32> =
+                (0..st.len()).filter(|&i| st.kind[i] == INFLOW).map(|i| st.id[i] as u32).collect();
+            let first = inflow_ids.iter().copied().min().unwrap_or(0);
+            let last = inflow_ids.iter().copied().max().unwrap_or(0);
+            ensure!(
+                !inflow_ids.is_empty() && (last - first) as usize + 1 == inflow_ids.len(),
+                "{}: the inflow particles' ids are not one contiguous range (a snapshot from an older plumesph?), which the GPU's injection needs; use --backend cpu",
+                case.path.display()
+            );
+            let record = Scalars::of(case);
+            let mut values = [0.0f32; 2];
+            if let Some(b) = record.buoyancy {
+                values[b] = src.buoyancy as f32;
+            }
+            if let Some(c) = record.tracer {
+                values[c] = 1.0;
+            }
+            let spec = InflowSpec {
+                base_top: case.lo[D - 1] as f32,
+                depth: case.base_depth() as f32,
+                speed: src.velocity as f32,
+                rho0: case.rho0 as f32,
+                ambient: crate::cpu::ambient::AmbientDensity::new(case).power_law(),
+                scalars: values,
+                first_id: first,
+                particles: inflow_ids.len() as u32,
+            };
+            Some(GpuInject::new(ctx, slots, vertical, &spec, mass_unit, buffers)?)
+        }
+        None => None,
+    })
+}
+
+/// The host of stages `outlet_transfer` and `outlet` for a scene with an outlet.
+fn outlet_host<const D: usize>(
+    ctx: &GpuContext,
+    case: &Case,
+    st: &Particles<f32, D>,
+    slots: u32,
+    grid_u: GridUniform,
+    mass_unit: f64,
+    buffers: &OutletBuffers,
+) -> Result<Option<GpuOutlet>> {
+    let vertical = (D - 1) as u32;
+    Ok(match (&case.effects.outlet, crate::cpu::outlet::Outlet::<f64>::new(case)) {
+        (Some(_), Some(o)) => {
+            let rates_u = super::rates::RatesUniform::new(case);
+            let spec = OutletSpec {
+                bottom: o.bottom as f32,
+                depth: o.depth as f32,
+                sample_height: o.sample_height as f32,
+                rho0: case.rho0 as f32,
+                ambient: o.ambient.power_law(),
+                kernel: rates_u.h,
+                // Under the CFL limit a step moves a particle by far less than the buffer's depth,
+                // so a step's crossings are a small part of the buffer.
+                list: st.kind.iter().filter(|&&k| k == OUTLET).count() as u32 + 64,
+                clearance_sq: o.clearance_sq as f32,
+            };
+            Some(GpuOutlet::new(ctx, slots, vertical, grid_u, &spec, mass_unit, buffers)?)
+        }
+        _ => None,
+    })
+}
+
 fn vec4<const D: usize>(v: &[f32; D], w: f32) -> [f32; 4] {
     std::array::from_fn(|k| {
         if k < D {
@@ -130,7 +301,11 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             case.path.display(),
             next_id + (slots - n) as u64
         );
-        let what = format!("{}: {slots} particle slots ({n} particles + inflow to t = {})", case.path.display(), crate::scene::Num(t_end));
+        let what = format!(
+            "{}: {slots} particle slots ({n} particles + inflow to t = {})",
+            case.path.display(),
+            crate::scene::Num(t_end)
+        );
         ctx.check_binding(&what, crate::step::resources::gpu_largest_buffer(case, slots as u64).0)?;
         let per_slot = crate::step::resources::bytes_per_particle(&crate::step::resources::gpu_arrays(case), 4);
         ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;
@@ -181,61 +356,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let st = &state.particles;
         let tally = state.tally;
         let n = st.len();
-        let upload = |label: &str, data: &[u8]| {
-            let b = ctx.storage_buffer(label, data.len() as u64);
-            ctx.queue.write_buffer(&b, 0, data);
-            b
-        };
-        let pad = |mut v: Vec<[f32; 4]>| {
-            v.resize(slots as usize, [0.0; 4]);
-            v
-        };
-        let pos4 = pad((0..n).map(|i| vec4(&st.pos[i], st.mass[i])).collect());
-        let vel4 = pad((0..n).map(|i| vec4(&st.vel[i], st.rho[i])).collect());
-        let acc4 = match &state.rates {
-            Some(r) => pad((0..n).map(|i| vec4(&r.acc[i], r.drho[i])).collect()),
-            None => pad(Vec::new()),
-        };
-        let mut kinds: Vec<u32> = st.kind.iter().map(|&k| k as u32).collect();
-        kinds.resize(slots as usize, FREE_SLOT as u32);
-        let mut ids: Vec<u32> = st.id.iter().map(|&i| i as u32).collect();
-        ids.resize(slots as usize, u32::MAX);
         let bytes4 = slots as u64 * 16;
-        let (pos, vel, acc) = (
-            upload("pos", bytemuck::cast_slice(&pos4)),
-            upload("vel", bytemuck::cast_slice(&vel4)),
-            upload("acc", bytemuck::cast_slice(&acc4)),
-        );
-        // The predictions are the state until the first kick-drift: the start's sort and rates read them.
-        let pred = upload("pred", bytemuck::cast_slice(&vel4));
-        let (kind, id) = (upload("kind", bytemuck::cast_slice(&kinds)), upload("id", bytemuck::cast_slice(&ids)));
-        let ns = st.scalar_count;
-        let scalars = (ns > 0).then(|| {
-            let scal: Vec<[f32; 4]> = (0..slots as usize)
-                .map(|i| {
-                    // xy the state, zw its prediction (the state until the first kick-drift).
-                    let mut v = [0.0; 4];
-                    if i < n {
-                        v[..ns].copy_from_slice(&st.scalars[i * ns..(i + 1) * ns]);
-                        v[2..2 + ns].copy_from_slice(&st.scalars[i * ns..(i + 1) * ns]);
-                    }
-                    v
-                })
-                .collect();
-            let dscal: Vec<[f32; 2]> = (0..slots as usize)
-                .map(|i| {
-                    std::array::from_fn(|k| match &state.rates {
-                        Some(r) if i < n && k < ns => r.dscalar[i * ns + k],
-                        _ => 0.0,
-                    })
-                })
-                .collect();
-            [
-                upload("scalars", bytemuck::cast_slice(&scal)),
-                ctx.storage_buffer("scalars sorted", bytes4),
-                upload("scalar rates", bytemuck::cast_slice(&dscal)),
-            ]
-        });
+        let Uploaded { pos, vel, acc, pred, kind, id, scalars } = upload_particles(ctx, state, slots);
         let mut sorted = vec![
             ctx.storage_buffer("pos sorted", bytes4),
             ctx.storage_buffer("vel sorted", bytes4),
@@ -253,26 +375,18 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         // after them: the first step's outlet transfer looks up buffer particles through them before
         // any GPU sort. Unknown (a snapshot's state), none: the start's sort, or the first step's, makes them.
         let mut starts = state.cell_starts.clone().unwrap_or_else(|| vec![0; cells as usize + 1]);
-        ensure!(starts.len() == cells as usize + 1, "the state's grid has {} cells, the GPU's {cells}", starts.len() - 1);
+        ensure!(
+            starts.len() == cells as usize + 1,
+            "the state's grid has {} cells, the GPU's {cells}",
+            starts.len() - 1
+        );
         starts.push(slots);
-        let start = upload("start", bytemuck::cast_slice(&starts));
+        let start = upload(ctx, "start", bytemuck::cast_slice(&starts));
         let order = ctx.storage_buffer("order", slots as u64 * 4);
         let p_term = ctx.storage_buffer("p_term", slots as u64 * 4);
-        let mut counters = [0u32; counter::COUNT];
-        counters[counter::NEXT_ID] = tally.next_id as u32;
-        counters[counter::INJECTED] = tally.injected as u32;
-        counters[counter::REMOVED] = tally.removed as u32;
-        counters[counter::LIVE] = n as u32;
         let mass_unit = tally::mass_unit(st.mass.iter().map(|m| *m as f64).fold(0.0, f64::max));
-        counters[counter::ENTERED] = tally.entered as u32;
-        for (at, mass) in [
-            (counter::INJECTED_MASS, tally.injected_mass),
-            (counter::REMOVED_MASS, tally.removed_mass),
-            (counter::ENTERED_MASS, tally.entered_mass),
-        ] {
-            counters[at..at + 2].copy_from_slice(&tally::mass_words(mass, mass_unit));
-        }
-        let counters_buffer = upload("counters", bytemuck::cast_slice(&counters));
+        let counters = initial_counters(&tally, n, mass_unit);
+        let counters_buffer = upload(ctx, "counters", bytemuck::cast_slice(&counters));
         let step_u = StepUniform {
             dt: Vec4::ZERO,
             lo: grid_u.lo,
@@ -295,38 +409,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             scal: scalars.as_ref().map(|[s, _, _]| s),
             counters: &counters_buffer,
         };
-        let inject = match &case.source {
-            Some(src) => {
-                let inflow_ids: Vec<u32> = (0..n).filter(|&i| st.kind[i] == INFLOW).map(|i| st.id[i] as u32).collect();
-                let first = inflow_ids.iter().copied().min().unwrap_or(0);
-                let last = inflow_ids.iter().copied().max().unwrap_or(0);
-                ensure!(
-                    !inflow_ids.is_empty() && (last - first) as usize + 1 == inflow_ids.len(),
-                    "{}: the inflow particles' ids are not one contiguous range (a snapshot from an older plumesph?), which the GPU's injection needs; use --backend cpu",
-                    case.path.display()
-                );
-                let record = Scalars::of(&case);
-                let mut values = [0.0f32; 2];
-                if let Some(b) = record.buoyancy {
-                    values[b] = src.buoyancy as f32;
-                }
-                if let Some(c) = record.tracer {
-                    values[c] = 1.0;
-                }
-                let spec = InflowSpec {
-                    base_top: case.lo[D - 1] as f32,
-                    depth: case.base_depth() as f32,
-                    speed: src.velocity as f32,
-                    rho0: case.rho0 as f32,
-                    ambient: crate::cpu::ambient::AmbientDensity::new(&case).power_law(),
-                    scalars: values,
-                    first_id: first,
-                    particles: inflow_ids.len() as u32,
-                };
-                Some(GpuInject::new(ctx, slots, vertical, &spec, mass_unit, &inject_buffers)?)
-            }
-            None => None,
-        };
+        let inject = inject_host(ctx, &case, st, slots, mass_unit, &inject_buffers)?;
         let remove = match case.open_top {
             true => Some(GpuRemove::new(ctx, slots, vertical, case.hi[D - 1] as f32, mass_unit, &inject_buffers)?),
             false => None,
@@ -387,26 +470,15 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             )?),
             None => None,
         };
-        let outlet = match (&case.effects.outlet, crate::cpu::outlet::Outlet::<f64>::new(&case)) {
-            (Some(_), Some(o)) => {
-                let rates_u = super::rates::RatesUniform::new(&case);
-                let spec = OutletSpec {
-                    bottom: o.bottom as f32,
-                    depth: o.depth as f32,
-                    sample_height: o.sample_height as f32,
-                    rho0: case.rho0 as f32,
-                    ambient: o.ambient.power_law(),
-                    kernel: rates_u.h,
-                    // Under the CFL limit a step moves a particle by far less than the buffer's depth,
-                    // so a step's crossings are a small part of the buffer.
-                    list: st.kind.iter().filter(|&&k| k == OUTLET).count() as u32 + 64,
-                    clearance_sq: o.clearance_sq as f32,
-                };
-                let buffers = OutletBuffers { particles: &inject_buffers, start: &start };
-                Some(GpuOutlet::new(ctx, slots, vertical, grid_u, &spec, mass_unit, &buffers)?)
-            }
-            _ => None,
-        };
+        let outlet = outlet_host(
+            ctx,
+            &case,
+            st,
+            slots,
+            grid_u,
+            mass_unit,
+            &OutletBuffers { particles: &inject_buffers, start: &start },
+        )?;
         let shift = match shift_grad {
             Some(grad) => {
                 let base = ShiftUniform {

@@ -151,7 +151,11 @@ fn write_h5(path: &Path, s: &Snapshot) -> Result<()> {
     file.new_dataset::<u64>().shape(n).create("id")?.write_raw(s.id.as_slice())?;
     if !s.cell_starts.is_empty() {
         let restart = file.create_group(RESTART_GROUP)?;
-        restart.new_dataset::<u32>().shape(s.cell_starts.len()).create("cell_starts")?.write_raw(s.cell_starts.as_slice())?;
+        restart
+            .new_dataset::<u32>()
+            .shape(s.cell_starts.len())
+            .create("cell_starts")?
+            .write_raw(s.cell_starts.as_slice())?;
     }
     // Closing explicitly surfaces errors that dropping would swallow.
     file.close()?;

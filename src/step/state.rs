@@ -138,7 +138,14 @@ impl<T: Real, const D: usize> State<T, D> {
     /// A scene's initial particles at t = 0, ids from 0.
     pub fn initial(particles: Particles<T, D>) -> Self {
         let next_id = particles.id.iter().max().map_or(0, |&m| m + 1);
-        State { particles, tally: Tally { next_id, ..Tally::default() }, time: 0.0, step: 0, rates: None, cell_starts: None }
+        State {
+            particles,
+            tally: Tally { next_id, ..Tally::default() },
+            time: 0.0,
+            step: 0,
+            rates: None,
+            cell_starts: None,
+        }
     }
 
     /// The state a snapshot holds, with its rates and counters, checked against the scene: a damaged

@@ -316,7 +316,8 @@ fn a_directory_is_claimed_by_the_scene_it_holds_not_by_the_file_name() {
     assert!(!out.status.success() && stderr.contains("holds the run of"), "{stderr}");
     assert!(stderr.contains("--overwrite"), "{stderr}");
     // The same scene edited (a later end time) reruns into its own directory.
-    let tg_text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
+    let tg_text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
     let edited = other.join("taylor_green_2d_edited.toml");
     std::fs::write(&edited, tg_text.replace("[time]", "[time]\n# edited")).unwrap();
     let out = plumesph(&["run", edited.to_str().unwrap(), "--backend", "cpu", "--until", "0.01", "--out", out_dir]);
@@ -329,7 +330,9 @@ fn odd_flags_and_restart_files_are_refused_for_what_they_are() {
     let dir = TempDir::new("odd");
     let out_dir = dir.0.join("out");
     let out = out_dir.to_str().unwrap();
-    let run = |extra: &[&str]| plumesph(&[&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--out", out], extra].concat());
+    let run = |extra: &[&str]| {
+        plumesph(&[&["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--out", out], extra].concat())
+    };
     // Thousands of threads: refused at once (starting them hung), naming the most that make sense.
     let many = run(&["--threads", "100000"]);
     let e = text(&many.stderr);
@@ -353,7 +356,8 @@ fn odd_flags_and_restart_files_are_refused_for_what_they_are() {
     let first = run(&["--until", "0.02"]);
     assert!(first.status.success(), "{}", text(&first.stderr));
     let last = out_dir.join(snapshots_in(&out_dir).last().unwrap());
-    let scene = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
+    let scene =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green_2d.toml")).unwrap();
     let short = dir.0.join("short.toml");
     std::fs::write(&short, scene.replace("end = 1.0", "end = 0.01")).unwrap();
     let again_dir = dir.0.join("again");
@@ -368,5 +372,8 @@ fn odd_flags_and_restart_files_are_refused_for_what_they_are() {
         again_dir.to_str().unwrap(),
     ]);
     let e = text(&again.stderr);
-    assert!(!again.status.success() && e.contains("time.end = 0.01 is before the start") && !e.contains("--until 0.01"), "{e}");
+    assert!(
+        !again.status.success() && e.contains("time.end = 0.01 is before the start") && !e.contains("--until 0.01"),
+        "{e}"
+    );
 }
