@@ -255,6 +255,16 @@ fn probing_the_adapters_on_a_headless_machine_prints_no_error() {
     assert!(!stderr.contains("XDG_RUNTIME_DIR") && !stderr.contains("error"), "{stderr}");
 }
 
+/// A child process killed when the test ends, so that a failing assertion leaves no run behind.
+struct KilledOnDrop(std::process::Child);
+
+impl Drop for KilledOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Two runs given the same `--out` at once: the second is refused at once, naming the first's pid, and
 /// touches nothing of the first run's; a run killed with SIGKILL leaves the directory free.
 #[test]
@@ -262,13 +272,15 @@ fn a_second_run_into_a_directory_in_use_is_refused_and_a_killed_run_leaves_it_fr
     let dir = TempDir::new("in-use");
     let out_dir = dir.0.to_str().unwrap();
     let args = ["run", "cases/taylor_green_2d.toml", "--backend", "cpu", "--out", out_dir];
-    let mut first = Command::new(env!("CARGO_BIN_EXE_plumesph"))
-        .args(args)
-        .args(["--until", "1000"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .expect("cannot start plumesph");
+    let mut first = KilledOnDrop(
+        Command::new(env!("CARGO_BIN_EXE_plumesph"))
+            .args(args)
+            .args(["--until", "1000"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("cannot start plumesph"),
+    );
     // Running: its first snapshots are written.
     let started = std::time::Instant::now();
     while snapshots_in(&dir.0).len() < 2 {
@@ -278,10 +290,10 @@ fn a_second_run_into_a_directory_in_use_is_refused_and_a_killed_run_leaves_it_fr
     let second = plumesph(&[&args[..], &["--until", "0.01"]].concat());
     let stderr = text(&second.stderr);
     assert!(!second.status.success(), "the second run was let in: {stderr}");
-    let holder = format!("in use by another plumesph run (pid {})", first.id());
+    let holder = format!("in use by another plumesph run (pid {})", first.0.id());
     assert!(stderr.contains(&holder), "{stderr}");
-    first.kill().unwrap();
-    first.wait().unwrap();
+    first.0.kill().unwrap();
+    first.0.wait().unwrap();
     // The first run's series lists only snapshots that exist: the second removed none of them.
     let series = std::fs::read_to_string(dir.0.join("series.xdmf")).unwrap();
     // Its data items read `snap_NNNNNNNN.h5:/field`.
