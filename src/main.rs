@@ -151,6 +151,14 @@ struct BenchArgs {
     /// other effect switched on but zero (what the run plan saves), on the backends asked for.
     #[arg(long)]
     savings: Option<PathBuf>,
+    /// Instead of the throughput table: the one-shot device report into this directory (report.md
+    /// and CSVs: adapter, throughput of both paths, stages, compare on the 3-D jet and plume, a timed
+    /// stretch of cases/plume_3d.toml; under 8 minutes on a GPU machine). Run from the repository root.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// With --report: the same at small sizes (about a minute on lavapipe).
+    #[arg(long, requires = "report")]
+    quick: bool,
 }
 
 #[derive(clap::Args)]
@@ -424,9 +432,28 @@ fn compare_command(args: CompareArgs) -> Result<()> {
 }
 
 fn bench_command(args: BenchArgs) -> Result<()> {
-    let BenchArgs { sizes, dims, backend, adapter, precision, steps, min_seconds, csv, threads, stages, savings } =
-        args;
+    let BenchArgs {
+        sizes,
+        dims,
+        backend,
+        adapter,
+        precision,
+        steps,
+        min_seconds,
+        csv,
+        threads,
+        stages,
+        savings,
+        report,
+        quick,
+    } = args;
     set_threads(threads)?;
+    if let Some(dir) = report {
+        let opts = plumesph::commands::report::ReportOptions { dir, quick, adapter };
+        let path = plumesph::commands::report::run(&opts)?;
+        println!("device report: {}", path.display());
+        return Ok(());
+    }
     refuse_adapter_on_cpu(adapter.as_deref(), backend == plumesph::commands::bench::BenchBackend::Cpu)?;
     let mut opts = BenchOptions::new(backend, precision);
     opts.sizes = sizes;

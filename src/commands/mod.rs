@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod check;
+pub mod report;
 pub mod savings;
 pub mod stress;
 pub mod sweep;

@@ -118,3 +118,54 @@ fn stage_times_cover_the_step_and_both_backends_run_the_same_stages() {
     let rates = cpu.iter().find(|s| s.0 == "rates").unwrap().1;
     assert!(cpu.iter().all(|s| s.1 <= rates), "the rates pass is not the CPU's largest stage: {stdout}");
 }
+
+/// The one-shot device report in its quick form: every part written, each with figures a run gives
+/// (positive throughputs of both paths, timed stages, GPU-CPU differences within the twin tests'
+/// tolerance of a few steps, a timed stretch of the 3-D plume).
+#[test]
+fn the_quick_device_report_writes_every_part() {
+    if plumesph::gpu::GpuContext::new(None).is_err() {
+        return eprintln!("GPU TEST DID NOT RUN: no adapter for the device report");
+    }
+    let dir = std::env::temp_dir().join(format!("plumesph-report-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_plumesph"))
+        .args(["bench", "--report", dir.to_str().unwrap(), "--quick"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for part in [
+        "adapter:",
+        "driver:",
+        "## Throughput, both paths",
+        "## Where a GPU step's time goes",
+        "## GPU against CPU f32",
+        "## A timed stretch",
+    ] {
+        assert!(report.contains(part), "report.md lacks {part}:\n{report}");
+    }
+    let throughput = std::fs::read_to_string(dir.join("throughput.csv")).unwrap();
+    let backends: Vec<&str> = throughput.lines().skip(1).map(|l| l.split(',').nth(2).unwrap_or("")).collect();
+    assert!(
+        backends.iter().any(|b| b.starts_with("cpu")) && backends.iter().any(|b| b.contains("gpu")),
+        "{throughput}"
+    );
+    let stages = std::fs::read_to_string(dir.join("stages.csv")).unwrap();
+    assert!(stages.lines().any(|l| l.contains(",rates,")), "{stages}");
+    // 3 steps from the same start: the stage walk's bound (tests/suite/gpu_stages.rs), no lost particle.
+    let compare = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
+    let lines: Vec<&str> = compare.lines().skip(1).collect();
+    assert_eq!(lines.len(), 2, "{compare}");
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        let worst = c[2..5].iter().map(|x| x.parse::<f64>().unwrap()).fold(0.0, f64::max);
+        assert!(worst < 2e-4 && c[7] == "0", "{line}");
+    }
+    let plume = std::fs::read_to_string(dir.join("plume.csv")).unwrap();
+    let rate: f64 = plume.lines().nth(1).unwrap().split(',').nth(4).unwrap().parse().unwrap();
+    assert!(rate.is_finite() && rate > 0.0, "{plume}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
