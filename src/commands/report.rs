@@ -7,7 +7,7 @@
 
 use super::bench::{self, BenchOptions, Row};
 use crate::gpu::GpuContext;
-use crate::gpu::compare::{Differences, compare};
+use crate::gpu::compare::compare;
 use crate::gpu::solver::GpuSolver;
 use crate::run::Precision;
 use crate::scene::Case;
@@ -103,8 +103,9 @@ pub fn run(opts: &ReportOptions) -> Result<PathBuf> {
     bench::write_csv(&opts.dir.join("throughput.csv"), &rows)?;
 
     section(&mut md, "Where a GPU step's time goes (`plumesph bench --stages`)")?;
-    let staged = bench::run(&bench_opts(&[sizes.stages], vec![], true), &mut md)?;
-    bench::write_stages(&mut md, &staged, 5)?;
+    let stage_opts = bench_opts(&[sizes.stages], vec![], true);
+    let staged = bench::run(&stage_opts, &mut md)?;
+    bench::write_stages(&mut md, &staged, stage_opts.steps)?;
     write_stages_csv(&opts.dir.join("stages.csv"), &staged)?;
 
     section(&mut md, "GPU against CPU f32 (`plumesph compare`)")?;
@@ -113,7 +114,7 @@ pub fn run(opts: &ReportOptions) -> Result<PathBuf> {
     let mut csv = String::from("scene,steps,position,velocity,density,gpu_particles,cpu_particles,unmatched\n");
     for scene in ["cases/jet_3d_quick.toml", "cases/plume_3d_quick.toml"] {
         let case = Case::load(Path::new(scene))?;
-        let d: Differences = compare::<3>(&ctx, &case, sizes.compare_steps)?;
+        let d = compare::<3>(&ctx, &case, sizes.compare_steps)?;
         writeln!(
             md,
             "| {scene} | {} | {:.2e} | {:.2e} | {:.2e} | {}, {} | {} |",
