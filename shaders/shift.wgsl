@@ -4,7 +4,8 @@
 //#include common/particle.wgsl
 
 struct ShiftParams {
-    // x: A h U dt, y: cap 0.1 h
+    // x: A h, y: cap 0.1 h, z: dt, w: U, the largest speed of the step before (z and w copied from
+    // the control stage's clock at each step)
     coefficient: vec4<f32>,
     lo: vec4<f32>,
     length: vec4<f32>,
@@ -25,7 +26,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if (i >= params.counts.x || kind[i] != FLUID) {
         return;
     }
-    var dr = -params.coefficient.x * shift_grad[5u * i].xyz;
+    let c = params.coefficient;
+    var dr = -(c.x * c.z * c.w) * shift_grad[5u * i].xyz;
     let len = length(dr);
     if (len > params.coefficient.y) {
         dr = dr * (params.coefficient.y / len);

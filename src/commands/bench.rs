@@ -90,6 +90,8 @@ pub struct Row {
     pub gpu_over_cpu_f32: Option<f64>,
     /// Mean seconds per step of each stage, over the profiled steps (`--stages`; empty without).
     pub stages: Vec<(&'static str, f64)>,
+    /// How the stages were timed (`StageClock::method`).
+    pub stage_timing: &'static str,
 }
 
 impl Row {
@@ -283,6 +285,7 @@ pub(crate) fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOpti
     check_memory(case, need)?;
     let mut solver = cpu_solver::<T, D>(case)?;
     let (median_seconds, timed_steps) = time_steps(&mut solver, opts)?;
+    let (stages, stage_timing) = profile(&mut solver, |s| &mut s.clock, opts)?;
     Ok(Row {
         dimension: D,
         particles: solver.len(),
@@ -292,7 +295,8 @@ pub(crate) fn measure_cpu<T: Real, const D: usize>(case: &Case, opts: &BenchOpti
         // The estimate counts the grid's cells too, as the GPU figure does.
         bytes_per_particle: need as f64 / solver.len() as f64,
         gpu_over_cpu_f32: None,
-        stages: profile(&mut solver, |s| &mut s.clock, opts)?,
+        stages,
+        stage_timing,
     })
 }
 
@@ -303,6 +307,7 @@ pub(crate) fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &
     check_memory(case, crate::step::resources::cpu_memory(case, 4) * 3)?;
     let mut solver = GpuSolver::<D>::new(ctx, case, crate::init::initial_particles::<f32, D>(case), case.t_end)?;
     let (median_seconds, timed_steps) = time_steps(&mut solver, opts)?;
+    let (stages, stage_timing) = profile(&mut solver, |s| &mut s.clock, opts)?;
     Ok(Row {
         dimension: D,
         particles: solver.len(),
@@ -311,28 +316,39 @@ pub(crate) fn measure_gpu<const D: usize>(ctx: &GpuContext, case: &Case, opts: &
         timed_steps,
         bytes_per_particle: solver.buffer_bytes() as f64 / solver.len() as f64,
         gpu_over_cpu_f32: None,
-        stages: profile(&mut solver, |s| &mut s.clock, opts)?,
+        stages,
+        stage_timing,
     })
 }
 
-/// Warm-up steps, then timed steps until both `opts.steps` steps and `opts.min_seconds` have passed;
-/// returns the median step time and the number of timed steps. Each GPU step waits for its control
-/// read-back, so its wall time is the device's time for the step.
+/// Steps timed together: the GPU runs steps ahead of the host (`Stepper::advance_towards`), so a
+/// step's own wall time is not observable, a batch's is.
+const BATCH: usize = 8;
+
+/// Warm-up steps, then timed batches of steps until both `opts.steps` steps and `opts.min_seconds`
+/// have passed; returns the median time per step over the batches and the number of timed steps.
 fn time_steps(solver: &mut impl Stepper, opts: &BenchOptions) -> Result<(f64, usize)> {
-    for _ in 0..WARMUP_STEPS {
-        advance(solver)?;
-    }
+    advance_steps(solver, WARMUP_STEPS as u64)?;
+    let per = BATCH.min(opts.steps.max(1));
     let mut times = Vec::new();
     let start = Instant::now();
-    while times.len() < opts.steps || start.elapsed().as_secs_f64() < opts.min_seconds {
+    while times.len() * per < opts.steps || start.elapsed().as_secs_f64() < opts.min_seconds {
         let t = Instant::now();
-        advance(solver)?;
-        times.push(t.elapsed().as_secs_f64());
+        advance_steps(solver, per as u64)?;
+        times.push(t.elapsed().as_secs_f64() / per as f64);
     }
     times.sort_by(f64::total_cmp);
     let mid = times.len() / 2;
     let median = if times.len() % 2 == 1 { times[mid] } else { 0.5 * (times[mid - 1] + times[mid]) };
-    Ok((median, times.len()))
+    Ok((median, times.len() * per))
+}
+
+/// `steps` steps of the solver's own stable dt, as a run takes them (the GPU's ahead of the host),
+/// all waited for.
+pub fn advance_steps(solver: &mut impl Stepper, steps: u64) -> Result<()> {
+    solver
+        .advance_towards(f64::MAX, f64::MAX, steps, &mut |_| {})?
+        .map_err(|b| anyhow::anyhow!("the run stopped at step {}: {b}", solver.step()))
 }
 
 /// With `--stages`: `opts.steps` more steps with the solver's stage clock on; their mean time per stage.
@@ -340,16 +356,16 @@ fn profile<S: Stepper>(
     solver: &mut S,
     clock: impl Fn(&mut S) -> &mut StageClock,
     opts: &BenchOptions,
-) -> Result<Vec<(&'static str, f64)>> {
+) -> Result<(Vec<(&'static str, f64)>, &'static str)> {
     if !opts.stages {
-        return Ok(Vec::new());
+        return Ok((Vec::new(), ""));
     }
     clock(solver).start();
     for _ in 0..opts.steps {
         advance(solver)?;
     }
     let c = clock(solver);
-    let times = c.per_step();
+    let times = (c.per_step(), c.method());
     *c = StageClock::default();
     Ok(times)
 }
@@ -360,11 +376,12 @@ pub fn write_stages(out: &mut dyn Write, rows: &[Row], steps: usize) -> Result<(
         let total: f64 = row.stages.iter().map(|s| s.1).sum();
         writeln!(
             out,
-            "\n{}-D, {} particles, {}: {:.3} ms per profiled step ({steps} steps)\n",
+            "\n{}-D, {} particles, {}: {:.3} ms per profiled step ({steps} steps; {})\n",
             row.dimension,
             row.particles,
             row.backend,
-            1e3 * total
+            1e3 * total,
+            row.stage_timing
         )?;
         writeln!(out, "| stage | ms/step | share |\n|---|---|---|")?;
         for (stage, seconds) in &row.stages {

@@ -134,9 +134,10 @@ pub fn run(opts: &ReportOptions) -> Result<PathBuf> {
     let wall = Instant::now();
     let mut particle_steps = 0.0;
     while solver.step < sizes.plume_steps && wall.elapsed().as_secs_f64() < sizes.plume_seconds {
-        let (dt, _) = solver.dt();
-        particle_steps += solver.particles() as f64;
-        solver.advance(dt)?.map_err(|b| anyhow::anyhow!("{}: the run stopped: {b}", sizes.plume_scene))?;
+        // Batches of steps, as a run takes them (the device times them, the host reads back behind).
+        let batch = (sizes.plume_steps - solver.step).min(20);
+        particle_steps += (batch * solver.particles() as u64) as f64;
+        bench::advance_steps(&mut solver, batch).with_context(|| sizes.plume_scene.to_string())?;
     }
     let seconds = wall.elapsed().as_secs_f64();
     writeln!(

@@ -15,6 +15,9 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// Whether the device writes timestamps between the commands of an encoder (`bench --stages`
+    /// times each stage inside one submission with them).
+    pub timestamps: bool,
     /// The first error the device raised outside an error scope (wgpu's default is to panic): kept
     /// here and returned by the next read-back, so a failing run stops with a message and its last
     /// good snapshot.
@@ -61,9 +64,12 @@ impl GpuContext {
         };
         let info = adapter.get_info();
         let limits = adjust(adapter.limits());
+        let timestamp_features = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS;
+        let timestamps = adapter.features().contains(timestamp_features);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("plumesph"),
             required_limits: limits.clone(),
+            required_features: if timestamps { timestamp_features } else { wgpu::Features::empty() },
             ..Default::default()
         }))
         .with_context(|| format!("cannot open the GPU device {}", info.name))?;
@@ -73,7 +79,7 @@ impl GpuContext {
             let mut slot = first.lock().unwrap_or_else(|p| p.into_inner());
             slot.get_or_insert_with(|| e.to_string());
         }));
-        Ok(GpuContext { device, queue, info, limits, uncaptured })
+        Ok(GpuContext { device, queue, info, limits, timestamps, uncaptured })
     }
 
     /// The error the device raised outside any scope since it was opened, if it raised one.

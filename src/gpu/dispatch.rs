@@ -2,11 +2,76 @@
 
 use super::{GpuContext, dispatch_size, shader};
 use anyhow::{Result, bail};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 pub struct Dispatch {
     pipeline: wgpu::ComputePipeline,
-    bind: wgpu::BindGroup,
+    /// The bind group for each role of the ping-pong pairs (one when the dispatch binds none).
+    binds: Vec<wgpu::BindGroup>,
+    /// Which role is current (the solver's [`PingPong::parity`]), when there are two.
+    parity: Option<Arc<AtomicUsize>>,
     groups: (u32, u32),
+}
+
+/// The particle arrays the sort's gather writes into a second set (pos and sorted pos, ...): after
+/// each gather the second set is the particles, so nothing is copied back (ping-pong). A dispatch
+/// made on this thread while a solver's pairs are set ([`PingPong::scope`]) that binds
+/// either buffer of a pair gets a second bind group with every pair swapped, and records the one
+/// `parity` selects.
+pub struct PingPong {
+    pub pairs: Vec<(wgpu::Buffer, wgpu::Buffer)>,
+    /// 0: the first buffer of each pair holds the particles, 1: the second.
+    pub parity: Arc<AtomicUsize>,
+}
+
+thread_local! {
+    /// The pairs of the solver whose stages this thread is making (a thread's own: the tests build
+    /// solvers on one device from several threads at once).
+    static BUILDING: std::cell::RefCell<Option<Arc<PingPong>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// While alive, the dispatches this thread makes bind the pairs in both roles.
+pub struct PingPongScope(());
+
+impl Drop for PingPongScope {
+    fn drop(&mut self) {
+        BUILDING.with(|b| *b.borrow_mut() = None);
+    }
+}
+
+impl PingPong {
+    /// Makes the dispatches made on this thread, until the scope ends, bind these pairs in both roles.
+    pub fn scope(self: &Arc<Self>) -> PingPongScope {
+        BUILDING.with(|b| *b.borrow_mut() = Some(self.clone()));
+        PingPongScope(())
+    }
+
+    /// The buffer of `b`'s pair that holds the particles now (`b` itself when it is in no pair).
+    pub fn current<'b>(&'b self, b: &'b wgpu::Buffer) -> &'b wgpu::Buffer {
+        if self.parity.load(Ordering::Relaxed) == 0 {
+            return b;
+        }
+        self.partner(b).unwrap_or(b)
+    }
+
+    /// The other buffer of `b`'s pair.
+    fn partner(&self, b: &wgpu::Buffer) -> Option<&wgpu::Buffer> {
+        self.pairs.iter().find_map(|(x, y)| {
+            if x == b {
+                Some(y)
+            } else if y == b {
+                Some(x)
+            } else {
+                None
+            }
+        })
+    }
+
+    /// Swaps the roles: the gather's outputs become the particles.
+    pub fn flip(&self) {
+        self.parity.fetch_xor(1, Ordering::Relaxed);
+    }
 }
 
 impl Dispatch {
@@ -57,16 +122,24 @@ impl Dispatch {
             compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
             cache: None,
         });
-        let entries: Vec<wgpu::BindGroupEntry> = bindings
-            .iter()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: *i, resource: b.as_entire_binding() })
-            .collect();
-        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(entry),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &entries,
+        let layout = pipeline.get_bind_group_layout(0);
+        let bind_group = |pick: &dyn Fn(&wgpu::Buffer) -> wgpu::Buffer| {
+            let buffers: Vec<wgpu::Buffer> = bindings.iter().map(|(_, b)| pick(b)).collect();
+            let entries: Vec<wgpu::BindGroupEntry> = bindings
+                .iter()
+                .zip(&buffers)
+                .map(|((i, _), b)| wgpu::BindGroupEntry { binding: *i, resource: b.as_entire_binding() })
+                .collect();
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(entry), layout: &layout, entries: &entries })
+        };
+        let mut binds = vec![bind_group(&|b| b.clone())];
+        let scope = BUILDING.with(|b| b.borrow().clone());
+        let paired = scope.as_ref().filter(|pp| bindings.iter().any(|(_, b)| pp.partner(b).is_some()));
+        let parity = paired.map(|pp| {
+            binds.push(bind_group(&|b| pp.partner(b).unwrap_or(b).clone()));
+            pp.parity.clone()
         });
-        Ok(Dispatch { pipeline, bind, groups })
+        Ok(Dispatch { pipeline, binds, parity, groups })
     }
 
     /// The same for a shader whose workgroups hold `size` invocations, or a fixed grid of them.
@@ -84,7 +157,8 @@ impl Dispatch {
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>) {
         pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &self.bind, &[]);
+        let role = self.parity.as_ref().map_or(0, |p| p.load(Ordering::Relaxed));
+        pass.set_bind_group(0, &self.binds[role], &[]);
         pass.dispatch_workgroups(self.groups.0, self.groups.1, 1);
     }
 }

@@ -5,7 +5,8 @@ use super::dispatch::Dispatch;
 use anyhow::Result;
 use glam::{UVec4, Vec4};
 
-/// The step parameters as shaders/integrate.wgsl reads them; rewritten each step (dt changes).
+/// The step parameters as shaders/integrate.wgsl reads them; each step copies its dt / 2 and dt in
+/// from the control stage's clock.
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct StepUniform {
     /// Half dt, dt.
@@ -34,7 +35,6 @@ pub struct GpuIntegrate {
     /// kick_scalars and predict_scalars.
     scalars: Option<(Dispatch, Dispatch)>,
     params: wgpu::Buffer,
-    base: StepUniform,
 }
 
 impl GpuIntegrate {
@@ -64,14 +64,12 @@ impl GpuIntegrate {
             }
             None => None,
         };
-        Ok(GpuIntegrate { kick, predict, drift, scalars, params, base })
+        Ok(GpuIntegrate { kick, predict, drift, scalars, params })
     }
 
-    /// Sets this step's dt (a 64-byte write, before the step's commands run).
-    pub fn set_dt(&self, ctx: &GpuContext, dt: f32) {
-        let mut u = self.base;
-        u.dt = Vec4::new(0.5 * dt, dt, 0.0, 0.0);
-        ctx.write_uniform(&self.params, &u);
+    /// The parameters, whose first 8 bytes (dt / 2, dt) each step copies in.
+    pub fn params(&self) -> &wgpu::Buffer {
+        &self.params
     }
 
     /// First half of a step: kick, predict, drift.

@@ -7,7 +7,7 @@ use glam::{UVec4, Vec4};
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct ShiftUniform {
-    /// A h U dt, the cap 0.1 h.
+    /// A h, the cap 0.1 h, dt and U (the last two copied from the control stage's clock each step).
     pub coefficient: Vec4,
     pub lo: Vec4,
     pub length: Vec4,
@@ -18,8 +18,10 @@ pub struct ShiftUniform {
 pub struct GpuShift {
     dispatch: Dispatch,
     params: wgpu::Buffer,
-    base: ShiftUniform,
 }
+
+/// Where dt and U lie in the parameters.
+pub const DT_SPEED_OFFSET: u64 = 8;
 
 impl GpuShift {
     pub fn new(
@@ -32,14 +34,12 @@ impl GpuShift {
     ) -> Result<GpuShift> {
         let params = ctx.uniform("shift params", &base);
         let dispatch = Dispatch::new(ctx, "shift", &[&params, pos, vel, kind, shift_grad], base.counts[0])?;
-        Ok(GpuShift { dispatch, params, base })
+        Ok(GpuShift { dispatch, params })
     }
 
-    /// This step's A h U dt.
-    pub fn set_coefficient(&self, ctx: &GpuContext, a_h_u_dt: f32) {
-        let mut u = self.base;
-        u.coefficient[0] = a_h_u_dt;
-        ctx.write_uniform(&self.params, &u);
+    /// The parameters, whose dt and U each step copies in (`DT_SPEED_OFFSET`).
+    pub fn params(&self) -> &wgpu::Buffer {
+        &self.params
     }
 
     /// Bytes of the buffers this stage allocated (the gradients belong to the caller).

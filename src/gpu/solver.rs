@@ -1,13 +1,18 @@
 //! The GPU solver: the particles stay in GPU buffers for the whole run; one step records the stages
-//! of the scene's plan (`step::Plan`, the list the CPU solver runs too) and reads back only the control
-//! reduction and the run's counters (`control::READ_BACK_BYTES`, 84 bytes). Snapshots read the particle buffers back.
+//! of the scene's plan (`step::Plan`, the list the CPU solver runs too) into one submission. The
+//! control stage chooses the next time step on the device, so the host submits several steps ahead
+//! (`Stepper::advance_towards`) and reads each step's reduction, counters and time step back
+//! afterwards from a ring of mappable buffers (`control::READ_BACK_BYTES`); it waits for the device
+//! only when the ring is full, and takes the last steps before a snapshot or the end one at a time to
+//! land on it. Snapshots read the particle buffers back.
 //! The buffers hold a fixed number of slots (`Case::capacity`): injection fills free slots, removal
 //! frees them, and the sort keeps the particles in the first slots (shaders/common/particle.wgsl).
 
 use super::GpuContext;
 use super::bin::GpuBin;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
-use super::control::{BaseLayer, ControlBuffers, ControlResult, GpuControl};
+use super::dispatch::PingPong;
+use super::control::{self, BaseLayer, Clock, ControlBuffers, ControlResult, GpuControl, TimeStepRule};
 use super::eos::{EosBuffers, GpuEos};
 use super::gather::GpuGather;
 use super::grid::GridUniform;
@@ -25,12 +30,17 @@ use crate::cpu::grid::Grid;
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
-use crate::step::layout::{FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars, counter};
+use crate::step::{StepDone, end_slack, reached, step_towards};
+use crate::step::layout::{FREE_SLOT, INFLOW, OUTLET, Scalars, counter};
 use crate::step::plan::planned;
 use crate::step::state::{Particles, State, initial_guard_message, restart_guard_message};
 use crate::step::{Plan, Stage, StageClock, Stepper};
 use anyhow::{Context, Result, ensure};
 use glam::{UVec4, Vec4};
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::sync::atomic::AtomicUsize;
+use std::sync::mpsc::Receiver;
 
 pub struct GpuSolver<'a, const D: usize> {
     ctx: &'a GpuContext,
@@ -53,7 +63,10 @@ pub struct GpuSolver<'a, const D: usize> {
     outlet: Option<GpuOutlet>,
     /// Offset of start[cells] (the first free slot after the sort) in the cell-start buffer.
     live_offset: u64,
-    // Primary particle buffers, and the sorted copies the gathers write.
+    /// Which of `pos` and `sorted[0]` (and each such pair) holds the particles: the gather writes the
+    /// other, and the roles swap.
+    ping_pong: Arc<PingPong>,
+    // The particle buffers as uploaded, and the second set the gathers write (`ping_pong`).
     pos: wgpu::Buffer,
     vel: wgpu::Buffer,
     acc: wgpu::Buffer,
@@ -75,12 +88,57 @@ pub struct GpuSolver<'a, const D: usize> {
     control: GpuControl,
     /// Largest fluid speed after the last step (sets the shifting distance, as on the CPU).
     max_speed: f64,
+    /// The read-back slot of the next step submitted (`control::RING`).
+    ring: usize,
+    /// The length of the last step read back.
+    last_dt: f64,
     pub time: f64,
     pub step: u64,
     pub dt: f64,
     pub dt_limit: DtLimit,
-    /// Wall time per stage, when `bench --stages` asks for it.
+    /// Time per stage, when `bench --stages` asks for it.
     pub clock: StageClock,
+    /// The stage clock's timestamps, on a device that writes them inside an encoder.
+    timestamps: Option<Timestamps>,
+}
+
+/// One timestamp before the step's first stage and one after each stage (`bench --stages`).
+struct Timestamps {
+    queries: wgpu::QuerySet,
+    resolved: wgpu::Buffer,
+    read: wgpu::Buffer,
+    count: u32,
+}
+
+impl Timestamps {
+    fn new(ctx: &GpuContext, stages: usize) -> Timestamps {
+        let count = stages as u32 + 1;
+        let bytes = 8 * count as u64;
+        let buffer = |label, usage| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes, usage, mapped_at_creation: false })
+        };
+        Timestamps {
+            queries: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("stage timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count,
+            }),
+            resolved: buffer("stage timestamps", wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC),
+            read: buffer("stage timestamps read-back", wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST),
+            count,
+        }
+    }
+}
+
+/// A step submitted and not yet read back: its read-back slot, its submission, the map request, and
+/// the dt the host chose for it (none: the device's).
+struct InFlight {
+    ring: usize,
+    submission: wgpu::SubmissionIndex,
+    mapped: Receiver<Result<(), wgpu::BufferAsyncError>>,
+    host_dt: Option<f64>,
+    /// Whether the step wrote stage timestamps.
+    timed: bool,
 }
 
 /// Snapshot fields of the particles in slot order, free slots left out.
@@ -325,13 +383,11 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let ctx = self.ctx;
         let mut e = ctx.device.create_command_encoder(&Default::default());
         for stage in self.plan.start() {
-            if stage != Stage::Control {
-                self.record(stage, 0.0, &mut e);
-            }
+            self.record(stage, 0, &mut e);
         }
-        self.control.record(ctx, &mut e);
-        ctx.queue.submit([e.finish()]);
-        let c = self.control.read(ctx)?;
+        let submission = ctx.queue.submit([e.finish()]);
+        let mapped = self.control.request(0);
+        let c = self.control.read(ctx, 0, submission, mapped)?;
         self.apply_control(c)
     }
 
@@ -344,10 +400,12 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// The same with slots enough to run to `t_end`.
     pub fn from_cpu_until(ctx: &'a GpuContext, cpu: &Solver<f32, D>, t_end: f64) -> Result<Self> {
         let mut s = Self::from_state(ctx, &cpu.case, cpu.state_now(), t_end)?;
-        // The CPU's own next step (the device's reduction in f32 may round its last digit otherwise).
-        s.dt = cpu.dt;
+        // The CPU's own next step (the device's reduction in f32 may round its last digit otherwise),
+        // as the device holds it, so that a step the device times and one the host times agree.
+        s.dt = cpu.dt as f32 as f64;
         s.dt_limit = cpu.dt_limit;
         s.max_speed = cpu.max_speed;
+        s.set_clock(s.dt);
         Ok(s)
     }
 
@@ -365,6 +423,14 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             ctx.storage_buffer("kind sorted", slots as u64 * 4),
             ctx.storage_buffer("id sorted", slots as u64 * 4),
         ];
+        let mut pairs: Vec<(wgpu::Buffer, wgpu::Buffer)> =
+            [&pos, &vel, &pred, &kind, &id].into_iter().cloned().zip(sorted.iter().cloned()).collect();
+        if let Some([scal, scal_sorted, _]) = &scalars {
+            pairs.push((scal.clone(), scal_sorted.clone()));
+        }
+        let ping_pong = Arc::new(PingPong { pairs, parity: Arc::new(AtomicUsize::new(0)) });
+        // Every stage made from here on binds the particle arrays in both roles.
+        let _scope = ping_pong.scope();
         let grid = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
         let cells = grid.cell_count() as u32;
         let grid_u = GridUniform::new(&grid, slots);
@@ -481,8 +547,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         )?;
         let shift = match shift_grad {
             Some(grad) => {
+                let a = case.effects.particle_shifting.unwrap_or(0.0);
                 let base = ShiftUniform {
-                    coefficient: Vec4::new(0.0, (0.1 * case.h) as f32, 0.0, 0.0),
+                    coefficient: Vec4::new((a * case.h) as f32, (0.1 * case.h) as f32, 0.0, 0.0),
                     lo: grid_u.lo,
                     length: grid_u.length,
                     counts: UVec4::new(slots, grid_u.counts[2], 0, 0),
@@ -499,10 +566,10 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let control = GpuControl::new(
             ctx,
             slots,
-            case.rho0 as f32,
             &case.guard_box(),
             base.as_ref(),
-            &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind, counters: &counters_buffer },
+            &TimeStepRule { rule: case.dt_rule(), fixed: case.fixed_dt },
+            &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind, id: &id, counters: &counters_buffer },
         )?;
         let solver = GpuSolver {
             ctx,
@@ -518,6 +585,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             sponge,
             outlet,
             live_offset: cells as u64 * 4,
+            ping_pong,
             pos,
             vel,
             acc,
@@ -537,12 +605,15 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             control,
             // Until the start's control or the restart's guard sets them.
             max_speed: 0.0,
+            ring: 0,
+            last_dt: 0.0,
             time: state.time,
             step: state.step,
             dt: 0.0,
             dt_limit: DtLimit::Acoustic,
             case,
             clock: StageClock::default(),
+            timestamps: None,
         };
         Ok(solver)
     }
@@ -552,50 +623,178 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         &self.plan
     }
 
-    /// One kick-drift-kick step of length dt: the plan's stages recorded in order into one submission,
-    /// then the control reduction read back.
+    /// One kick-drift-kick step of length dt, waited for: the plan's stages recorded in order into one
+    /// submission, then the control reduction read back (the twin tests' and probes' step;
+    /// `advance_towards` runs ahead).
     pub fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
+        let f = self.submit(Some(dt))?;
+        self.complete(f)
+    }
+
+    /// Records and submits one step into the next read-back slot: with the dt the host gives, or
+    /// (None) with the one the device's control chose at the end of the step before.
+    fn submit(&mut self, host_dt: Option<f64>) -> Result<InFlight> {
         let ctx = self.ctx;
-        self.clock.begin_step();
-        self.integrate.set_dt(ctx, dt as f32);
-        let mut e = ctx.device.create_command_encoder(&Default::default());
-        for k in 0..self.plan.stages().len() {
-            let stage = self.plan.stages()[k];
-            if stage == Stage::Control {
-                break;
-            }
-            self.record(stage, dt, &mut e);
-            self.lap(&mut e, stage)?;
+        let ring = self.ring;
+        self.ring = (ring + 1) % control::RING;
+        if let Some(dt) = host_dt {
+            self.set_clock(dt);
         }
-        self.control.record(ctx, &mut e);
-        ctx.queue.submit([e.finish()]);
-        self.time += dt;
+        self.clock.begin_step();
+        let timed = self.clock.is_on() && ctx.timestamps;
+        if timed && self.timestamps.is_none() {
+            self.timestamps = Some(Timestamps::new(ctx, self.plan.stages().len()));
+            self.clock.device_timed = true;
+        }
+        let mut e = ctx.device.create_command_encoder(&Default::default());
+        match self.timestamps.as_ref().filter(|_| timed) {
+            Some(t) => {
+                e.write_timestamp(&t.queries, 0);
+                for (k, stage) in self.plan.stages().iter().enumerate() {
+                    self.record(*stage, ring, &mut e);
+                    e.write_timestamp(&t.queries, k as u32 + 1);
+                }
+                e.resolve_query_set(&t.queries, 0..t.count, &t.resolved, 0);
+                e.copy_buffer_to_buffer(&t.resolved, 0, &t.read, 0, t.resolved.size());
+            }
+            None => {
+                for k in 0..self.plan.stages().len() {
+                    let stage = self.plan.stages()[k];
+                    self.record(stage, ring, &mut e);
+                    self.lap(&mut e, stage)?;
+                }
+            }
+        }
+        let submission = ctx.queue.submit([e.finish()]);
+        Ok(InFlight { ring, submission, mapped: self.control.request(ring), host_dt, timed })
+    }
+
+    /// Reads a submitted step back (waiting for it if it is not done), advances the time and applies
+    /// the step guard.
+    fn complete(&mut self, f: InFlight) -> Result<Result<(), BlowUp>> {
+        let c = self.control.read(self.ctx, f.ring, f.submission, f.mapped)?;
+        if f.timed {
+            self.read_timestamps()?;
+        }
+        self.last_dt = f.host_dt.unwrap_or(c.used.dt as f64);
+        self.time += self.last_dt;
         self.step += 1;
-        let c = self.control.read(ctx)?;
-        self.clock.lap(Stage::Control);
         self.apply_control(c)
+    }
+
+    /// The stages' device times of the step just read back, into the stage clock.
+    fn read_timestamps(&mut self) -> Result<()> {
+        let Some(t) = &self.timestamps else { return Ok(()) };
+        let bytes = self.ctx.map_read(&t.read, t.read.size())?;
+        let ticks: &[u64] = bytemuck::cast_slice(&bytes);
+        let tick = self.ctx.queue.get_timestamp_period() as f64 * 1e-9;
+        for (k, stage) in self.plan.stages().iter().enumerate() {
+            // A device may reset its counter between two stamps: such a lap counts as none.
+            let seconds = ticks[k + 1].saturating_sub(ticks[k]) as f64 * tick;
+            self.clock.add(*stage, seconds);
+        }
+        Ok(())
+    }
+
+    /// The next step's time step, set from the host.
+    fn set_clock(&self, dt: f64) {
+        let clock = Clock { dt: dt as f32, max_speed: self.max_speed as f32, limit: self.dt_limit };
+        self.control.set_clock(self.ctx, &clock);
+    }
+
+    /// Steps towards `target` as `Stepper::advance_towards` asks, several in flight: a step the
+    /// device times itself is submitted while no step in flight, nor it, can reach the target
+    /// (each is at most `Case::longest_dt` long); the ones that could are taken one at a time, with
+    /// the host's landing dt. A blow-up found in a step's read-back stops the run there: the steps
+    /// after it have run, but the state the host reports (time, step, the particle named) is the
+    /// failing step's, and no snapshot is taken after it.
+    pub fn advance_towards(
+        &mut self,
+        target: f64,
+        t_end: f64,
+        max_steps: u64,
+        each: &mut dyn FnMut(StepDone),
+    ) -> Result<Result<(), BlowUp>> {
+        let reach = self.case.longest_dt() * (1.0 + 1e-6);
+        let before_target = target - end_slack(t_end);
+        let mut in_flight: VecDeque<InFlight> = VecDeque::new();
+        let mut submitted = 0;
+        loop {
+            while in_flight.len() < control::RING
+                && submitted < max_steps
+                && !self.clock.is_on()
+                && self.time + (in_flight.len() + 1) as f64 * reach < before_target
+            {
+                in_flight.push_back(self.submit(None)?);
+                submitted += 1;
+            }
+            let (f, stable) = match in_flight.pop_front() {
+                Some(f) => (f, None),
+                None if submitted >= max_steps => return Ok(Ok(())),
+                None => {
+                    let stable = self.dt;
+                    submitted += 1;
+                    (self.submit(Some(step_towards(self.time, stable, target, t_end)))?, Some(stable))
+                }
+            };
+            let limit = self.dt_limit;
+            let host_dt = f.host_dt;
+            let verdict = self.complete(f);
+            let verdict = match verdict {
+                Ok(v) => v,
+                Err(e) => {
+                    self.drain(in_flight);
+                    return Err(e);
+                }
+            };
+            let dt = host_dt.unwrap_or(self.last_dt);
+            let stable = stable.unwrap_or(dt);
+            each(StepDone { time: self.time, step: self.step, dt, stable, limit, next: (self.dt, self.dt_limit) });
+            if let Err(b) = verdict {
+                self.drain(in_flight);
+                return Ok(Err(b));
+            }
+            if host_dt.is_some() && reached(self.time, stable, target, t_end) {
+                return Ok(Ok(()));
+            }
+        }
+    }
+
+    /// Waits for the steps still in flight after a stop, leaving their read-backs unmapped.
+    fn drain(&self, in_flight: VecDeque<InFlight>) {
+        for f in in_flight {
+            let _ = self.control.read(self.ctx, f.ring, f.submission, f.mapped);
+        }
     }
 
     /// Runs one stage of a step of length dt on its own and waits for it (the stage-by-stage twin
     /// tests; `advance` records a whole step into one submission).
     pub fn run_stage(&mut self, stage: Stage, dt: f64) -> Result<Result<(), BlowUp>> {
         let ctx = self.ctx;
-        self.integrate.set_dt(ctx, dt as f32);
+        self.set_clock(dt);
         let mut e = ctx.device.create_command_encoder(&Default::default());
-        self.record(stage, dt, &mut e);
-        ctx.queue.submit([e.finish()]);
+        self.record(stage, 0, &mut e);
+        let submission = ctx.queue.submit([e.finish()]);
         if stage == Stage::Control {
-            let c = self.control.read(ctx)?;
+            let mapped = self.control.request(0);
+            let c = self.control.read(ctx, 0, submission, mapped)?;
             return self.apply_control(c);
         }
         ctx.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
         Ok(Ok(()))
     }
 
-    /// Records one stage of a step of length dt (shaders/NAME.wgsl, `Stage::name`).
-    fn record(&self, stage: Stage, dt: f64, e: &mut wgpu::CommandEncoder) {
+    /// Records one stage of a step (shaders/NAME.wgsl, `Stage::name`) whose read-back goes to slot
+    /// `ring`. The step's dt comes from the control stage's clock, copied into the parameters of the
+    /// stages that use it.
+    fn record(&self, stage: Stage, ring: usize, e: &mut wgpu::CommandEncoder) {
+        let clock = self.control.clock();
         match stage {
-            Stage::KickDrift => self.integrate.record_first_half(e),
+            Stage::KickDrift => {
+                self.control.record_used(e, ring);
+                e.copy_buffer_to_buffer(clock, 0, self.integrate.params(), 0, 8);
+                self.integrate.record_first_half(e)
+            }
             Stage::Inject => planned(&self.inject, stage).record(e),
             Stage::OutletTransfer => planned(&self.outlet, stage).record_transfer(e),
             Stage::Remove => planned(&self.remove, stage).record(e),
@@ -616,25 +815,24 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 for g in &self.gathers {
                     g.record(e);
                 }
-                let primary = [&self.pos, &self.vel, &self.pred, &self.kind, &self.id];
-                let scal = self.scalars.as_ref().map(|[s, _, _]| s);
-                for (src, dst) in self.sorted.iter().zip(primary.into_iter().chain(scal)) {
-                    e.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
-                }
+                // The sorted arrays are the particles from here on.
+                self.ping_pong.flip();
             }
             Stage::Outlet => planned(&self.outlet, stage).record(e),
             Stage::Eos => self.eos.record(e),
             Stage::Rates => self.rates.record(e),
             Stage::Buoyancy => planned(&self.buoyancy, stage).record(e),
             Stage::Sponge => planned(&self.sponge, stage).record(e),
-            Stage::Kick => self.integrate.record_kick(e),
+            Stage::Kick => {
+                e.copy_buffer_to_buffer(clock, 0, self.integrate.params(), 0, 8);
+                self.integrate.record_kick(e)
+            }
             Stage::Shift => {
                 let (shift, _) = planned(&self.shift, stage);
-                let a = *planned(&self.case.effects.particle_shifting, stage);
-                shift.set_coefficient(self.ctx, (a * dt * self.max_speed * self.case.h) as f32);
+                e.copy_buffer_to_buffer(clock, 4, shift.params(), super::shift::DT_SPEED_OFFSET, 8);
                 shift.record(e);
             }
-            Stage::Control => self.control.record(self.ctx, e),
+            Stage::Control => self.control.record(e, ring),
         }
     }
 
@@ -649,8 +847,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         Ok(())
     }
 
-    /// The step guard (`step::guard::check`) on the step's reduction, and the next time step. Only a
-    /// stop reads more than the reduction back: the particle it names.
+    /// The step guard (`step::guard::check`) on the step's reduction, and the next time step the
+    /// device chose. The particles a stop names come with the read-back (the control stage's
+    /// `locate`), as they were after the step.
     fn apply_control(&mut self, c: ControlResult) -> Result<Result<(), BlowUp>> {
         let needed = c.counters[counter::NEEDED];
         if needed == 0 {
@@ -661,56 +860,35 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             max_accel_sq: c.max_accel_sq as f64,
             max_density: c.max_density as f64,
             max_density_deviation: c.max_density_deviation as f64,
-            deviation_slot: None,
-            outside: c.outside.map(|i| i as usize),
-            non_finite: c.non_finite.map(|i| (i as usize, NonFinite::Unknown)),
+            deviation_slot: c.deviation.map(|f| f.slot as usize),
+            outside: c.outside.map(|f| f.slot as usize),
+            non_finite: c.non_finite.map(|f| (f.slot as usize, NonFinite::Unknown)),
             slots_needed: needed as u64,
             slots: self.slots as u64,
         };
-        let mut failed = None;
+        let found = [c.non_finite, c.outside, c.deviation];
+        let particle = |f: &control::Found| Particle {
+            id: f.id as u64,
+            position: f.position[..D].iter().map(|&x| x as f64).collect(),
+            density: f.density as f64,
+        };
         let verdict = guard::check(&self.case, &reduction, &mut |at| {
-            self.locate(at).unwrap_or_else(|e| {
-                failed = Some(e);
-                Particle::default()
-            })
+            let hit = match at {
+                Locate::Slot(i) => found.iter().flatten().find(|f| f.slot as usize == i),
+                Locate::LargestDensityDeviation => c.deviation.as_ref(),
+            };
+            hit.map_or(Particle::default(), particle)
         });
-        if let Some(e) = failed {
-            return Err(e);
-        }
-        Ok(verdict.map(|(dt, limit, max_speed)| {
-            self.dt = dt;
-            self.dt_limit = limit;
-            self.max_speed = max_speed;
+        Ok(verdict.map(|_| {
+            self.dt = c.next.dt as f64;
+            self.dt_limit = c.next.limit;
+            self.max_speed = c.next.max_speed as f64;
         }))
     }
 
-    /// On a stop only: one read-back of the id, kind, position and velocity buffers finds the particle
-    /// the guard names, as the CPU's arrays give it. No step pays for it.
-    fn locate(&self, at: Locate) -> Result<Particle> {
-        let slots = self.slots as u64;
-        let u32s = |buffer: &wgpu::Buffer| -> Result<Vec<u32>> {
-            Ok(bytemuck::cast_slice(&self.ctx.read_back(buffer, slots * 4)?).to_vec())
-        };
-        let vec4s = |buffer: &wgpu::Buffer| -> Result<Vec<[f32; 4]>> {
-            Ok(bytemuck::cast_slice(&self.ctx.read_back(buffer, slots * 16)?).to_vec())
-        };
-        let (ids, pos, vel) = (u32s(&self.id)?, vec4s(&self.pos)?, vec4s(&self.vel)?);
-        let slot = match at {
-            Locate::Slot(i) => i,
-            Locate::LargestDensityDeviation => {
-                let kind = u32s(&self.kind)?;
-                let deviation = |i: usize| (vel[i][3] as f64 / self.case.rho0 - 1.0).abs();
-                (0..kind.len().min(vel.len()))
-                    .filter(|&i| kind[i] == FLUID as u32)
-                    .max_by(|&i, &j| deviation(i).total_cmp(&deviation(j)))
-                    .unwrap_or(0)
-            }
-        };
-        Ok(Particle {
-            id: ids.get(slot).map_or(0, |&id| id as u64),
-            position: pos.get(slot).map_or(vec![f64::NAN; D], |x| (0..D).map(|k| x[k] as f64).collect()),
-            density: vel.get(slot).map_or(f64::NAN, |v| v[3] as f64),
-        })
+    /// The buffer of the ping-pong pair of `b` that holds the particles now.
+    fn now<'b>(&'b self, b: &'b wgpu::Buffer) -> &'b wgpu::Buffer {
+        self.ping_pong.current(b)
     }
 
     /// Particles (the slots in use).
@@ -849,19 +1027,19 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         };
         let u32s =
             |b: &wgpu::Buffer| -> Result<Vec<u32>> { Ok(bytemuck::cast_slice(&ctx.read_back(b, slots * 4)?).to_vec()) };
-        let kind = u32s(&self.kind)?;
+        let kind = u32s(self.now(&self.kind))?;
         let (scal, dscal) = match &self.scalars {
             Some([s, _, d]) => (
-                in_use(vec4s(s)?, &kind),
+                in_use(vec4s(self.now(s))?, &kind),
                 in_use(bytemuck::cast_slice::<u8, [f32; 2]>(&ctx.read_back(d, slots * 8)?).to_vec(), &kind),
             ),
             None => (Vec::new(), Vec::new()),
         };
         Ok(Live {
-            pos: in_use(vec4s(&self.pos)?, &kind),
-            vel: in_use(vec4s(&self.vel)?, &kind),
+            pos: in_use(vec4s(self.now(&self.pos))?, &kind),
+            vel: in_use(vec4s(self.now(&self.vel))?, &kind),
             acc: in_use(vec4s(&self.acc)?, &kind),
-            id: in_use(u32s(&self.id)?, &kind),
+            id: in_use(u32s(self.now(&self.id))?, &kind),
             scal,
             dscal,
             kind: in_use(kind.clone(), &kind),
@@ -872,9 +1050,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// per-step probe needs, not the whole state a snapshot reads.
     pub fn read_positions(&self) -> Result<(Vec<[f32; 4]>, Vec<u32>, Vec<u32>)> {
         let slots = self.slots as u64;
-        let kind: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(&self.kind, slots * 4)?).to_vec();
-        let pos: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(&self.pos, slots * 16)?).to_vec();
-        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(&self.id, slots * 4)?).to_vec();
+        let kind: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.kind), slots * 4)?).to_vec();
+        let pos: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.pos), slots * 16)?).to_vec();
+        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.id), slots * 4)?).to_vec();
         Ok((in_use(pos, &kind), in_use(kind.clone(), &kind), in_use(id, &kind)))
     }
 
@@ -906,6 +1084,15 @@ impl<const D: usize> Stepper for GpuSolver<'_, D> {
     }
     fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         GpuSolver::advance(self, dt)
+    }
+    fn advance_towards(
+        &mut self,
+        target: f64,
+        t_end: f64,
+        max_steps: u64,
+        each: &mut dyn FnMut(StepDone),
+    ) -> Result<Result<(), BlowUp>> {
+        GpuSolver::advance_towards(self, target, t_end, max_steps, each)
     }
     fn snapshot(&self) -> Result<Snapshot> {
         GpuSolver::snapshot(self)

@@ -9,9 +9,9 @@ use crate::output::snapshot::read_snapshot;
 use crate::output::xdmf::scan_series;
 use crate::real::Real;
 use crate::scene::{Case, DtLimit, Num};
-use crate::step::advance::{before, reached, step_towards};
+use crate::step::advance::{before, reached};
 use crate::step::state::State;
-use crate::step::{Stepper, end_slack};
+use crate::step::{StepDone, Stepper, end_slack};
 use anyhow::{Context, Result, bail};
 
 mod directory;
@@ -286,17 +286,22 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     while before(solver.time(), t_end) && opts.max_steps.is_none_or(|m| solver.step() - start_step < m) {
         // Steps land on snapshot times and the end (`step::advance`).
         let target = next_snapshot.min(t_end);
-        let (stable, limit) = solver.dt();
-        let dt = step_towards(solver.time(), stable, target, t_end);
-        match dt_limits.iter_mut().find(|(l, _)| *l == limit) {
-            Some((_, n)) => *n += 1,
-            None => dt_limits.push((limit, 1)),
-        }
-        if let Err(blow_up) = solver.advance(dt)? {
+        let left = opts.max_steps.map_or(u64::MAX, |m| m - (solver.step() - start_step));
+        let mut last: Option<StepDone> = None;
+        let verdict = solver.advance_towards(target, t_end, left, &mut |step: StepDone| {
+            match dt_limits.iter_mut().find(|(l, _)| *l == step.limit) {
+                Some((_, n)) => *n += 1,
+                None => dt_limits.push((step.limit, 1)),
+            }
+            progress.update(step.time, step.step - start_step, &wall, step.next);
+            last = Some(step);
+        })?;
+        let Some(last) = last else { break };
+        if let Err(blow_up) = verdict {
             progress.finish();
             let kept = output.as_ref().and_then(|o| o.last.as_ref());
             // A CFL number well above the usual one is the likelier cause than the sound speed.
-            let cfl_hint = if limit == DtLimit::Acoustic && case.cfl > 0.3 {
+            let cfl_hint = if last.limit == DtLimit::Acoustic && case.cfl > 0.3 {
                 format!(" time.cfl is {}, above the usual 0.25: lower it first.", case.cfl)
             } else {
                 String::new()
@@ -307,8 +312,8 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
                 case.path.display(),
                 solver.step(),
                 solver.time(),
-                dt,
-                limit.name(),
+                last.dt,
+                last.limit.name(),
                 kept.map_or("none written".to_string(), |p| p.display().to_string())
             );
             if opts.write_output {
@@ -316,14 +321,13 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
             }
             bail!("{message}\nReport: {}", opts.out_dir.join(BLOW_UP_REPORT).display());
         }
-        if reached(solver.time(), stable, next_snapshot, t_end) {
+        if reached(solver.time(), last.stable, next_snapshot, t_end) {
             if let Some(out) = output.as_mut() {
                 out.write(&solver)?;
             }
             snapshot_index += 1.0;
             next_snapshot = snapshot_index * interval;
         }
-        progress.update(solver.time(), solver.step() - start_step, &wall, solver.dt());
     }
     if let Some(out) = output.as_mut() {
         out.write(&solver)?;

@@ -32,5 +32,5 @@ pub use error::{Num, SceneError};
 pub use file::{override_key, read_case_file, remove_key};
 pub use source::Source;
 pub use spec::{EddyProfileKind, EosKind, ProfileKind};
-pub use time_step::{DtLimit, MAX_CFL, MAX_DENSITY_DEVIATION, MAX_SNAPSHOTS, MAX_STEPS};
+pub use time_step::{DtLimit, DtRule, MAX_CFL, MAX_DENSITY_DEVIATION, MAX_SNAPSHOTS, MAX_STEPS};
 pub use validate::MAX_ENTRAINMENT;

@@ -1,7 +1,7 @@
 //! The time step: the stable step of a scene and what limits it, the step count to an end time, and
 //! the limits on steps, snapshots and the CFL number.
 
-use super::{Case, Num};
+use super::{Case, Eos, EosKind, Num};
 
 /// The largest acoustic CFL number a scene may give (dt = cfl h / (c + max|u|)). Leapfrog is stable
 /// while the fastest mode's omega dt < 2; measured with the Wendland C2 kernel at h/dx = 1.3 (session
@@ -63,14 +63,62 @@ impl DtLimit {
     }
 }
 
+/// The stable time step of a scene as numbers, evaluated by [`DtRule::dt`] on the host and by the GPU's
+/// control stage on the device (shaders/control.wgsl, `stable_dt`). The limits that do not depend on
+/// the flow are infinite where the scene has no such effect.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DtRule {
+    /// cfl h: the acoustic limit is cfl h / (c + max|u|).
+    pub cfl_h: f64,
+    pub c0: f64,
+    pub rho0: f64,
+    /// The Tait sound speed is c0 (rho/rho0)^e with e = (gamma - 1)/2; 0 for a constant sound speed.
+    pub sound_exponent: f64,
+    pub h: f64,
+    /// 0.125 h^2 / nu for the largest diffusivity (viscosity, scalar diffusion).
+    pub viscous: f64,
+    /// 0.125 h / (delta c0).
+    pub density_diffusion: f64,
+    /// 0.25 / N.
+    pub buoyancy: f64,
+    /// 0.5 / the sponge's rate.
+    pub sponge: f64,
+}
+
+impl DtRule {
+    /// The stable step and the limit that sets it: the smallest of the limits, the first in
+    /// [`DtLimit`]'s order of test (acoustic, viscous, density diffusion, force, buoyancy, sponge) on a tie.
+    pub fn dt(&self, max_speed: f64, max_accel: f64, max_density: f64) -> (f64, DtLimit) {
+        let c = (self.c0 * (max_density / self.rho0).max(0.0).powf(self.sound_exponent)).max(self.c0);
+        let mut dt = self.cfl_h / (c + max_speed);
+        let mut limit = DtLimit::Acoustic;
+        let force = if max_accel > 0.0 { 0.25 * (self.h / max_accel).sqrt() } else { f64::INFINITY };
+        for (candidate, which) in [
+            (self.viscous, DtLimit::Viscous),
+            (self.density_diffusion, DtLimit::DensityDiffusion),
+            (force, DtLimit::Force),
+            (self.buoyancy, DtLimit::Buoyancy),
+            (self.sponge, DtLimit::Sponge),
+        ] {
+            if candidate < dt {
+                dt = candidate;
+                limit = which;
+            }
+        }
+        (dt, limit)
+    }
+}
+
 impl Case {
     /// Time-step limits (Monaghan 1992; Morris, Fox & Zhu 1997, eqs. 8-10) for the largest speed,
     /// acceleration and density; returns the binding limit. The acoustic limit uses the sound speed at
     /// the largest density, which exceeds c0 when the fluid is compressed.
     pub fn stable_dt(&self, max_speed: f64, max_accel: f64, max_density: f64) -> (f64, DtLimit) {
-        let c = self.sound_speed(max_density).max(self.c0);
-        let mut dt = self.cfl * self.h / (c + max_speed);
-        let mut limit = DtLimit::Acoustic;
+        self.dt_rule().dt(max_speed, max_accel, max_density)
+    }
+
+    /// The scene's time-step rule as numbers (the GPU evaluates the same on the device).
+    pub fn dt_rule(&self) -> DtRule {
         // A height-dependent eddy viscosity is largest at the top of the domain.
         let top = self.effects.eddy_profile.map_or(1.0, |p| p.factor(self.hi[self.vertical()]));
         let follow = |yes: bool| if yes { top } else { 1.0 };
@@ -81,43 +129,26 @@ impl Case {
         ]
         .into_iter()
         .fold(0.0, f64::max);
-        if diffusivity > 0.0 {
-            let dv = 0.125 * self.h * self.h / diffusivity;
-            if dv < dt {
-                dt = dv;
-                limit = DtLimit::Viscous;
-            }
-        }
-        // Density diffusion is a diffusion of rho with diffusivity delta h c0: the same explicit limit.
-        if let Some(dd) = &self.effects.density_diffusion {
-            let dd = 0.125 * self.h / (dd.delta * self.c0);
-            if dd < dt {
-                dt = dd;
-                limit = DtLimit::DensityDiffusion;
-            }
-        }
-        if max_accel > 0.0 {
-            let da = 0.25 * (self.h / max_accel).sqrt();
-            if da < dt {
-                dt = da;
-                limit = DtLimit::Force;
-            }
-        }
-        // The buoyancy oscillation w'' = -N^2 w: leapfrog is stable for N dt < 2; 0.25 keeps its phase
-        // error below 0.3 % per period.
+        let none = f64::INFINITY;
         let n = self.effects.buoyancy.as_ref().map_or(0.0, |b| b.stratification);
-        if n > 0.0 && 0.25 / n < dt {
-            dt = 0.25 / n;
-            limit = DtLimit::Buoyancy;
+        DtRule {
+            cfl_h: self.cfl * self.h,
+            c0: self.c0,
+            rho0: self.rho0,
+            sound_exponent: match &self.effects.pressure {
+                Some(Eos { kind: EosKind::Tait, gamma, .. }) => 0.5 * (gamma - 1.0),
+                _ => 0.0,
+            },
+            h: self.h,
+            viscous: if diffusivity > 0.0 { 0.125 * self.h * self.h / diffusivity } else { none },
+            // Density diffusion is a diffusion of rho with diffusivity delta h c0: the same explicit limit.
+            density_diffusion: self.effects.density_diffusion.as_ref().map_or(none, |dd| 0.125 * self.h / (dd.delta * self.c0)),
+            // The buoyancy oscillation w'' = -N^2 w: leapfrog is stable for N dt < 2; 0.25 keeps its
+            // phase error below 0.3 % per period.
+            buoyancy: if n > 0.0 { 0.25 / n } else { none },
+            // The sponge's relaxation u' = -s u: leapfrog is stable for s dt < 2; 0.5 keeps it accurate.
+            sponge: self.effects.sponge.as_ref().map_or(none, |sp| 0.5 / sp.rate),
         }
-        // The sponge's relaxation u' = -s u: leapfrog is stable for s dt < 2; 0.5 keeps it accurate.
-        if let Some(sp) = &self.effects.sponge {
-            if 0.5 / sp.rate < dt {
-                dt = 0.5 / sp.rate;
-                limit = DtLimit::Sponge;
-            }
-        }
-        (dt, limit)
     }
 
     /// Speed and acceleration scales known before the run: the profile's velocity, the inflow speed, the

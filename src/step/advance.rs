@@ -17,6 +17,46 @@ pub trait Stepper {
     /// Outer error: the device failed; inner: the step guard stopped the run.
     fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>>;
     fn snapshot(&self) -> Result<Snapshot>;
+
+    /// Steps towards `target` (landing on it: [`step_towards`]) until it is reached or `max_steps`
+    /// steps are taken, telling `each` about every step once it has run, the one that stops the run
+    /// included. A backend may run several steps ahead of the host (the GPU chooses its time step on
+    /// the device), so `each` may hear of a step after later ones have run.
+    fn advance_towards(
+        &mut self,
+        target: f64,
+        t_end: f64,
+        max_steps: u64,
+        each: &mut dyn FnMut(StepDone),
+    ) -> Result<Result<(), BlowUp>> {
+        for _ in 0..max_steps {
+            let (stable, limit) = self.dt();
+            let dt = step_towards(self.time(), stable, target, t_end);
+            let verdict = self.advance(dt)?;
+            each(StepDone { time: self.time(), step: self.step(), dt, stable, limit, next: self.dt() });
+            if verdict.is_err() {
+                return Ok(verdict);
+            }
+            if reached(self.time(), stable, target, t_end) {
+                break;
+            }
+        }
+        Ok(Ok(()))
+    }
+}
+
+/// A step as a time loop hears of it once it has run.
+#[derive(Clone, Copy, Debug)]
+pub struct StepDone {
+    /// The time and step count after it.
+    pub time: f64,
+    pub step: u64,
+    pub dt: f64,
+    /// The stable step dt was chosen from (dt itself unless the step landed on a target), and its limit.
+    pub stable: f64,
+    pub limit: DtLimit,
+    /// The stable step for the next step, and its limit.
+    pub next: (f64, DtLimit),
 }
 
 /// How close to an end time counts as there (its rounding slack): relative to the time, so that a scene
@@ -51,8 +91,7 @@ fn landing_slack(stable: f64, t_end: f64) -> f64 {
 /// (the run's own loop also writes snapshots and progress, with the same landing rule).
 pub fn advance_to(s: &mut (impl Stepper + ?Sized), t: f64) -> Result<Result<(), BlowUp>> {
     while before(s.time(), t) {
-        let (stable, _) = s.dt();
-        if let Err(b) = s.advance(step_towards(s.time(), stable, t, t))? {
+        if let Err(b) = s.advance_towards(t, t, u64::MAX, &mut |_| {})? {
             return Ok(Err(b));
         }
     }

@@ -1,7 +1,9 @@
-//! Wall time per stage of a step, for `plumesph bench --stages`: where a step's time goes, on either
-//! backend. Off by default, when a lap costs one branch. On the GPU a lap submits the stages recorded
-//! so far and waits for the device, so each stage's time is its device time plus one submission
-//! (tens of microseconds), and a step timed this way is slower than an unprofiled one.
+//! Time per stage of a step, for `plumesph bench --stages`: where a step's time goes, on either
+//! backend. Off by default, when a lap costs one branch. The CPU's laps are wall time. On a GPU
+//! whose device writes timestamps inside an encoder, each stage's time is the device's own, measured
+//! inside the step's one submission ([`StageClock::add`]); elsewhere a lap submits the stages recorded
+//! so far and waits for the device, so each stage's time is its device time plus one submission (tens
+//! of microseconds), and a step timed this way is slower than an unprofiled one.
 
 use super::plan::Stage;
 use std::time::Instant;
@@ -13,6 +15,8 @@ pub struct StageClock {
     steps: u64,
     /// Seconds per stage, summed over the timed steps, in the order the stages first ran.
     totals: Vec<(Stage, f64)>,
+    /// How the laps were measured, when not by the host's wall clock.
+    pub device_timed: bool,
 }
 
 impl StageClock {
@@ -43,10 +47,23 @@ impl StageClock {
         let now = Instant::now();
         let seconds = self.last.map_or(0.0, |t| (now - t).as_secs_f64());
         self.last = Some(now);
+        self.add(stage, seconds);
+    }
+
+    /// A stage's time as the device measured it (its timestamps), in place of a lap.
+    pub fn add(&mut self, stage: Stage, seconds: f64) {
+        if !self.on {
+            return;
+        }
         match self.totals.iter_mut().find(|(name, _)| *name == stage) {
             Some((_, total)) => *total += seconds,
             None => self.totals.push((stage, seconds)),
         }
+    }
+
+    /// How the stages were timed, for the tables.
+    pub fn method(&self) -> &'static str {
+        if self.device_timed { "device timestamps, one submission per step" } else { "wall time" }
     }
 
     /// Mean seconds per step of each stage, in the order they ran.

@@ -88,6 +88,20 @@ impl Scalars {
     }
 }
 
+/// The codes of the time-step limits as the GPU's control stage writes them (its `clock`).
+pub const DT_LIMITS: [(&str, crate::scene::DtLimit); 7] = {
+    use crate::scene::DtLimit::*;
+    [
+        ("LIMIT_ACOUSTIC", Acoustic),
+        ("LIMIT_VISCOUS", Viscous),
+        ("LIMIT_FORCE", Force),
+        ("LIMIT_BUOYANCY", Buoyancy),
+        ("LIMIT_SPONGE", Sponge),
+        ("LIMIT_DENSITY_DIFFUSION", DensityDiffusion),
+        ("LIMIT_FIXED", Fixed),
+    ]
+};
+
 /// The WGSL module `common/layout.wgsl`: these constants as the shaders see them.
 pub fn wgsl() -> String {
     let mut s = String::from("// Generated from src/step/layout.rs (step::layout::wgsl): edit it there.\n");
@@ -97,11 +111,14 @@ pub fn wgsl() -> String {
     for (name, at) in counter::ALL {
         s.push_str(&format!("const {name}: u32 = {at}u;\n"));
     }
+    for (code, (name, _)) in DT_LIMITS.iter().enumerate() {
+        s.push_str(&format!("const {name}: u32 = {code}u;\n"));
+    }
     s.push_str(&format!("const REACH: i32 = {REACH};\n"));
     s
 }
 
 /// Every name [`wgsl`] defines (no shader may define one of its own).
 pub fn wgsl_names() -> Vec<&'static str> {
-    KINDS.iter().map(|k| k.0).chain(counter::ALL.iter().map(|c| c.0)).chain(["REACH"]).collect()
+    KINDS.iter().map(|k| k.0).chain(counter::ALL.iter().map(|c| c.0)).chain(DT_LIMITS.iter().map(|l| l.0)).chain(["REACH"]).collect()
 }

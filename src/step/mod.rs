@@ -12,7 +12,7 @@ pub mod resources;
 pub mod state;
 pub mod terms;
 
-pub use advance::{Stepper, advance_to, end_slack};
+pub use advance::{StepDone, Stepper, advance_to, end_slack, reached, step_towards};
 pub use clock::StageClock;
 pub use guard::{BlowUp, MAX_DENSITY_DEVIATION, escape_cause};
 pub use layout::{FIXED, FLUID, FREE_SLOT, INFLOW, OUTLET, Scalars};

@@ -149,4 +149,16 @@ fn the_gpu_density_guard_names_the_most_compressed_particle() {
         .max_by(|&i, &j| (rho[i] / case.rho0 - 1.0).abs().total_cmp(&(rho[j] / case.rho0 - 1.0).abs()))
         .unwrap();
     assert_eq!(b.particle_id, snap.id[worst], "{b}");
+    // The run's way, with the device ahead of the host: the guard's read-back of the failing step
+    // arrives after later steps have run, and the stop must still be the failing step's, naming the
+    // same particle with the same values.
+    let mut ahead = plumesph::gpu::solver::GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
+    let mut heard = 0;
+    let late = ahead
+        .advance_towards(case.t_end, case.t_end, u64::MAX, &mut |_| heard += 1)
+        .unwrap()
+        .expect_err("the guard must stop the run ahead too");
+    assert_eq!((ahead.step, heard), (gpu.step, gpu.step), "the stop is the failing step's");
+    assert_eq!(ahead.time, gpu.time);
+    assert_eq!((late.quantity, late.particle_id, &late.detail), (b.quantity, b.particle_id, &b.detail));
 }

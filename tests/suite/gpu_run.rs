@@ -184,6 +184,47 @@ fn check_gpu_restart(g: &std::sync::Arc<GpuContext>, name: &str, end: f64, inter
     let _ = std::fs::remove_dir_all(cont_dir);
 }
 
+/// The GPU chooses each step's dt on the device and the host runs several steps ahead
+/// (`advance_towards`); the same steps taken one at a time, each waited for with the host's dt
+/// (`advance`), must give the same bits: the device's time step, its shifting speed and the ring of
+/// read-backs change when the host learns of a step, not what the step computes. Landing on a target
+/// time (the last steps taken one at a time by both) must end at the same time.
+fn ahead_matches_step_by_step<const D: usize>(g: &GpuContext, name: &str, steps: u64) {
+    use plumesph::gpu::solver::GpuSolver;
+    use plumesph::step::step_towards;
+    let case = Case::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(name)).unwrap();
+    let start = |g| GpuSolver::<D>::new(g, &case, plumesph::init::initial_particles(&case), case.t_end).unwrap();
+    let (mut ahead, mut waited) = (start(g), start(g));
+    let mut heard = 0;
+    ahead.advance_towards(f64::MAX, f64::MAX, steps, &mut |_| heard += 1).unwrap().unwrap();
+    assert_eq!((ahead.step, heard), (steps, steps), "{name}: every step is taken and heard of");
+    // Far enough that the run is ahead of the host for most of the way, landing on it at the end.
+    let target = ahead.time + 5.5 * ahead.dt;
+    ahead.advance_towards(target, target, u64::MAX, &mut |_| {}).unwrap().unwrap();
+    for _ in 0..steps {
+        let dt = waited.dt;
+        waited.advance(dt).unwrap().unwrap();
+    }
+    while plumesph::step::advance::before(waited.time, target) {
+        let dt = step_towards(waited.time, waited.dt, target, target);
+        waited.advance(dt).unwrap().unwrap();
+    }
+    assert_eq!((ahead.step, ahead.time), (waited.step, waited.time), "{name}: steps and time");
+    assert_eq!(ahead.time, target, "{name}: lands on the target");
+    let (a, w) = (ahead.snapshot().unwrap(), waited.snapshot().unwrap());
+    assert!(!a.kind.is_empty() && a == w, "{name}: the run ahead differs from the one waited for");
+    assert_eq!((ahead.injected(), ahead.removed(), ahead.next_id()), (waited.injected(), waited.removed(), waited.next_id()));
+}
+
+#[test]
+fn the_gpu_running_ahead_of_the_host_gives_the_bits_of_steps_waited_for() {
+    let Some(g) = gpu() else { return };
+    // A source, an outlet, buoyancy and a tracer; periodic shifting; a fixed-free 3-D source.
+    ahead_matches_step_by_step::<2>(&g, "plume_2d_quick.toml", 30);
+    ahead_matches_step_by_step::<2>(&g, "taylor_green_2d.toml", 30);
+    ahead_matches_step_by_step::<3>(&g, "jet_3d_quick.toml", 6);
+}
+
 #[test]
 fn a_scene_beyond_the_adapter_limits_is_refused_with_the_limit_named() {
     if gpu().is_none() {

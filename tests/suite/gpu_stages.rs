@@ -256,7 +256,8 @@ fn kick_predict_drift_match_cpu() {
         &ParticleBuffers { pos: &pos, vel: &vel, acc: &acc, pred: &pred, kind: &kind, scalars: None },
     )
     .unwrap();
-    stage.set_dt(g, dt);
+    // The step's dt / 2 and dt, as a step copies them in from the control stage's clock.
+    g.queue.write_buffer(stage.params(), 0, bytemuck::cast_slice(&[0.5 * dt, dt]));
     let mut encoder = g.device.create_command_encoder(&Default::default());
     stage.record_first_half(&mut encoder);
     g.queue.submit([encoder.finish()]);
@@ -424,7 +425,8 @@ fn rates_match_cpu_with_density_diffusion() {
 #[test]
 fn control_reduction_matches_cpu() {
     let Some(g) = gpu() else { return };
-    use plumesph::gpu::control::{ControlBuffers, GpuControl};
+    use plumesph::gpu::control::{ControlBuffers, GpuControl, TimeStepRule};
+    use plumesph::scene::{DtLimit, DtRule};
     let n = 300_001usize; // several partial blocks, not a multiple of 256
     let mut rng = Rng(31337);
     let rho0 = 1000.0f32;
@@ -451,7 +453,20 @@ fn control_reduction_matches_cpu() {
             vel[i][3] = (ambient(pos[i][2] as f64) + 0.5 + 0.5 * (rng.unit() as f64 - 0.5)) as f32;
         }
     }
-    let run = |vel: &[[f32; 4]]| {
+    let ids: Vec<u32> = (0..n as u32).map(|i| 1000 + 3 * i).collect();
+    // Tait (gamma = 7) with c0 = 20 and h = 0.01: the acoustic limit, 1.1e-4, is the shortest.
+    let tait = DtRule {
+        cfl_h: 0.0025,
+        c0: 20.0,
+        rho0: rho0 as f64,
+        sound_exponent: 3.0,
+        h: 0.01,
+        viscous: f64::INFINITY,
+        density_diffusion: f64::INFINITY,
+        buoyancy: 0.01,
+        sponge: f64::INFINITY,
+    };
+    let run_with = |vel: &[[f32; 4]], rule: &TimeStepRule| {
         let buffer = |label: &str, data: &[u8]| {
             let b = g.storage_buffer(label, data.len() as u64);
             g.queue.write_buffer(&b, 0, data);
@@ -463,33 +478,65 @@ fn control_reduction_matches_cpu() {
             buffer("acc", bytemuck::cast_slice(&acc)),
             buffer("kind", bytemuck::cast_slice(&kind)),
         );
+        let id = buffer("id", bytemuck::cast_slice(&ids));
         let counters = buffer("counters", &[0; 4 * plumesph::step::layout::counter::COUNT]);
         // Positions lie in [-0.5, 0.5)^3; the guard box holds them, bar particles 8 and 99,999.
         let guard = (vec![-0.5, -0.5, -0.5], vec![0.5, 0.5, 0.5]);
         let stage = GpuControl::new(
             g,
             n as u32,
-            rho0,
             &guard,
             Some(&base),
-            &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k, counters: &counters },
+            rule,
+            &ControlBuffers { pos: &p, vel: &v, acc: &a, kind: &k, id: &id, counters: &counters },
         )
         .unwrap();
         let mut encoder = g.device.create_command_encoder(&Default::default());
-        stage.record(g, &mut encoder);
-        g.queue.submit([encoder.finish()]);
-        stage.read(g).unwrap()
+        // The read-back's last slot, so that the ring's slots are not all slot 0.
+        let ring = plumesph::gpu::control::RING - 1;
+        stage.record(&mut encoder, ring);
+        let submission = g.queue.submit([encoder.finish()]);
+        stage.read(g, ring, submission, stage.request(ring)).unwrap()
     };
+    let run = |vel: &[[f32; 4]]| run_with(vel, &TimeStepRule { rule: tait, fixed: None });
     let got = run(&vel);
-    assert_eq!(got.outside, Some(8), "the lowest index of fluid outside the guard box");
+    let outside = got.outside.expect("fluid outside the guard box");
+    assert_eq!(outside.slot, 8, "the lowest index of fluid outside the guard box");
+    assert_eq!(
+        (outside.id, outside.position, outside.density),
+        (ids[8], [pos[8][0], pos[8][1], pos[8][2]], vel[8][3]),
+        "the particle the guard names, as the step left it"
+    );
     let dot3 = |v: &[f32; 4]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
     let fluid = |i: &usize| kind[*i] == 0;
     let max = |it: &mut dyn Iterator<Item = f32>| it.fold(0.0f32, f32::max);
     assert_eq!(got.max_speed_sq, max(&mut (0..n).filter(fluid).map(|i| dot3(&vel[i]))));
     assert_eq!(got.max_accel_sq, max(&mut (0..n).filter(fluid).map(|i| dot3(&acc[i]))));
     assert_eq!(got.max_density, max(&mut (0..n).map(|i| vel[i][3])));
-    let dev = max(&mut (0..n).filter(fluid).map(|i| (vel[i][3] * (1.0 / rho0) - 1.0).abs()));
+    let deviation = |i: usize| (vel[i][3] * (1.0 / rho0) - 1.0).abs();
+    let dev = max(&mut (0..n).filter(fluid).map(deviation));
     assert!((got.max_density_deviation - dev).abs() <= 1e-7, "{} vs {dev}", got.max_density_deviation);
+    let farthest = got.deviation.expect("the fluid particle farthest from rho0");
+    assert_eq!(deviation(farthest.slot as usize), got.max_density_deviation, "the farthest particle's own deviation");
+    assert_eq!(farthest.slot as usize, (0..n).filter(fluid).find(|&i| deviation(i) == got.max_density_deviation).unwrap());
+    assert_eq!((farthest.id, farthest.density), (ids[farthest.slot as usize], vel[farthest.slot as usize][3]));
+    // The next time step, chosen on the device: the host's rule on the same maxima, within f32's
+    // rounding of a few operations (pow, a division, a square root: 1e-6), and the same limit. The
+    // rule's four cases: the acoustic limit, the acceleration's, a flow-independent one, a fixed step.
+    let host = |rule: &DtRule, c: &plumesph::gpu::control::ControlResult| {
+        rule.dt((c.max_speed_sq as f64).sqrt(), (c.max_accel_sq as f64).sqrt(), c.max_density as f64)
+    };
+    let force = DtRule { cfl_h: 1.0, ..tait };
+    let viscous = DtRule { viscous: 5e-5, ..tait };
+    for (rule, limit) in [(tait, DtLimit::Acoustic), (force, DtLimit::Force), (viscous, DtLimit::Viscous)] {
+        let got = run_with(&vel, &TimeStepRule { rule, fixed: None });
+        let (dt, which) = host(&rule, &got);
+        assert_eq!((got.next.limit, which), (limit, limit), "{rule:?}");
+        assert!((got.next.dt as f64 - dt).abs() <= 1e-6 * dt, "{rule:?}: dt {} on the device, {dt} on the host", got.next.dt);
+        assert_eq!(got.next.max_speed, got.max_speed_sq.sqrt(), "the speed the next step's shifting uses");
+    }
+    let fixed = run_with(&vel, &TimeStepRule { rule: tait, fixed: Some(3e-5) });
+    assert_eq!((fixed.next.dt, fixed.next.limit), (3e-5f32, DtLimit::Fixed));
     assert_eq!(got.non_finite, None);
     // The layer's mean excess, summed in f32 on the GPU: each term carries at most 2 ulp of rho0
     // (1.2e-4: the density and the ambient's value), and the mean of the terms no more; the tree sum
@@ -500,7 +547,8 @@ fn control_reduction_matches_cpu() {
     assert!(layer.len() > 5000 && (excess - want).abs() <= 1.5e-4, "base excess {excess} vs {want}");
     vel[123_457][1] = f32::NAN;
     vel[200_000][3] = f32::INFINITY;
-    assert_eq!(run(&vel).non_finite, Some(123_457), "the lowest non-finite particle");
+    let bad = run(&vel).non_finite.expect("a non-finite particle");
+    assert_eq!((bad.slot, bad.id), (123_457, ids[123_457]), "the lowest non-finite particle");
 }
 
 /// Walks `steps` steps of a scene stage by stage on both backends from the same state (the CPU's
@@ -613,4 +661,33 @@ fn the_gpu_starts_from_the_scene_as_the_cpu_does() {
     check_start::<2>(g, "taylor_green_2d.toml", 3);
     check_start::<2>(g, "hydrostatic_2d.toml", 3);
     check_start::<3>(g, "stratified_plume_3d_quick.toml", 1);
+}
+
+/// `bench --stages` on a device that writes timestamps inside an encoder: each stage is timed by the
+/// device inside the step's one submission. Every stage of the plan gets a time, and the stages'
+/// device time lies within the step's wall time (the device cannot take longer than the host waits).
+#[test]
+fn stage_timestamps_time_every_stage_inside_one_submission() {
+    let Some(g) = gpu() else { return };
+    if !g.timestamps {
+        return eprintln!("GPU TEST DID NOT RUN: {} writes no timestamps inside encoders", g.info.name);
+    }
+    use plumesph::gpu::solver::GpuSolver;
+    let case = crate::common::load("plume_2d_quick.toml");
+    let mut s = GpuSolver::<2>::new(g, &case, plumesph::init::initial_particles(&case), case.t_end).unwrap();
+    s.clock.start();
+    let steps = 5;
+    let wall = std::time::Instant::now();
+    for _ in 0..steps {
+        let dt = s.dt;
+        s.advance(dt).unwrap().unwrap();
+    }
+    let wall = wall.elapsed().as_secs_f64() / steps as f64;
+    assert!(s.clock.device_timed);
+    let times = s.clock.per_step();
+    assert_eq!(times.iter().map(|t| t.0).collect::<Vec<_>>(), s.plan().names());
+    let device: f64 = times.iter().map(|t| t.1).sum();
+    assert!(times.iter().all(|t| t.1 >= 0.0), "{times:?}");
+    let rates = times.iter().find(|t| t.0 == "rates").unwrap().1;
+    assert!(rates > 0.0 && device <= wall, "device {device:.3e} s per step, wall {wall:.3e} s: {times:?}");
 }
