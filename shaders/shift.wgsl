@@ -4,8 +4,7 @@
 //#include common/particle.wgsl
 
 struct ShiftParams {
-    // x: A h, y: cap 0.1 h, z: dt, w: U, the largest speed of the step before (z and w copied from
-    // the control stage's clock at each step)
+    // x: A h, y: cap 0.1 h
     coefficient: vec4<f32>,
     lo: vec4<f32>,
     length: vec4<f32>,
@@ -18,6 +17,11 @@ struct ShiftParams {
 @group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> kind: array<u32>;
 @group(0) @binding(4) var<storage, read> shift_grad: array<vec4<f32>>;
+// The step's time step, from the control stage (shaders/control.wgsl `clock`): y: dt, z: U, the
+// largest speed of the step before. Read from storage, not copied into the parameters each step:
+// copied there, lavapipe compiled shaders during the run (perf: LLVM in 3 % of a 400-step
+// Taylor-Green run's samples, the run 60 % slower; session 19).
+@group(0) @binding(5) var<storage, read> clock: array<vec4<f32>>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -26,8 +30,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if (i >= params.counts.x || kind[i] != FLUID) {
         return;
     }
-    let c = params.coefficient;
-    var dr = -(c.x * c.z * c.w) * shift_grad[5u * i].xyz;
+    var dr = -(params.coefficient.x * clock[0].y * clock[0].z) * shift_grad[5u * i].xyz;
     let len = length(dr);
     if (len > params.coefficient.y) {
         dr = dr * (params.coefficient.y / len);

@@ -7,7 +7,7 @@ use glam::{UVec4, Vec4};
 
 #[derive(Clone, Copy, Debug, encase::ShaderType)]
 pub struct ShiftUniform {
-    /// A h, the cap 0.1 h, dt and U (the last two copied from the control stage's clock each step).
+    /// A h, the cap 0.1 h (dt and U come from the control stage's clock).
     pub coefficient: Vec4,
     pub lo: Vec4,
     pub length: Vec4,
@@ -20,8 +20,6 @@ pub struct GpuShift {
     params: wgpu::Buffer,
 }
 
-/// Where dt and U lie in the parameters.
-pub const DT_SPEED_OFFSET: u64 = 8;
 
 impl GpuShift {
     pub fn new(
@@ -31,16 +29,13 @@ impl GpuShift {
         vel: &wgpu::Buffer,
         kind: &wgpu::Buffer,
         shift_grad: &wgpu::Buffer,
+        clock: &wgpu::Buffer,
     ) -> Result<GpuShift> {
         let params = ctx.uniform("shift params", &base);
-        let dispatch = Dispatch::new(ctx, "shift", &[&params, pos, vel, kind, shift_grad], base.counts[0])?;
+        let dispatch = Dispatch::new(ctx, "shift", &[&params, pos, vel, kind, shift_grad, clock], base.counts[0])?;
         Ok(GpuShift { dispatch, params })
     }
 
-    /// The parameters, whose dt and U each step copies in (`DT_SPEED_OFFSET`).
-    pub fn params(&self) -> &wgpu::Buffer {
-        &self.params
-    }
 
     /// Bytes of the buffers this stage allocated (the gradients belong to the caller).
     pub fn bytes(&self) -> u64 {

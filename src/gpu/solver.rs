@@ -545,19 +545,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             mass_unit,
             &OutletBuffers { particles: &inject_buffers, start: &start },
         )?;
-        let shift = match shift_grad {
-            Some(grad) => {
-                let a = case.effects.particle_shifting.unwrap_or(0.0);
-                let base = ShiftUniform {
-                    coefficient: Vec4::new((a * case.h) as f32, (0.1 * case.h) as f32, 0.0, 0.0),
-                    lo: grid_u.lo,
-                    length: grid_u.length,
-                    counts: UVec4::new(slots, grid_u.counts[2], 0, 0),
-                };
-                Some((GpuShift::new(ctx, base, &pos, &vel, &kind, &grad)?, grad))
-            }
-            None => None,
-        };
         let base = case.source.as_ref().map(|_| BaseLayer {
             bottom: (case.lo[D - 1] - case.dx) as f32,
             vertical,
@@ -571,6 +558,19 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             &TimeStepRule { rule: case.dt_rule(), fixed: case.fixed_dt },
             &ControlBuffers { pos: &pos, vel: &vel, acc: &acc, kind: &kind, id: &id, counters: &counters_buffer },
         )?;
+        let shift = match shift_grad {
+            Some(grad) => {
+                let a = case.effects.particle_shifting.unwrap_or(0.0);
+                let base = ShiftUniform {
+                    coefficient: Vec4::new((a * case.h) as f32, (0.1 * case.h) as f32, 0.0, 0.0),
+                    lo: grid_u.lo,
+                    length: grid_u.length,
+                    counts: UVec4::new(slots, grid_u.counts[2], 0, 0),
+                };
+                Some((GpuShift::new(ctx, base, &pos, &vel, &kind, &grad, control.clock())?, grad))
+            }
+            None => None,
+        };
         let solver = GpuSolver {
             ctx,
             plan: Plan::of(&case),
@@ -828,9 +828,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 self.integrate.record_kick(e)
             }
             Stage::Shift => {
-                let (shift, _) = planned(&self.shift, stage);
-                e.copy_buffer_to_buffer(clock, 4, shift.params(), super::shift::DT_SPEED_OFFSET, 8);
-                shift.record(e);
+                planned(&self.shift, stage).0.record(e);
             }
             Stage::Control => self.control.record(e, ring),
         }
