@@ -9,6 +9,7 @@ pub mod guard;
 pub mod layout;
 pub mod plan;
 pub mod resources;
+pub mod slabs;
 pub mod state;
 pub mod terms;
 
