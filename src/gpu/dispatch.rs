@@ -130,7 +130,11 @@ impl Dispatch {
                 .zip(&buffers)
                 .map(|((i, _), b)| wgpu::BindGroupEntry { binding: *i, resource: b.as_entire_binding() })
                 .collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(entry), layout: &layout, entries: &entries })
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(entry),
+                layout: &layout,
+                entries: &entries,
+            })
         };
         let mut binds = vec![bind_group(&|b| b.clone())];
         let scope = BUILDING.with(|b| b.borrow().clone());

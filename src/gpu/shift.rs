@@ -20,7 +20,6 @@ pub struct GpuShift {
     params: wgpu::Buffer,
 }
 
-
 impl GpuShift {
     pub fn new(
         ctx: &GpuContext,
@@ -35,7 +34,6 @@ impl GpuShift {
         let dispatch = Dispatch::new(ctx, "shift", &[&params, pos, vel, kind, shift_grad, clock], base.counts[0])?;
         Ok(GpuShift { dispatch, params })
     }
-
 
     /// Bytes of the buffers this stage allocated (the gradients belong to the caller).
     pub fn bytes(&self) -> u64 {

@@ -11,8 +11,8 @@
 use super::GpuContext;
 use super::bin::GpuBin;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
-use super::dispatch::PingPong;
 use super::control::{self, BaseLayer, Clock, ControlBuffers, ControlResult, GpuControl, TimeStepRule};
+use super::dispatch::PingPong;
 use super::eos::{EosBuffers, GpuEos};
 use super::gather::GpuGather;
 use super::grid::GridUniform;
@@ -30,11 +30,11 @@ use crate::cpu::grid::Grid;
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
-use crate::step::{StepDone, end_slack, reached, step_towards};
 use crate::step::layout::{FREE_SLOT, INFLOW, OUTLET, Scalars, counter};
 use crate::step::plan::planned;
 use crate::step::state::{Particles, State, initial_guard_message, restart_guard_message};
 use crate::step::{Plan, Stage, StageClock, Stepper};
+use crate::step::{StepDone, end_slack, reached, step_towards};
 use anyhow::{Context, Result, ensure};
 use glam::{UVec4, Vec4};
 use std::collections::VecDeque;
@@ -115,7 +115,12 @@ impl Timestamps {
         let count = stages as u32 + 1;
         let bytes = 8 * count as u64;
         let buffer = |label, usage| {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes, usage, mapped_at_creation: false })
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes,
+                usage,
+                mapped_at_creation: false,
+            })
         };
         Timestamps {
             queries: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {

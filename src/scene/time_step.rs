@@ -142,7 +142,11 @@ impl Case {
             h: self.h,
             viscous: if diffusivity > 0.0 { 0.125 * self.h * self.h / diffusivity } else { none },
             // Density diffusion is a diffusion of rho with diffusivity delta h c0: the same explicit limit.
-            density_diffusion: self.effects.density_diffusion.as_ref().map_or(none, |dd| 0.125 * self.h / (dd.delta * self.c0)),
+            density_diffusion: self
+                .effects
+                .density_diffusion
+                .as_ref()
+                .map_or(none, |dd| 0.125 * self.h / (dd.delta * self.c0)),
             // The buoyancy oscillation w'' = -N^2 w: leapfrog is stable for N dt < 2; 0.25 keeps its
             // phase error below 0.3 % per period.
             buoyancy: if n > 0.0 { 0.25 / n } else { none },

@@ -120,5 +120,11 @@ pub fn wgsl() -> String {
 
 /// Every name [`wgsl`] defines (no shader may define one of its own).
 pub fn wgsl_names() -> Vec<&'static str> {
-    KINDS.iter().map(|k| k.0).chain(counter::ALL.iter().map(|c| c.0)).chain(DT_LIMITS.iter().map(|l| l.0)).chain(["REACH"]).collect()
+    KINDS
+        .iter()
+        .map(|k| k.0)
+        .chain(counter::ALL.iter().map(|c| c.0))
+        .chain(DT_LIMITS.iter().map(|l| l.0))
+        .chain(["REACH"])
+        .collect()
 }

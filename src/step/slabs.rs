@@ -112,7 +112,13 @@ impl Slabs {
 
 /// The particles per cell layer along `axis` for positions in a box from `lo` with `layers` layers
 /// of width `width` (the neighbour grid's cells, 2h); positions outside are counted in the end layers.
-pub fn layer_counts<const D: usize>(positions: &[[f64; D]], axis: usize, lo: f64, width: f64, layers: usize) -> Vec<u64> {
+pub fn layer_counts<const D: usize>(
+    positions: &[[f64; D]],
+    axis: usize,
+    lo: f64,
+    width: f64,
+    layers: usize,
+) -> Vec<u64> {
     let mut counts = vec![0u64; layers];
     for x in positions {
         let at = ((x[axis] - lo) / width).floor();

@@ -213,7 +213,10 @@ fn ahead_matches_step_by_step<const D: usize>(g: &GpuContext, name: &str, steps:
     assert_eq!(ahead.time, target, "{name}: lands on the target");
     let (a, w) = (ahead.snapshot().unwrap(), waited.snapshot().unwrap());
     assert!(!a.kind.is_empty() && a == w, "{name}: the run ahead differs from the one waited for");
-    assert_eq!((ahead.injected(), ahead.removed(), ahead.next_id()), (waited.injected(), waited.removed(), waited.next_id()));
+    assert_eq!(
+        (ahead.injected(), ahead.removed(), ahead.next_id()),
+        (waited.injected(), waited.removed(), waited.next_id())
+    );
 }
 
 #[test]

@@ -518,7 +518,10 @@ fn control_reduction_matches_cpu() {
     assert!((got.max_density_deviation - dev).abs() <= 1e-7, "{} vs {dev}", got.max_density_deviation);
     let farthest = got.deviation.expect("the fluid particle farthest from rho0");
     assert_eq!(deviation(farthest.slot as usize), got.max_density_deviation, "the farthest particle's own deviation");
-    assert_eq!(farthest.slot as usize, (0..n).filter(fluid).find(|&i| deviation(i) == got.max_density_deviation).unwrap());
+    assert_eq!(
+        farthest.slot as usize,
+        (0..n).filter(fluid).find(|&i| deviation(i) == got.max_density_deviation).unwrap()
+    );
     assert_eq!((farthest.id, farthest.density), (ids[farthest.slot as usize], vel[farthest.slot as usize][3]));
     // The next time step, chosen on the device: the host's rule on the same maxima, within f32's
     // rounding of a few operations (pow, a division, a square root: 1e-6), and the same limit. The
@@ -532,7 +535,11 @@ fn control_reduction_matches_cpu() {
         let got = run_with(&vel, &TimeStepRule { rule, fixed: None });
         let (dt, which) = host(&rule, &got);
         assert_eq!((got.next.limit, which), (limit, limit), "{rule:?}");
-        assert!((got.next.dt as f64 - dt).abs() <= 1e-6 * dt, "{rule:?}: dt {} on the device, {dt} on the host", got.next.dt);
+        assert!(
+            (got.next.dt as f64 - dt).abs() <= 1e-6 * dt,
+            "{rule:?}: dt {} on the device, {dt} on the host",
+            got.next.dt
+        );
         assert_eq!(got.next.max_speed, got.max_speed_sq.sqrt(), "the speed the next step's shifting uses");
     }
     let fixed = run_with(&vel, &TimeStepRule { rule: tait, fixed: Some(3e-5) });
