@@ -156,7 +156,7 @@ struct BenchArgs {
     /// stretch of cases/plume_3d.toml; under 8 minutes on a GPU machine). Run from the repository root.
     #[arg(long)]
     report: Option<PathBuf>,
-    /// With --report: the same at small sizes (about a minute on lavapipe).
+    /// With --report: the same at small sizes (seconds on lavapipe).
     #[arg(long, requires = "report")]
     quick: bool,
 }

@@ -24,7 +24,8 @@ pub struct ReportOptions {
 }
 
 /// The sizes of each part: the full report is meant to finish in under 8 minutes on a workstation
-/// GPU beside a 16-core CPU; the quick one in about a minute on lavapipe and 2 cores.
+/// GPU beside a 16-core CPU (an estimate: it has not run on one yet); the quick one in seconds on
+/// lavapipe and 2 cores.
 struct Sizes {
     both: Vec<usize>,
     gpu_only: Vec<usize>,
@@ -177,10 +178,11 @@ fn write(path: &Path, text: &str) -> Result<()> {
 
 fn write_stages_csv(path: &Path, rows: &[Row]) -> Result<()> {
     ensure!(rows.iter().any(|r| !r.stages.is_empty()), "no stage was timed");
-    let mut text = String::from("dimension,particles,stage,ms_per_step\n");
+    let mut text = String::from("dimension,particles,stage,ms_per_step,timed_by\n");
     for row in rows {
         for (stage, seconds) in &row.stages {
-            text += &format!("{},{},{stage},{:.6}\n", row.dimension, row.particles, 1e3 * seconds);
+            let by = &row.stage_timing;
+            text += &format!("{},{},{stage},{:.6},\"{by}\"\n", row.dimension, row.particles, 1e3 * seconds);
         }
     }
     write(path, &text)

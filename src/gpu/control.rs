@@ -15,11 +15,10 @@ use glam::{UVec4, Vec4};
 pub const RING: usize = 4;
 
 /// Where each part lies in a read-back: the maxima (16 B), the run's counters (4 B each), the clock
-/// the step ran with and the one it chose for the next (16 B each), the three particles the guard
-/// may name (32 B each).
+/// the step chose for the next (16 B; the one it ran with is the step before's, or the host's), the
+/// three particles the guard may name (32 B each).
 const COUNTERS_AT: u64 = 16;
-const USED_AT: u64 = COUNTERS_AT + 4 * counter::COUNT as u64;
-const NEXT_AT: u64 = USED_AT + 16;
+const NEXT_AT: u64 = COUNTERS_AT + 4 * counter::COUNT as u64;
 const FOUND_AT: u64 = NEXT_AT + 16;
 /// What a step reads back.
 pub const READ_BACK_BYTES: u64 = FOUND_AT + 96;
@@ -72,8 +71,7 @@ pub struct ControlResult {
     pub deviation: Option<Found>,
     /// The run's counters (src/gpu/inject.rs: next id, injected, removed, live, slots needed).
     pub counters: [u32; counter::COUNT],
-    /// The time step this step ran with, and the one the device chose for the next.
-    pub used: Clock,
+    /// The time step the device chose for the next step.
     pub next: Clock,
 }
 
@@ -104,7 +102,6 @@ impl ControlResult {
             outside: found(1),
             deviation: found(2),
             counters: std::array::from_fn(|k| word(COUNTERS_AT + 4 * k as u64)),
-            used: clock(USED_AT),
             next: clock(NEXT_AT),
         }
     }
@@ -297,11 +294,6 @@ impl GpuControl {
         ctx.queue.write_buffer(&self.clock, 0, bytemuck::cast_slice(&clock.words()));
     }
 
-    /// At the start of a step: the clock it runs with, into read-back `ring`.
-    pub fn record_used(&self, encoder: &mut wgpu::CommandEncoder, ring: usize) {
-        encoder.copy_buffer_to_buffer(&self.clock, 0, &self.staging[ring], USED_AT, 16);
-    }
-
     /// The reductions, the next time step and the particles found, copied into read-back `ring`.
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, ring: usize) {
         encoder.copy_buffer_to_buffer(&self.no_index, 0, &self.bad, 0, 8);
@@ -340,17 +332,18 @@ impl GpuControl {
         ctx.check_device()?;
         mapped.recv().context("the GPU read-back was dropped")?.context("cannot map the read-back buffer")?;
         let staging = &self.staging[ring];
-        let bytes = staging.slice(..).get_mapped_range().context("cannot read the mapped buffer")?.to_vec();
+        let result =
+            ControlResult::parse(&staging.slice(..).get_mapped_range().context("cannot read the mapped buffer")?);
         staging.unmap();
-        Ok(ControlResult::parse(&bytes))
+        Ok(result)
     }
 }
 
 #[cfg(test)]
 mod tests {
     #[test]
-    fn the_read_back_is_204_bytes() {
+    fn the_read_back_is_188_bytes() {
         // docs/performance.md and docs/stability.md quote this size.
-        assert_eq!(super::READ_BACK_BYTES, 204);
+        assert_eq!(super::READ_BACK_BYTES, 188);
     }
 }

@@ -54,8 +54,6 @@ pub struct GpuSolver<'a, const D: usize> {
     counters_buffer: wgpu::Buffer,
     /// The unit of the mass tallies in the counters (`inject::mass_unit`).
     mass_unit: f64,
-    /// Scalars (vec4: state, predictions), their sorted copy and their rates (vec2), when carried.
-    scalars: Option<[wgpu::Buffer; 3]>,
     inject: Option<GpuInject>,
     remove: Option<GpuRemove>,
     buoyancy: Option<GpuBuoyancy>,
@@ -66,13 +64,8 @@ pub struct GpuSolver<'a, const D: usize> {
     /// Which of `pos` and `sorted[0]` (and each such pair) holds the particles: the gather writes the
     /// other, and the roles swap.
     ping_pong: Arc<PingPong>,
-    // The particle buffers as uploaded, and the second set the gathers write (`ping_pong`).
-    pos: wgpu::Buffer,
-    vel: wgpu::Buffer,
-    acc: wgpu::Buffer,
-    pred: wgpu::Buffer,
-    kind: wgpu::Buffer,
-    id: wgpu::Buffer,
+    /// The particle buffers as uploaded, and the second set the gathers write (`ping_pong`).
+    arrays: Arrays,
     sorted: Vec<wgpu::Buffer>,
     /// Cell key, cell count, cell start, sort order and p/rho^2: only the stages' bind groups use
     /// them, but the solver keeps them so that `buffer_bytes` can count them.
@@ -90,8 +83,6 @@ pub struct GpuSolver<'a, const D: usize> {
     max_speed: f64,
     /// The read-back slot of the next step submitted (`control::RING`).
     ring: usize,
-    /// The length of the last step read back.
-    last_dt: f64,
     pub time: f64,
     pub step: u64,
     pub dt: f64,
@@ -157,14 +148,15 @@ struct Live {
     dscal: Vec<[f32; 2]>,
 }
 
-/// The primary particle buffers, each of `slots` entries.
-struct Uploaded {
+/// The particle buffers as uploaded (the first of each ping-pong pair), each of `slots` entries.
+struct Arrays {
     pos: wgpu::Buffer,
     vel: wgpu::Buffer,
     acc: wgpu::Buffer,
     pred: wgpu::Buffer,
     kind: wgpu::Buffer,
     id: wgpu::Buffer,
+    /// Scalars (vec4: state, predictions), their sorted copy and their rates (vec2), when carried.
     scalars: Option<[wgpu::Buffer; 3]>,
 }
 
@@ -176,7 +168,7 @@ fn upload(ctx: &GpuContext, label: &str, data: &[u8]) -> wgpu::Buffer {
 }
 
 /// The state's particles (and rates, when it has them) in `slots` slots, the free ones after them.
-fn upload_particles<const D: usize>(ctx: &GpuContext, state: &State<f32, D>, slots: u32) -> Uploaded {
+fn upload_particles<const D: usize>(ctx: &GpuContext, state: &State<f32, D>, slots: u32) -> Arrays {
     let st = &state.particles;
     let n = st.len();
     let upload = |label: &str, data: &[u8]| upload(ctx, label, data);
@@ -221,7 +213,7 @@ fn upload_particles<const D: usize>(ctx: &GpuContext, state: &State<f32, D>, slo
             upload("scalar rates", bytemuck::cast_slice(&dscal)),
         ]
     });
-    Uploaded {
+    Arrays {
         pos: upload("pos", bytemuck::cast_slice(&pos4)),
         vel: upload("vel", bytemuck::cast_slice(&vel4)),
         acc: upload("acc", bytemuck::cast_slice(&acc4)),
@@ -420,7 +412,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let tally = state.tally;
         let n = st.len();
         let bytes4 = slots as u64 * 16;
-        let Uploaded { pos, vel, acc, pred, kind, id, scalars } = upload_particles(ctx, state, slots);
+        let Arrays { pos, vel, acc, pred, kind, id, scalars } = upload_particles(ctx, state, slots);
         let mut sorted = vec![
             ctx.storage_buffer("pos sorted", bytes4),
             ctx.storage_buffer("vel sorted", bytes4),
@@ -583,7 +575,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             counters,
             counters_buffer,
             mass_unit,
-            scalars,
             inject,
             remove,
             buoyancy,
@@ -591,12 +582,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             outlet,
             live_offset: cells as u64 * 4,
             ping_pong,
-            pos,
-            vel,
-            acc,
-            pred,
-            kind,
-            id,
+            arrays: Arrays { pos, vel, acc, pred, kind, id, scalars },
             sorted,
             work: [cell, count, start, order, p_term],
             integrate,
@@ -611,7 +597,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             // Until the start's control or the restart's guard sets them.
             max_speed: 0.0,
             ring: 0,
-            last_dt: 0.0,
             time: state.time,
             step: state.step,
             dt: 0.0,
@@ -633,7 +618,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// `advance_towards` runs ahead).
     pub fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         let f = self.submit(Some(dt))?;
-        self.complete(f)
+        Ok(self.complete(f)?.1)
     }
 
     /// Records and submits one step into the next read-back slot: with the dt the host gives, or
@@ -675,16 +660,17 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     /// Reads a submitted step back (waiting for it if it is not done), advances the time and applies
-    /// the step guard.
-    fn complete(&mut self, f: InFlight) -> Result<Result<(), BlowUp>> {
+    /// the step guard; returns the step's dt. Steps are read back in order, so a step the device
+    /// timed ran with the dt the step before chose, which `self.dt` still holds.
+    fn complete(&mut self, f: InFlight) -> Result<(f64, Result<(), BlowUp>)> {
         let c = self.control.read(self.ctx, f.ring, f.submission, f.mapped)?;
         if f.timed {
             self.read_timestamps()?;
         }
-        self.last_dt = f.host_dt.unwrap_or(c.used.dt as f64);
-        self.time += self.last_dt;
+        let dt = f.host_dt.unwrap_or(self.dt);
+        self.time += dt;
         self.step += 1;
-        self.apply_control(c)
+        Ok((dt, self.apply_control(c)?))
     }
 
     /// The stages' device times of the step just read back, into the stage clock.
@@ -705,64 +691,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     fn set_clock(&self, dt: f64) {
         let clock = Clock { dt: dt as f32, max_speed: self.max_speed as f32, limit: self.dt_limit };
         self.control.set_clock(self.ctx, &clock);
-    }
-
-    /// Steps towards `target` as `Stepper::advance_towards` asks, several in flight: a step the
-    /// device times itself is submitted while no step in flight, nor it, can reach the target
-    /// (each is at most `Case::longest_dt` long); the ones that could are taken one at a time, with
-    /// the host's landing dt. A blow-up found in a step's read-back stops the run there: the steps
-    /// after it have run, but the state the host reports (time, step, the particle named) is the
-    /// failing step's, and no snapshot is taken after it.
-    pub fn advance_towards(
-        &mut self,
-        target: f64,
-        t_end: f64,
-        max_steps: u64,
-        each: &mut dyn FnMut(StepDone),
-    ) -> Result<Result<(), BlowUp>> {
-        let reach = self.case.longest_dt() * (1.0 + 1e-6);
-        let before_target = target - end_slack(t_end);
-        let mut in_flight: VecDeque<InFlight> = VecDeque::new();
-        let mut submitted = 0;
-        loop {
-            while in_flight.len() < control::RING
-                && submitted < max_steps
-                && !self.clock.is_on()
-                && self.time + (in_flight.len() + 1) as f64 * reach < before_target
-            {
-                in_flight.push_back(self.submit(None)?);
-                submitted += 1;
-            }
-            let (f, stable) = match in_flight.pop_front() {
-                Some(f) => (f, None),
-                None if submitted >= max_steps => return Ok(Ok(())),
-                None => {
-                    let stable = self.dt;
-                    submitted += 1;
-                    (self.submit(Some(step_towards(self.time, stable, target, t_end)))?, Some(stable))
-                }
-            };
-            let limit = self.dt_limit;
-            let host_dt = f.host_dt;
-            let verdict = self.complete(f);
-            let verdict = match verdict {
-                Ok(v) => v,
-                Err(e) => {
-                    self.drain(in_flight);
-                    return Err(e);
-                }
-            };
-            let dt = host_dt.unwrap_or(self.last_dt);
-            let stable = stable.unwrap_or(dt);
-            each(StepDone { time: self.time, step: self.step, dt, stable, limit, next: (self.dt, self.dt_limit) });
-            if let Err(b) = verdict {
-                self.drain(in_flight);
-                return Ok(Err(b));
-            }
-            if host_dt.is_some() && reached(self.time, stable, target, t_end) {
-                return Ok(Ok(()));
-            }
-        }
     }
 
     /// Waits for the steps still in flight after a stop, leaving their read-backs unmapped.
@@ -796,7 +724,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let clock = self.control.clock();
         match stage {
             Stage::KickDrift => {
-                self.control.record_used(e, ring);
                 e.copy_buffer_to_buffer(clock, 0, self.integrate.params(), 0, 8);
                 self.integrate.record_first_half(e)
             }
@@ -940,8 +867,16 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// arrays, scan levels, shifting gradients, uniforms, the control reduction and its staging copy):
     /// what a run of this scene holds on the GPU, bar the transient read-backs of snapshots.
     pub fn buffer_bytes(&self) -> u64 {
-        let particles = [&self.pos, &self.vel, &self.acc, &self.pred, &self.kind, &self.id, &self.counters_buffer];
-        let scalars = self.scalars.iter().flat_map(|[s, _, d]| [s, d]);
+        let particles = [
+            &self.arrays.pos,
+            &self.arrays.vel,
+            &self.arrays.acc,
+            &self.arrays.pred,
+            &self.arrays.kind,
+            &self.arrays.id,
+            &self.counters_buffer,
+        ];
+        let scalars = self.arrays.scalars.iter().flat_map(|[s, _, d]| [s, d]);
         let own: u64 =
             particles.into_iter().chain(scalars).chain(&self.sorted).chain(&self.work).map(wgpu::Buffer::size).sum();
         let shift = self.shift.as_ref().map_or(0, |(stage, grad)| stage.bytes() + grad.size());
@@ -1030,8 +965,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         };
         let u32s =
             |b: &wgpu::Buffer| -> Result<Vec<u32>> { Ok(bytemuck::cast_slice(&ctx.read_back(b, slots * 4)?).to_vec()) };
-        let kind = u32s(self.now(&self.kind))?;
-        let (scal, dscal) = match &self.scalars {
+        let kind = u32s(self.now(&self.arrays.kind))?;
+        let (scal, dscal) = match &self.arrays.scalars {
             Some([s, _, d]) => (
                 in_use(vec4s(self.now(s))?, &kind),
                 in_use(bytemuck::cast_slice::<u8, [f32; 2]>(&ctx.read_back(d, slots * 8)?).to_vec(), &kind),
@@ -1039,10 +974,10 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             None => (Vec::new(), Vec::new()),
         };
         Ok(Live {
-            pos: in_use(vec4s(self.now(&self.pos))?, &kind),
-            vel: in_use(vec4s(self.now(&self.vel))?, &kind),
-            acc: in_use(vec4s(&self.acc)?, &kind),
-            id: in_use(u32s(self.now(&self.id))?, &kind),
+            pos: in_use(vec4s(self.now(&self.arrays.pos))?, &kind),
+            vel: in_use(vec4s(self.now(&self.arrays.vel))?, &kind),
+            acc: in_use(vec4s(&self.arrays.acc)?, &kind),
+            id: in_use(u32s(self.now(&self.arrays.id))?, &kind),
             scal,
             dscal,
             kind: in_use(kind.clone(), &kind),
@@ -1053,9 +988,11 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// per-step probe needs, not the whole state a snapshot reads.
     pub fn read_positions(&self) -> Result<(Vec<[f32; 4]>, Vec<u32>, Vec<u32>)> {
         let slots = self.slots as u64;
-        let kind: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.kind), slots * 4)?).to_vec();
-        let pos: Vec<[f32; 4]> = bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.pos), slots * 16)?).to_vec();
-        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.id), slots * 4)?).to_vec();
+        let kind: Vec<u32> =
+            bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.arrays.kind), slots * 4)?).to_vec();
+        let pos: Vec<[f32; 4]> =
+            bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.arrays.pos), slots * 16)?).to_vec();
+        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_back(self.now(&self.arrays.id), slots * 4)?).to_vec();
         Ok((in_use(pos, &kind), in_use(kind.clone(), &kind), in_use(id, &kind)))
     }
 
@@ -1088,6 +1025,12 @@ impl<const D: usize> Stepper for GpuSolver<'_, D> {
     fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         GpuSolver::advance(self, dt)
     }
+    /// Steps towards `target` as `Stepper::advance_towards` asks, several in flight: a step the
+    /// device times itself is submitted while no step in flight, nor it, can reach the target
+    /// (each is at most `Case::longest_dt` long); the ones that could are taken one at a time, with
+    /// the host's landing dt. A blow-up found in a step's read-back stops the run there: the steps
+    /// after it have run, but the state the host reports (time, step, the particle named) is the
+    /// failing step's, and no snapshot is taken after it.
     fn advance_towards(
         &mut self,
         target: f64,
@@ -1095,7 +1038,47 @@ impl<const D: usize> Stepper for GpuSolver<'_, D> {
         max_steps: u64,
         each: &mut dyn FnMut(StepDone),
     ) -> Result<Result<(), BlowUp>> {
-        GpuSolver::advance_towards(self, target, t_end, max_steps, each)
+        let reach = self.case.longest_dt() * (1.0 + 1e-6);
+        let before_target = target - end_slack(t_end);
+        let mut in_flight: VecDeque<InFlight> = VecDeque::new();
+        let mut submitted = 0;
+        loop {
+            while in_flight.len() < control::RING
+                && submitted < max_steps
+                && !self.clock.is_on()
+                && self.time + (in_flight.len() + 1) as f64 * reach < before_target
+            {
+                in_flight.push_back(self.submit(None)?);
+                submitted += 1;
+            }
+            let (f, stable) = match in_flight.pop_front() {
+                Some(f) => (f, None),
+                None if submitted >= max_steps => return Ok(Ok(())),
+                None => {
+                    let stable = self.dt;
+                    submitted += 1;
+                    (self.submit(Some(step_towards(self.time, stable, target, t_end)))?, Some(stable))
+                }
+            };
+            let limit = self.dt_limit;
+            let host_timed = f.host_dt.is_some();
+            let (dt, verdict) = match self.complete(f) {
+                Ok(done) => done,
+                Err(e) => {
+                    self.drain(in_flight);
+                    return Err(e);
+                }
+            };
+            let stable = stable.unwrap_or(dt);
+            each(StepDone { time: self.time, step: self.step, dt, stable, limit, next: (self.dt, self.dt_limit) });
+            if let Err(b) = verdict {
+                self.drain(in_flight);
+                return Ok(Err(b));
+            }
+            if host_timed && reached(self.time, stable, target, t_end) {
+                return Ok(Ok(()));
+            }
+        }
     }
     fn snapshot(&self) -> Result<Snapshot> {
         GpuSolver::snapshot(self)

@@ -152,6 +152,7 @@ fn the_gpu_density_guard_names_the_most_compressed_particle() {
     // The run's way, with the device ahead of the host: the guard's read-back of the failing step
     // arrives after later steps have run, and the stop must still be the failing step's, naming the
     // same particle with the same values.
+    use plumesph::step::Stepper;
     let mut ahead = plumesph::gpu::solver::GpuSolver::<2>::from_cpu(&g, &cpu).unwrap();
     let mut heard = 0;
     let late = ahead

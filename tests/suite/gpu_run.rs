@@ -191,7 +191,7 @@ fn check_gpu_restart(g: &std::sync::Arc<GpuContext>, name: &str, end: f64, inter
 /// time (the last steps taken one at a time by both) must end at the same time.
 fn ahead_matches_step_by_step<const D: usize>(g: &GpuContext, name: &str, steps: u64) {
     use plumesph::gpu::solver::GpuSolver;
-    use plumesph::step::step_towards;
+    use plumesph::step::{Stepper, step_towards};
     let case = Case::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(name)).unwrap();
     let start = |g| GpuSolver::<D>::new(g, &case, plumesph::init::initial_particles(&case), case.t_end).unwrap();
     let (mut ahead, mut waited) = (start(g), start(g));
