@@ -9,6 +9,7 @@ pub mod init;
 pub mod kernel;
 pub mod memory;
 pub mod output;
+pub mod ranks;
 pub mod real;
 pub mod run;
 pub mod scene;

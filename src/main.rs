@@ -267,13 +267,31 @@ struct ValidateArgs {
 
 fn main() -> ExitCode {
     quiet_headless_vulkan();
-    match main_inner() {
+    let session = match plumesph::ranks::start() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let ranks = plumesph::ranks::world();
+    let result = main_inner();
+    let code = match result {
         Ok(()) => ExitCode::SUCCESS,
+        // A stop every rank found together: rank 0 has said why.
+        Err(e) if e.downcast_ref::<plumesph::run::StoppedTogether>().is_some() => ExitCode::FAILURE,
+        Err(e) if ranks.is_parallel() => {
+            // This rank alone may have failed: the others would wait for it in the next collective.
+            eprintln!("error on rank {} of {}: {e:#}", ranks.rank(), ranks.size());
+            ranks.abort(1)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
-    }
+    };
+    drop(session);
+    code
 }
 
 /// On a machine without a desktop session, the Vulkan loader's Wayland probe prints "error:
@@ -289,7 +307,15 @@ fn quiet_headless_vulkan() {
 }
 
 fn main_inner() -> Result<()> {
-    match Cli::parse().command {
+    let command = Cli::parse().command;
+    let ranks = plumesph::ranks::world();
+    if ranks.is_parallel() && !matches!(command, Command::Run(_)) {
+        anyhow::bail!(
+            "this command runs on one rank; of the commands, only `plumesph run` runs over several (mpirun -np {} plumesph run CASE): run it without mpirun",
+            ranks.size()
+        );
+    }
+    match command {
         Command::Run(args) => run_command(args),
         Command::VerifyTaylorGreen(args) => verify_taylor_green_command(args),
         Command::Compare(args) => compare_command(args),
@@ -339,10 +365,13 @@ fn run_command(args: RunArgs) -> Result<()> {
     opts.precision = precision.unwrap_or(Precision::F64);
     opts.precision_default = precision.is_none();
     opts.overwrite = overwrite;
-    opts.progress = true;
+    opts.progress = plumesph::ranks::world().is_root();
     opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
     let out = opts.out_dir.clone();
     let summary = run(&scene, &opts)?;
+    if !plumesph::ranks::world().is_root() {
+        return Ok(());
+    }
     println!("{summary}");
     if let Some(last) = summary.last_snapshot {
         println!("last snapshot: {}", last.display());
@@ -628,6 +657,10 @@ fn choose_backend(backend: Backend, adapter: Option<&str>) -> Result<Option<plum
             let ctx = GpuContext::new(adapter)?;
             eprintln!("backend: gpu on {} (asked for)", ctx.describe());
             Ok(Some(ctx))
+        }
+        Backend::Auto if plumesph::ranks::world().is_parallel() => {
+            refuse_adapter_on_cpu(adapter, false)?;
+            Ok(None)
         }
         Backend::Auto => {
             let hardware =

@@ -18,6 +18,20 @@ pub struct Grid<T, const D: usize> {
     pub cells: [usize; D],
     pub periodic: [bool; D],
     pub inv_cell: Vector<T, D>,
+    /// On one rank of several, the layers along the last axis that this rank's grid holds.
+    pub window: Option<Window>,
+}
+
+/// A rank's part of the grid along the last (slowest) axis: layers `first..first + cells[D - 1]` of
+/// the whole grid's `layers`, numbered without wrapping, so that a periodic axis's halo below layer
+/// 0 is at -1, -2 (`cpu::domain`). A position's layer is found on the whole grid (the same
+/// arithmetic as one rank's, so every rank puts a particle in the same cell) and then placed in the
+/// window; a neighbour cell's periodic image offset is the difference of the two layers' images,
+/// as the whole grid's wrap gives it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Window {
+    pub first: isize,
+    pub layers: usize,
 }
 
 impl<T: Real, const D: usize> Grid<T, D> {
@@ -33,7 +47,38 @@ impl<T: Real, const D: usize> Grid<T, D> {
             cells,
             periodic: std::array::from_fn(|k| periodic[k]),
             inv_cell: std::array::from_fn(|k| T::from_f64(cells[k] as f64 / (hi[k] - lo[k]))),
+            window: None,
         }
+    }
+
+    /// Sets the window's extent: layers `first..end` (unwrapped) of the whole grid.
+    pub fn with_window(mut self, first: isize, end: isize) -> Self {
+        let layers = match self.window {
+            Some(w) => w.layers,
+            None => self.cells[D - 1],
+        };
+        debug_assert!(end - first <= layers as isize || !self.periodic[D - 1], "a window longer than the axis");
+        self.window = Some(Window { first, layers });
+        self.cells[D - 1] = (end - first) as usize;
+        self
+    }
+
+    /// The whole grid's layers along the last axis.
+    pub fn global_layers(&self) -> usize {
+        self.window.map_or(self.cells[D - 1], |w| w.layers)
+    }
+
+    /// The unwrapped global layer of local layer `l` along the last axis.
+    pub fn global_layer(&self, l: usize) -> isize {
+        l as isize + self.window.map_or(0, |w| w.first)
+    }
+
+    /// A position's layer along the last axis on the whole grid (clamped as `coords` clamps).
+    #[inline(always)]
+    pub fn layer_of(&self, x: &Vector<T, D>) -> usize {
+        let k = D - 1;
+        let c = ((x[k] - self.lo[k]) * self.inv_cell[k]).floor().to_f64();
+        c.max(0.0).min((self.global_layers() - 1) as f64) as usize
     }
 
     pub fn cell_count(&self) -> usize {
@@ -42,11 +87,27 @@ impl<T: Real, const D: usize> Grid<T, D> {
 
     #[inline(always)]
     pub fn coords(&self, x: &Vector<T, D>) -> [usize; D] {
-        std::array::from_fn(|k| {
+        let mut c: [usize; D] = std::array::from_fn(|k| {
             let c = ((x[k] - self.lo[k]) * self.inv_cell[k]).floor().to_f64();
             // Clamp: rounding at the periodic seam, and particles beyond a non-periodic side.
             c.max(0.0).min((self.cells[k] - 1) as f64) as usize
-        })
+        });
+        if let Some(w) = self.window {
+            c[D - 1] = self.window_layer(self.layer_of(x), w);
+        }
+        c
+    }
+
+    /// Where global layer `layer` lies in the window: itself, or on a periodic axis its image one
+    /// axis length below or above (a window shorter than the axis holds at most one of them).
+    #[inline(always)]
+    fn window_layer(&self, layer: usize, w: Window) -> usize {
+        let (n, local) = (w.layers as isize, self.cells[D - 1] as isize);
+        let at = |u: isize| (u - w.first >= 0 && u - w.first < local).then_some((u - w.first) as usize);
+        let l = layer as isize;
+        let found = at(l).or_else(|| if self.periodic[D - 1] { at(l - n).or_else(|| at(l + n)) } else { None });
+        debug_assert!(found.is_some(), "layer {layer} outside the window {w:?} of {local} layers");
+        found.unwrap_or(if l < w.first { 0 } else { (local - 1) as usize })
     }
 
     #[inline(always)]
@@ -91,6 +152,23 @@ impl<T: Real, const D: usize> Grid<T, D> {
                 let o = (code % WIDTH) as isize - reach;
                 code /= WIDTH;
                 let n = self.cells[k] as isize;
+                if let (Some(w), true) = (self.window, k == D - 1) {
+                    // A rank's window: no wrap inside it; the image offset is the difference of the
+                    // two layers' images on the whole axis (0 on a closed axis, where the window
+                    // never reaches past the ends).
+                    let ck = c[k] as isize + o;
+                    if ck < 0 || ck >= n {
+                        continue 'rows;
+                    }
+                    let layers = w.layers as isize;
+                    let image = |local: isize| (local + w.first).div_euclid(layers);
+                    let images = image(ck) - image(c[k] as isize);
+                    if images != 0 {
+                        shift[k] = if images < 0 { -self.length[k] } else { self.length[k] };
+                    }
+                    cell[k] = ck as usize;
+                    continue;
+                }
                 let mut ck = c[k] as isize + o;
                 if ck < 0 || ck >= n {
                     if !self.periodic[k] {

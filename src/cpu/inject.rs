@@ -104,13 +104,14 @@ pub fn leaves_at_top(kind: u8) -> bool {
 /// particle keeps its id for the whole run (the replacement takes it), and the particle that becomes
 /// fluid gets a new id, from `next_id` on in the order of the inflow ids: the ids do not depend on the
 /// order the particles are stored in, so the GPU twin (shaders/inject.wgsl) gives every particle the
-/// same id. `crossing` is scratch space.
+/// same id. `crossing` is scratch space; `numbering` places them among every rank's ([`Numbering`]).
 pub fn inject<T: Real, const D: usize>(
     s: &mut Particles<T, D>,
     pred: &mut Predicted<T, D>,
     inflow: &Inflow<T, D>,
     next_id: &mut u64,
     crossing: &mut Vec<(u64, usize)>,
+    numbering: Numbering,
 ) -> usize {
     let v = D - 1;
     crossing.clear();
@@ -127,9 +128,10 @@ pub fn inject<T: Real, const D: usize>(
         }
     }
     crossing.sort_unstable();
-    for (rank, &(inflow_id, i)) in crossing.iter().enumerate() {
+    let (place, total) = numbering(crossing);
+    for (&(inflow_id, i), &rank) in crossing.iter().zip(&place) {
         s.kind[i] = FLUID;
-        s.id[i] = *next_id + rank as u64;
+        s.id[i] = *next_id + rank;
         let mut x = s.pos[i];
         x[v] -= inflow.depth;
         let mass = s.mass[i];
@@ -141,8 +143,25 @@ pub fn inject<T: Real, const D: usize>(
         pred.rho.push(rho);
         pred.scalars.extend_from_slice(&inflow.scalars);
     }
-    *next_id += crossing.len() as u64;
+    *next_id += total;
     crossing.len()
+}
+
+/// Numbers particles that cross a buffer's face, given sorted by their own ids, among all that cross
+/// this step on every rank: each one's place in the order of those ids, and how many cross in all.
+pub type Numbering<'a> = &'a dyn Fn(&[(u64, usize)]) -> (Vec<u64>, u64);
+
+/// One rank's numbering: the crossing particles in their own order.
+pub fn number_alone(crossing: &[(u64, usize)]) -> (Vec<u64>, u64) {
+    ((0..crossing.len() as u64).collect(), crossing.len() as u64)
+}
+
+/// Over ranks: the crossing ids of every rank, and each of this rank's place among all of them.
+pub fn number_over_ranks(ranks: &crate::ranks::Ranks, crossing: &[(u64, usize)]) -> (Vec<u64>, u64) {
+    let mine: Vec<u64> = crossing.iter().map(|c| c.0).collect();
+    let mut all: Vec<u64> = ranks.gather_lists(&mine).concat();
+    all.sort_unstable();
+    (mine.iter().map(|id| all.partition_point(|a| a < id) as u64).collect(), all.len() as u64)
 }
 
 /// Removes the fluid and outlet particles at or above `top`; returns how many.

@@ -96,6 +96,7 @@ pub fn outlet_transfer<T: Real, const D: usize>(
     (grid, start): (&Grid<T, D>, &[u32]),
     next_id: &mut u64,
     crossing: &mut Vec<(u64, usize)>,
+    numbering: super::inject::Numbering,
 ) -> Entered {
     let v = D - 1;
     crossing.clear();
@@ -114,21 +115,22 @@ pub fn outlet_transfer<T: Real, const D: usize>(
         }
     }
     crossing.sort_unstable();
+    let (place, total) = numbering(crossing);
     let mut mass = 0.0;
-    for (rank, &(_, i)) in crossing.iter().enumerate() {
+    for (&(_, i), &rank) in crossing.iter().zip(&place) {
         s.kind[i] = FLUID;
         let mut x = s.pos[i];
         x[v] += outlet.depth;
         let (vel, m) = (s.vel[i], s.mass[i]);
         let rho = outlet.density(x[v]);
-        s.push_with_id(x, vel, rho, m, OUTLET, *next_id + rank as u64);
+        s.push_with_id(x, vel, rho, m, OUTLET, *next_id + rank);
         pred.vel.push(vel);
         pred.rho.push(rho);
         // The ambient's scalars (0), as `push_with_id` gave the state.
         pred.scalars.extend(std::iter::repeat_n(T::ZERO, s.scalar_count));
         mass += m.to_f64();
     }
-    *next_id += crossing.len() as u64;
+    *next_id += total;
     Entered { count: crossing.len(), mass }
 }
 

@@ -57,6 +57,8 @@ pub struct RatesParams<T, const D: usize> {
     pub morris: Morris<T>,
     /// Switched by the record width: no scalars, no scalar diffusion.
     pub scalar_diffusion: ScalarDiffusion<T>,
+    /// Cell layers along the slowest axis per chunk of the pass ([`chunk_layers`]).
+    pub chunk_layers: usize,
 }
 
 impl<T: Real, const D: usize> RatesParams<T, D> {
@@ -73,8 +75,25 @@ impl<T: Real, const D: usize> RatesParams<T, D> {
             shifting: ShiftingGradients::of(case),
             morris: Morris::of(case),
             scalar_diffusion: ScalarDiffusion::of(case),
+            chunk_layers: chunk_layers(case, D),
         }
     }
+}
+
+/// The chunk's thickness in cell layers: a multiple of REACH (so that a chunk's overhang, REACH
+/// layers, is no more than the chunk) holding about MIN_CHUNK particles at the scene's spacing. It
+/// depends on the scene alone, and chunks begin at fixed layers of the whole grid, so a rank of a
+/// run split in slabs adds each particle's sums in the same order as one rank does (`cpu::domain`).
+pub fn chunk_layers(case: &Case, d: usize) -> usize {
+    let v = d - 1;
+    let lo = case.grid_lo();
+    let cell = |k: usize| {
+        let cells = (((case.hi[k] - lo[k]) * REACH as f64 / (2.0 * case.h)).floor()).max(1.0);
+        (case.hi[k] - lo[k]) / cells
+    };
+    let per_layer: f64 = (0..v).map(|k| (case.hi[k] - lo[k]) / case.dx).product::<f64>() * cell(v) / case.dx;
+    let groups = (MIN_CHUNK as f64 / (REACH as f64 * per_layer.max(1.0))).ceil().max(1.0);
+    REACH * groups as usize
 }
 
 pub struct RatesInput<'a, T, const D: usize> {
@@ -162,8 +181,7 @@ fn rates_for<T: Real, const D: usize, K: Shape>(scalars: usize, input: &RatesInp
     }
 }
 
-/// Particles a chunk holds at least; a chunk grows past it until the sums it writes beyond its own
-/// particles (its overhang) are no more than its own count.
+/// Particles a chunk holds, about (`chunk_layers`).
 const MIN_CHUNK: usize = 2048;
 
 /// Largest record of one particle's sums: 1 + D + scalars, D <= 3, at most 2 scalars.
@@ -187,30 +205,27 @@ pub struct ChunkSums<T, const D: usize> {
     shift: Vec<ShiftGradients<T, D>>,
 }
 
-/// Splits the particles into chunks. A particle's neighbours of higher index lie in its own layer of
-/// cells along the slowest axis (the last) or in the REACH layers above it, a wrap along any other
-/// periodic axis included; pairs across the periodic seam of the slowest axis are gathered by both
-/// particles (`pairs_of`). The chunk's overhang ends with the layer REACH above its last particle's.
-fn plan_chunks<T: Real, const D: usize>(grid: &Grid<T, D>, start: &[u32], n: usize) -> Vec<Chunk> {
-    let cells = grid.cell_count();
+/// Splits the particles into chunks of `chunk_layers` cell layers along the slowest axis (the last),
+/// counted from the whole grid's first layer. A particle's neighbours of higher index lie in its own
+/// layer or in the REACH layers above it, a wrap along any other periodic axis included; pairs across
+/// the periodic seam of the slowest axis are gathered by both particles (`pairs_of`). The chunk's
+/// overhang ends REACH layers above its last layer.
+fn plan_chunks<T: Real, const D: usize>(grid: &Grid<T, D>, start: &[u32], chunk_layers: usize) -> Vec<Chunk> {
     let layer: usize = grid.cells[..D - 1].iter().product();
-    let reach_of = |hi: usize| {
-        let last_cell = start.partition_point(|&s| s as usize <= hi - 1) - 1;
-        let end_cell = ((last_cell / layer + REACH + 1) * layer).min(cells);
-        (start[end_cell] as usize).max(hi)
-    };
+    let layers = grid.cells[D - 1];
+    let group = |l: usize| grid.global_layer(l).div_euclid(chunk_layers as isize);
     let mut chunks = Vec::new();
-    let mut lo = 0;
-    while lo < n {
-        let mut len = MIN_CHUNK;
-        let mut hi = (lo + len).min(n);
-        // Bounds the sums to twice the particle count, whatever the particle distribution.
-        while hi < n && reach_of(hi) - hi > hi - lo {
-            len *= 2;
-            hi = (lo + len).min(n);
+    let mut l = 0;
+    while l < layers {
+        let mut end = l + 1;
+        while end < layers && group(end) == group(l) {
+            end += 1;
         }
-        chunks.push(Chunk { lo, hi, reach: reach_of(hi) });
-        lo = hi;
+        let (lo, hi) = (start[l * layer] as usize, start[end * layer] as usize);
+        if hi > lo {
+            chunks.push(Chunk { lo, hi, reach: start[(end + REACH).min(layers) * layer] as usize });
+        }
+        l = end;
     }
     chunks
 }
@@ -226,7 +241,8 @@ fn run<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize>(
     let n = input.neighbours.len();
     let w = 1 + D + NS;
     assert!(w <= MAX_RECORD, "a record of {w} values");
-    let chunks = plan_chunks(input.grid, input.start, n);
+    let chunks = plan_chunks(input.grid, input.start, input.params.chunk_layers);
+    debug_assert_eq!(chunks.last().map_or(0, |c| c.hi), n, "every particle in a chunk");
     let shifting = input.params.shifting.is_some();
     let scratch = &mut out.pair_sums;
     scratch.resize_with(chunks.len(), Default::default);

@@ -4,10 +4,11 @@
 use super::bin::bin;
 use super::buoyancy::{BuoyancyInput, buoyancy};
 use super::control::{control, locate};
+use super::domain::{Domain, keep_range};
 use super::eos::{DiffusionReference, EquationOfState, diffusion_density, eos};
 use super::gather::{gather, gather_one, gather_strided};
 use super::grid::Grid;
-use super::inject::{Inflow, Predicted, base_excess, inject, leaves_at_top, remove};
+use super::inject::{Inflow, Predicted, base_excess, inject, leaves_at_top, number_alone, number_over_ranks, remove};
 use super::integrate::{Wrap, drift, kick, predict};
 use super::outlet::{Outlet, OutletInput, outlet, outlet_transfer};
 use super::particles::{Neighbour, Particles, Rates};
@@ -81,12 +82,64 @@ pub struct Solver<T: Real, const D: usize> {
     pub max_speed: f64,
     /// Wall time per stage, when `bench --stages` asks for it.
     pub clock: StageClock,
+    /// On one rank of several: its slab (`cpu::domain`); the counters above are this rank's.
+    domain: Option<Domain>,
 }
 
 impl<T: Real, const D: usize> Solver<T, D> {
     /// A solver at t = 0 for the initial particles; computes the initial rates and time step.
     pub fn new(case: &Case, particles: Particles<T, D>) -> Result<Self, BlowUp> {
         Self::start(case, State::initial(particles))
+    }
+
+    /// The whole grid of a scene.
+    fn whole_grid(case: &Case) -> Grid<T, D> {
+        Grid::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h)
+    }
+
+    /// On one rank of several, the slabs split by the whole state's particles and this rank's part of
+    /// it: its slab's particles, rates and cell starts (the state is in the whole run's order, so the
+    /// part keeps one rank's order: `cpu::domain`).
+    fn split_over_ranks(case: &Case, state: State<T, D>) -> anyhow::Result<(Option<Domain>, State<T, D>)> {
+        let ranks = crate::ranks::world();
+        if !ranks.is_parallel() {
+            return Ok((None, state));
+        }
+        let grid = Self::whole_grid(case);
+        let layers: Vec<usize> = state.particles.pos.iter().map(|x| grid.layer_of(x)).collect();
+        let domain = Domain::new(case, &grid, &layers, ranks)?;
+        let keep: Vec<bool> = layers.iter().map(|&l| domain.owns(l)).collect();
+        let State { mut particles, tally, time, step, rates, cell_starts } = state;
+        let ns = particles.scalar_count;
+        let first_kept = keep.iter().position(|&k| k).unwrap_or(keep.len());
+        particles.retain(&keep);
+        let rates = rates.map(|mut r| {
+            let mut it = keep.iter();
+            r.acc.retain(|_| *it.next().unwrap());
+            let mut it = keep.iter();
+            r.drho.retain(|_| *it.next().unwrap());
+            crate::step::state::retain_strided(&mut r.dscalar, ns, &keep);
+            r
+        });
+        // The whole grid's starts of this slab's cells, from this rank's first particle; the halo's
+        // cells are empty (`trim` leaves them so).
+        let cell_starts = cell_starts.map(|whole| {
+            let local = domain.grid(grid.clone());
+            let (w0, _) = domain.window(domain.rank);
+            let cell = |layer: isize| ((layer - w0) as usize) * domain.layer_cells;
+            let (a, b) = (domain.first() * domain.layer_cells, domain.end() * domain.layer_cells);
+            let own = particles.len() as u32;
+            let mut starts = vec![0u32; local.cell_count() + 1];
+            let at = cell(domain.first() as isize);
+            for (k, c) in (a..b).enumerate() {
+                starts[at + k] = whole[c].saturating_sub(first_kept as u32);
+            }
+            for s in starts.iter_mut().skip(cell(domain.end() as isize)) {
+                *s = own;
+            }
+            starts
+        });
+        Ok((Some(domain), State { particles, tally, time, step, rates, cell_starts }))
     }
 
     /// A solver continuing from a snapshot: state and rates exactly as they were saved.
@@ -97,12 +150,13 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// A solver for a state: one without rates starts (its rates and time step evaluated), one with
     /// them continues, after the step guard has checked it.
     pub fn from_state(case: &Case, state: State<T, D>) -> anyhow::Result<Self> {
+        let (domain, state) = Self::split_over_ranks(case, state)?;
         let State { particles, tally, time, step, rates, cell_starts } = state;
         let Some(saved) = rates else {
             let state = State { particles, tally, time, step, rates: None, cell_starts };
-            return Self::start(case, state).map_err(|b| anyhow::anyhow!("{}", initial_guard_message(case, &b)));
+            return Self::start_on(case, state, domain).map_err(|b| anyhow::anyhow!("{}", initial_guard_message(case, &b)));
         };
-        let mut s = Self::assemble(case, particles, time, step);
+        let mut s = Self::assemble(case, particles, time, step, domain);
         s.set_tally(tally);
         s.rates.acc = saved.acc;
         s.rates.drho = saved.drho;
@@ -155,7 +209,14 @@ impl<T: Real, const D: usize> Solver<T, D> {
 
     /// At the state's time with its rates to evaluate: the plan's start (`Plan::start`).
     fn start(case: &Case, state: State<T, D>) -> Result<Self, BlowUp> {
-        let mut s = Self::assemble(case, state.particles, state.time, state.step);
+        match Self::split_over_ranks(case, state) {
+            Ok((domain, state)) => Self::start_on(case, state, domain),
+            Err(e) => Err(BlowUp { quantity: "count", particle_id: 0, detail: format!("{e:#}") }),
+        }
+    }
+
+    fn start_on(case: &Case, state: State<T, D>, domain: Option<Domain>) -> Result<Self, BlowUp> {
+        let mut s = Self::assemble(case, state.particles, state.time, state.step, domain);
         s.set_tally(state.tally);
         s.pred.vel.copy_from_slice(&s.state.vel);
         s.pred.rho.copy_from_slice(&s.state.rho);
@@ -166,9 +227,13 @@ impl<T: Real, const D: usize> Solver<T, D> {
         Ok(s)
     }
 
-    fn assemble(case: &Case, state: Particles<T, D>, time: f64, step: u64) -> Self {
+    fn assemble(case: &Case, state: Particles<T, D>, time: f64, step: u64, domain: Option<Domain>) -> Self {
         let n = state.len();
-        let grid = Grid::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
+        let whole = Self::whole_grid(case);
+        let grid = match &domain {
+            Some(d) => d.grid(whole),
+            None => whole,
+        };
         let cells = grid.cell_count();
         let e = &case.effects;
         let scalars = Scalars::of(case);
@@ -176,7 +241,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
         let predicted =
             |n: usize| Predicted { vel: vec![[T::ZERO; D]; n], rho: vec![T::ZERO; n], scalars: vec![T::ZERO; n * ns] };
         Solver {
-            plan: Plan::of(case),
+            plan: if domain.is_some() { Plan::over_ranks(case) } else { Plan::of(case) },
             params: RatesParams::of(case),
             eos: e.pressure.as_ref().map(|p| EquationOfState::new(p, case.rho0, case.c0)),
             wrap: Wrap { periodic: grid.periodic, lo: grid.lo, length: grid.length },
@@ -223,6 +288,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             dt_limit: DtLimit::Acoustic,
             max_speed: 0.0,
             case: case.clone(),
+            domain,
         }
     }
 
@@ -248,7 +314,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// change (amortised: capacity is kept).
     fn resize_scratch(&mut self) {
         let n = self.state.len();
-        if self.sorted.len() == n {
+        if self.sorted.len() == n && self.rates.acc.len() == n {
             return;
         }
         let ns = self.scalars.count();
@@ -310,9 +376,17 @@ impl<T: Real, const D: usize> Solver<T, D> {
                 predict(&self.state, &self.rates, half, &mut self.pred);
                 drift(&mut self.state, T::from_f64(dt), &self.wrap);
             }
+            Stage::Migrate => self.migrate(),
             Stage::Inject => self.inject(),
             Stage::OutletTransfer => self.outlet_transfer(),
             Stage::Remove => self.remove(),
+            Stage::Halo => {
+                planned(&self.domain, stage);
+                let mut d = self.domain.take().expect("planned");
+                d.halo(&self.grid, &mut self.state, &mut self.pred, crate::ranks::world());
+                self.domain = Some(d);
+            }
+            Stage::Trim => self.trim(),
             Stage::Bin => {
                 self.resize_scratch();
                 bin(&self.grid, &self.state.pos, &mut self.cell, &mut self.count);
@@ -353,16 +427,67 @@ impl<T: Real, const D: usize> Solver<T, D> {
         Ok(())
     }
 
+    /// How new particles are numbered: among this rank's, or among every rank's.
+    fn numbering(&self) -> impl Fn(&[(u64, usize)]) -> (Vec<u64>, u64) + use<T, D> {
+        let parallel = self.domain.is_some();
+        move |c: &[(u64, usize)]| if parallel { number_over_ranks(crate::ranks::world(), c) } else { number_alone(c) }
+    }
+
+    /// Particles that crossed a slab face go to the rank that holds them (`cpu::domain`).
+    fn migrate(&mut self) {
+        planned(&self.domain, Stage::Migrate);
+        let d = self.domain.as_mut().expect("planned");
+        let (arrived, left) = d.migrate(&self.grid, &mut self.state, &mut self.pred, crate::ranks::world());
+        // The last sort's cell starts, which the outlet transfer reads in the cells under the top,
+        // far above the faces: the particles there moved by what arrived below them less what left.
+        for s in self.start.iter_mut() {
+            *s = (*s as i64 + arrived as i64 - left as i64).max(0) as u32;
+        }
+    }
+
+    /// Drops the halo's copies after the step: this rank's particles are its slab's cells, a
+    /// contiguous range after the sort.
+    fn trim(&mut self) {
+        let d = planned(&self.domain, Stage::Trim);
+        let range = d.owned(&self.start);
+        let ns = self.scalars.count();
+        let s = &mut self.state;
+        keep_range(&mut s.pos, range, 1);
+        keep_range(&mut s.vel, range, 1);
+        keep_range(&mut s.rho, range, 1);
+        keep_range(&mut s.mass, range, 1);
+        keep_range(&mut s.kind, range, 1);
+        keep_range(&mut s.id, range, 1);
+        keep_range(&mut s.scalars, range, ns);
+        keep_range(&mut self.pred.vel, range, 1);
+        keep_range(&mut self.pred.rho, range, 1);
+        keep_range(&mut self.pred.scalars, range, ns);
+        let r = &mut self.rates;
+        keep_range(&mut r.acc, range, 1);
+        keep_range(&mut r.drho, range, 1);
+        keep_range(&mut r.dscalar, range, ns);
+        if !r.shift.is_empty() {
+            keep_range(&mut r.shift, range, 1);
+        }
+        let own = (range.1 - range.0) as u32;
+        for s in self.start.iter_mut() {
+            *s = s.saturating_sub(range.0 as u32).min(own);
+        }
+    }
+
     fn inject(&mut self) {
         let inflow = planned(&self.inflow, Stage::Inject);
         let before = self.state.len();
-        self.injected += inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing) as u64;
+        let numbering = self.numbering();
+        self.injected +=
+            inject(&mut self.state, &mut self.pred, inflow, &mut self.next_id, &mut self.crossing, &numbering) as u64;
         // Each injection appends one new inflow particle with the mass of the one that became fluid.
         self.injected_mass += self.state.mass[before..].iter().map(|m| m.to_f64()).sum::<f64>();
     }
 
     fn outlet_transfer(&mut self) {
         let o = planned(&self.outlet, Stage::OutletTransfer);
+        let numbering = self.numbering();
         let entered = outlet_transfer(
             &mut self.state,
             &mut self.pred,
@@ -370,6 +495,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             (&self.grid, &self.start),
             &mut self.next_id,
             &mut self.crossing,
+            &numbering,
         );
         self.entered += entered.count as u64;
         self.entered_mass += entered.mass;
@@ -446,8 +572,11 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// The step's reductions (`cpu::control`), the guard and the next time step (`step::guard`).
     fn control(&mut self) -> Result<(), BlowUp> {
         let reduction = control(&self.state, &self.rates, &self.guard_box, self.case.rho0);
-        let (dt, limit, max_speed) =
-            guard::check(&self.case, &reduction, &mut |at| locate(&self.state, self.case.rho0, at))?;
+        let mut lookup = |at| locate(&self.state, self.case.rho0, at);
+        let (dt, limit, max_speed) = match self.domain {
+            Some(_) => guard::check_over_ranks(&self.case, &reduction, &mut lookup, crate::ranks::world())?,
+            None => guard::check(&self.case, &reduction, &mut lookup)?,
+        };
         if let Some(inflow) = &mut self.inflow {
             inflow.excess = base_excess(&self.state, inflow);
         }
@@ -457,7 +586,24 @@ impl<T: Real, const D: usize> Solver<T, D> {
         Ok(())
     }
 
+    /// The whole run's snapshot (on rank 0 of several: `domain::gather_snapshot`).
     pub fn snapshot(&self) -> Snapshot {
+        let local = self.own_snapshot();
+        match &self.domain {
+            Some(d) => super::domain::gather_snapshot(local, &d.own_cell_starts(&self.start, 0), crate::ranks::world()),
+            None => local,
+        }
+    }
+
+    /// The particles in the whole run (every rank's).
+    pub fn whole_len(&self) -> usize {
+        match &self.domain {
+            Some(_) => crate::ranks::world().gather(&[self.len() as f64]).iter().map(|c| c[0] as usize).sum(),
+            None => self.len(),
+        }
+    }
+
+    fn own_snapshot(&self) -> Snapshot {
         let s = &self.state;
         let vec = |v: &[[T; D]]| v.iter().flat_map(|x| x.iter().map(|c| c.to_f64())).collect::<Vec<f64>>();
         let scalar = |v: &[T]| v.iter().map(|c| c.to_f64()).collect::<Vec<f64>>();
@@ -514,12 +660,16 @@ impl<T: Real, const D: usize> Stepper for Solver<T, D> {
         (self.dt, self.dt_limit)
     }
     fn particles(&self) -> usize {
-        self.len()
+        self.whole_len()
     }
     fn advance(&mut self, dt: f64) -> anyhow::Result<Result<(), BlowUp>> {
         Ok(Solver::advance(self, dt))
     }
     fn snapshot(&self) -> anyhow::Result<Snapshot> {
         Ok(Solver::snapshot(self))
+    }
+    fn exchange_report(&self) -> Option<String> {
+        let d = self.domain.as_ref()?;
+        Some(super::domain::traffic_report::<D>(&d.sent, self.scalars.count(), crate::ranks::world()))
     }
 }

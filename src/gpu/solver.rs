@@ -407,6 +407,13 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     fn build(ctx: &'a GpuContext, case: &Case, state: &State<f32, D>, slots: u32) -> Result<Self> {
+        let ranks = crate::ranks::world();
+        anyhow::ensure!(
+            !ranks.is_parallel(),
+            "{}: --backend gpu runs on one rank for now ({} were launched); run the GPU path without mpirun, or the CPU path (--backend cpu) over the ranks",
+            case.path.display(),
+            ranks.size()
+        );
         let case = case.clone();
         let st = &state.particles;
         let tally = state.tally;
@@ -763,6 +770,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 planned(&self.shift, stage).0.record(e);
             }
             Stage::Control => self.control.record(e, ring),
+            // `build` refuses a run over several ranks, whose plan alone has these.
+            Stage::Migrate | Stage::Halo | Stage::Trim => unreachable!("the GPU path runs on one rank"),
         }
     }
 

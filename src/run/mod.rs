@@ -109,14 +109,31 @@ impl std::fmt::Display for RunSummary {
     }
 }
 
-/// Runs a scene to its end (or the options' limits) on the CPU.
+/// A run over several ranks that every rank stopped together (a blow-up the reduced guard found): rank
+/// 0 reports it, the others end with this, which says nothing more.
+#[derive(Debug)]
+pub struct StoppedTogether;
+
+impl std::fmt::Display for StoppedTogether {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "stopped with the other ranks (rank 0 reports why)")
+    }
+}
+
+impl std::error::Error for StoppedTogether {}
+
+/// Runs a scene to its end (or the options' limits) on the CPU. Over several ranks, rank 0 alone owns
+/// the output directory (its lock, its checks, the snapshots and the clean-up); the others wait for
+/// its checks and hand it their particles at each snapshot.
 pub fn run(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
+    let root = crate::ranks::world().is_root();
     // Held to the end of the run: a second run into the same directory meanwhile is refused.
-    let _lock = if opts.write_output { Some(DirectoryLock::take(&opts.out_dir)?) } else { None };
-    if opts.write_output && !opts.overwrite {
+    let _lock = if opts.write_output && root { Some(DirectoryLock::take(&opts.out_dir)?) } else { None };
+    if opts.write_output && !opts.overwrite && root {
         ensure_own_directory(case, &opts.out_dir)?;
     }
-    if let Some(note) = case.source.as_ref().and_then(|s| s.resolution_note(case.dimension, case.dx)) {
+    crate::ranks::world().barrier();
+    if let Some(note) = case.source.as_ref().and_then(|s| s.resolution_note(case.dimension, case.dx)).filter(|_| root) {
         eprintln!("{}: {note}", case.path.display());
     }
     if let Some(ctx) = &opts.gpu {
@@ -237,6 +254,51 @@ fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> 
     run_loop(case, opts, gpu)
 }
 
+/// A rank other than 0 of a run that writes output: the same steps as rank 0 (every rank's dt and
+/// guard are the same), taking part in each snapshot's gather where rank 0 writes.
+fn run_beside_root(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<RunSummary> {
+    let t_end = opts.until.unwrap_or(case.t_end);
+    let interval = case.snapshot_interval;
+    // A restart's first snapshot is the one it restarts from: rank 0 writes none there.
+    let mut last_written = opts.restart.is_some().then(|| solver.step());
+    let mut gather = |solver: &dyn Stepper| -> Result<()> {
+        if last_written != Some(solver.step()) {
+            solver.snapshot()?;
+            last_written = Some(solver.step());
+        }
+        Ok(())
+    };
+    gather(&solver)?;
+    let mut snapshot_index = (solver.time() / interval + 1e-9).floor() + 1.0;
+    let mut next_snapshot = snapshot_index * interval;
+    let (start_step, wall) = (solver.step(), Instant::now());
+    while before(solver.time(), t_end) && opts.max_steps.is_none_or(|m| solver.step() - start_step < m) {
+        let target = next_snapshot.min(t_end);
+        let left = opts.max_steps.map_or(u64::MAX, |m| m - (solver.step() - start_step));
+        let mut last: Option<StepDone> = None;
+        let verdict = solver.advance_towards(target, t_end, left, &mut |step: StepDone| last = Some(step))?;
+        let Some(last) = last else { break };
+        if verdict.is_err() {
+            return Err(StoppedTogether.into());
+        }
+        if reached(solver.time(), last.stable, next_snapshot, t_end) {
+            gather(&solver)?;
+            snapshot_index += 1.0;
+            next_snapshot = snapshot_index * interval;
+        }
+    }
+    gather(&solver)?;
+    solver.exchange_report();
+    Ok(RunSummary {
+        particles: solver.particles(),
+        steps: solver.step() - start_step,
+        time: solver.time(),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        last_snapshot: None,
+        dt_limits: Vec::new(),
+    })
+}
+
 fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<RunSummary> {
     let t_end = opts.until.unwrap_or(case.t_end);
     let interval = case.snapshot_interval;
@@ -250,8 +312,12 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         case.path.display(),
         Num(solver.time())
     );
+    let root = crate::ranks::world().is_root();
     let mut output = None;
     if opts.write_output {
+        if !root {
+            return run_beside_root(case, opts, solver);
+        }
         anyhow::ensure!(
             !opts.out_dir.exists() || opts.out_dir.is_dir(),
             "--out {}: is a file; give a directory for the snapshots",
@@ -333,6 +399,9 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         out.write(&solver)?;
     }
     progress.finish();
+    if let Some(line) = solver.exchange_report().filter(|_| root) {
+        eprintln!("{line}");
+    }
     Ok(RunSummary {
         particles: solver.particles(),
         steps: solver.step() - start_step,

@@ -17,6 +17,11 @@ pub trait Stepper {
     /// Outer error: the device failed; inner: the step guard stopped the run.
     fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>>;
     fn snapshot(&self) -> Result<Snapshot>;
+    /// Over several ranks: what the ranks sent each other per step, as the run's last line says it
+    /// (a collective: every rank calls it). None on one rank.
+    fn exchange_report(&self) -> Option<String> {
+        None
+    }
 
     /// Steps towards `target` (landing on it: [`step_towards`]) until it is reached or `max_steps`
     /// steps are taken, telling `each` about every step once it has run, the one that stops the run

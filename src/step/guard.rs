@@ -149,6 +149,72 @@ pub fn check(
     Ok((dt, limit, max_speed))
 }
 
+/// The guard of a run over several ranks, from this rank's reduction: every rank gets the same next
+/// time step or the same stop. The maxima are reduced over the ranks, which does not depend on their
+/// order, so the time step is the one rank's bits. A stop names the particle one rank's guard would:
+/// of the ranks that fail, those whose particle is outside or not finite first (the lowest rank, which
+/// holds the lowest slot of one rank's array), then the largest density deviation.
+pub fn check_over_ranks(
+    case: &Case,
+    local: &Reduction,
+    lookup: &mut dyn FnMut(Locate) -> Particle,
+    ranks: &crate::ranks::Ranks,
+) -> Result<(f64, DtLimit, f64), BlowUp> {
+    let failure = if local.slots_needed > 0 {
+        1.0
+    } else if local.outside.is_some() {
+        2.0
+    } else if local.non_finite.is_some() {
+        3.0
+    } else if local.max_density_deviation > MAX_DENSITY_DEVIATION {
+        4.0
+    } else {
+        0.0
+    };
+    let all = ranks.gather(&[failure, local.max_density_deviation]);
+    let worst = (1..=4).find_map(|kind| {
+        let failing = (0..all.len()).filter(|&r| all[r][0] == kind as f64);
+        if kind == 4 { failing.max_by(|&a, &b| all[a][1].total_cmp(&all[b][1]).then(b.cmp(&a))) } else { failing.min() }
+    });
+    if let Some(worst) = worst {
+        let mine = (worst == ranks.rank()).then(|| match check(case, local, lookup) {
+            Err(b) => b,
+            Ok(_) => BlowUp { quantity: "a value", particle_id: 0, detail: "that failed the guard".into() },
+        });
+        return Err(shared_blow_up(ranks, worst, mine));
+    }
+    let mut maxima = [local.max_speed_sq, local.max_accel_sq, local.max_density, local.max_density_deviation];
+    ranks.max(&mut maxima);
+    let whole = Reduction {
+        max_speed_sq: maxima[0],
+        max_accel_sq: maxima[1],
+        max_density: maxima[2],
+        max_density_deviation: maxima[3],
+        slots: local.slots,
+        ..Reduction::default()
+    };
+    check(case, &whole, &mut |_| Particle::default())
+}
+
+/// The stop found by rank `from`, on every rank (its text sent as one value per byte).
+fn shared_blow_up(ranks: &crate::ranks::Ranks, from: usize, mine: Option<BlowUp>) -> BlowUp {
+    const QUANTITIES: [&str; 6] = ["count", "position", "density", "velocity", "acceleration", "a value"];
+    let message = mine.map(|b| {
+        let q = QUANTITIES.iter().position(|&q| q == b.quantity).unwrap_or(5);
+        let mut m = vec![q as f64, f64::from_bits(b.particle_id)];
+        m.extend(b.detail.bytes().map(f64::from));
+        m
+    });
+    let to: Vec<Vec<f64>> = (0..ranks.size()).map(|_| message.clone().unwrap_or_default()).collect();
+    let got = &ranks.exchange(&to)[from];
+    let text: Vec<u8> = got.iter().skip(2).map(|&b| b as u8).collect();
+    BlowUp {
+        quantity: QUANTITIES[got.first().map_or(5, |&q| q as usize).min(5)],
+        particle_id: got.get(1).map_or(0, |b| b.to_bits()),
+        detail: format!("{} (on rank {from})", String::from_utf8_lossy(&text)),
+    }
+}
+
 /// Why a particle left the guard box along `axis` (low side if `below`), and the fix.
 pub fn escape_cause(axis: usize, dimension: usize, below: bool) -> String {
     if axis == dimension - 1 && below {

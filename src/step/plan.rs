@@ -11,12 +11,16 @@ use crate::scene::Case;
 pub enum Stage {
     /// Half kick (velocity, density, scalars), the predictions the rates use, and the drift.
     KickDrift,
+    /// A run over several ranks: particles that crossed a slab face go to the rank that holds them.
+    Migrate,
     /// The source's inflow buffer: particles crossing the base's top become fluid.
     Inject,
     /// Fluid rising into the outlet joins it; outlet particles coming down out of it become fluid.
     OutletTransfer,
     /// Particles above the open top leave.
     Remove,
+    /// A run over several ranks: copies of the neighbouring ranks' particles within reach of the slab.
+    Halo,
     /// Counting sort by cell: cell index and count, prefix sum, order, and the gather into cell order.
     Bin,
     Scan,
@@ -36,6 +40,8 @@ pub enum Stage {
     Kick,
     /// Particle shifting.
     Shift,
+    /// A run over several ranks: the halo's copies are dropped.
+    Trim,
     /// The reductions for the next time step and the step guard.
     Control,
 }
@@ -46,6 +52,9 @@ impl Stage {
     pub const fn name(self) -> &'static str {
         match self {
             Stage::KickDrift => "kick, drift",
+            Stage::Migrate => "migrate",
+            Stage::Halo => "halo",
+            Stage::Trim => "trim",
             Stage::Inject => "inject",
             Stage::OutletTransfer => "outlet transfer",
             Stage::Remove => "remove",
@@ -69,7 +78,8 @@ impl Stage {
     pub const fn evaluates_rates(self) -> bool {
         matches!(
             self,
-            Stage::Bin
+            Stage::Halo
+                | Stage::Bin
                 | Stage::Scan
                 | Stage::Scatter
                 | Stage::Gather
@@ -130,6 +140,9 @@ impl Stage {
             Stage::Kick => "kick (half step)".into(),
             Stage::Shift => "shift (Fickian particle shifting with Taylor correction)".into(),
             Stage::Control => "control (the next time step and the step guard)".into(),
+            Stage::Migrate => "migrate (particles that crossed a slab face go to the rank that holds them)".into(),
+            Stage::Halo => "halo (copies of the neighbouring ranks' particles within REACH cell layers of the slab)".into(),
+            Stage::Trim => "trim (the halo's copies are dropped)".into(),
         }
     }
 }
@@ -161,6 +174,19 @@ impl Plan {
         Plan { stages }
     }
 
+    /// The plan of a scene run over several ranks (`cpu::domain`): the particles that crossed a
+    /// face move after the drift, before anything creates or removes particles; the halo arrives
+    /// before the sort, and leaves before the reductions.
+    pub fn over_ranks(case: &Case) -> Plan {
+        let mut stages = Plan::of(case).stages;
+        stages.insert(1, Stage::Migrate);
+        let bin = stages.iter().position(|&s| s == Stage::Bin).expect("every plan sorts");
+        stages.insert(bin, Stage::Halo);
+        let control = stages.len() - 1;
+        stages.insert(control, Stage::Trim);
+        Plan { stages }
+    }
+
     /// The stages of a step, in order.
     pub fn stages(&self) -> &[Stage] {
         &self.stages
@@ -172,7 +198,7 @@ impl Plan {
 
     /// What a solver starting at t = 0 runs once: the stages that evaluate the rates, then `Control`.
     pub fn start(&self) -> impl Iterator<Item = Stage> + '_ {
-        self.stages.iter().copied().filter(|s| s.evaluates_rates() || *s == Stage::Control)
+        self.stages.iter().copied().filter(|s| s.evaluates_rates() || matches!(s, Stage::Trim | Stage::Control))
     }
 
     /// The stages' names in order (the stage clock's laps of one step).

@@ -18,6 +18,7 @@ mod hydrostatic;
 mod kernel;
 mod output;
 mod plan;
+mod ranks;
 mod restart;
 mod stages;
 mod stress;

@@ -1,0 +1,382 @@
+//! Stages `migrate`, `halo` and `trim`: a run split over MPI ranks in slabs of whole cell layers
+//! along the last (slowest) axis (`step::slabs`), each rank stepping the particles of its slab.
+//!
+//! The split is made so that a rank's step gives its particles the bits one rank would give them:
+//! - The cells are numbered with the last axis slowest, so the whole run's cell order is rank 0's
+//!   cells, then rank 1's, ...: the particles of all ranks in rank order are one rank's array.
+//!   Every stage that changes the order keeps it so: `migrate` puts the particles that came from
+//!   lower ranks before a rank's own and those from higher ranks after (what one rank's array holds
+//!   between them), injection appends (as one rank's does), and the sort keeps each cell's
+//!   particles in the order they were stored, so each cell lists its particles as one rank does.
+//! - `halo` appends copies of the particles within REACH layers of a slab's faces (the neighbours'
+//!   halo, in their order) before the sort; positions stay as they are and the grid's window gives
+//!   the periodic image offsets (`cpu::grid::Window`), so a pair's separation is the same float.
+//! - The rates pass chunks by fixed layers of the whole grid (`cpu::rates::chunk_layers`), so each
+//!   particle's sums are added in the same order; `trim` then drops the copies.
+//! - dt and the guard are reduced with maxima, which do not depend on the order (`Solver::control`);
+//!   new ids are numbered by the crossing particles' ids over all ranks.
+//! The source's inflow buffer and the base stay on rank 0 and the outlet on the last rank (faces
+//! are kept clear of them: [`Domain::new`]): their transfers create particles a buffer depth away.
+
+use super::grid::{Grid, REACH};
+use super::inject::Predicted;
+use crate::ranks::Ranks;
+use crate::real::{Real, Vector};
+use crate::scene::Case;
+use crate::step::slabs::{Slabs, split};
+use crate::step::state::Particles;
+
+/// This rank's slab: layers `first..end` of the whole grid's `layers` along the last axis.
+#[derive(Clone, Debug)]
+pub struct Domain {
+    pub slabs: Slabs,
+    pub rank: usize,
+    pub layers: usize,
+    pub periodic: bool,
+    /// Cells per layer (the product of the other axes' cells).
+    pub layer_cells: usize,
+    /// Copies appended by the last `halo` (dropped by `trim`).
+    pub ghosts: usize,
+    /// What this rank has sent: particle records of the halo and of the migration, and the steps.
+    pub sent: Traffic,
+}
+
+/// Particle records a rank sent, and over how many steps.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Traffic {
+    pub halo: u64,
+    pub migrated: u64,
+    pub steps: u64,
+}
+
+impl Domain {
+    /// Splits the whole grid's layers over the ranks by the particles in each (`layer[i]`: particle
+    /// i's layer). Rank 0 holds the base and the inflow buffer, the last rank the outlet and what lies
+    /// within the outlet's reach below it; too many ranks for the box is refused with the most it takes.
+    pub fn new<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, layer: &[usize], ranks: &Ranks) -> anyhow::Result<Self> {
+        let layers = grid.global_layers();
+        let periodic = grid.periodic[D - 1];
+        let size = ranks.size();
+        let mut counts = vec![0u64; layers];
+        for &l in layer {
+            counts[l] += 1;
+        }
+        // A periodic axis cut in two: each slab's window (slab and REACH each side) must not wrap
+        // onto itself, so each half needs two halos' thickness.
+        let min_layers = if periodic && size == 2 { 2 * REACH } else { REACH };
+        let at = |z: f64| grid.layer_of(&std::array::from_fn(|k| if k == D - 1 { T::from_f64(z) } else { grid.lo[k] }));
+        let v = D - 1;
+        // Faces above the base's top (where inflow particles cross) by more than the halo, and below
+        // the outlet's sampling reach (its bottom less h, less the kernel's 2h) by more than the halo.
+        let lowest_face = if case.source.is_some() || case.base_layers > 0 { at(case.lo[v]) + REACH + 1 } else { 0 };
+        let highest_face = match case.effects.outlet {
+            Some(o) => at(case.hi[v] - o.depth - 3.0 * case.h).saturating_sub(REACH),
+            None => layers,
+        };
+        let too_many = |why: String| {
+            anyhow::anyhow!(
+                "{}: {size} ranks cannot split this domain: {why}; run with fewer ranks (mpirun -np N), or a taller domain",
+                case.path.display()
+            )
+        };
+        let mut slabs = split(&counts, size, min_layers).map_err(|e| too_many(e.to_string()))?;
+        if size > 1 {
+            let s = &mut slabs.starts;
+            s[1] = s[1].max(lowest_face);
+            s[size - 1] = s[size - 1].min(highest_face);
+            for r in 2..size {
+                s[r] = s[r].max(s[r - 1] + min_layers);
+            }
+            for r in (1..size - 1).rev() {
+                s[r] = s[r].min(s[r + 1] - min_layers.min(s[r + 1]));
+            }
+            let thin = (0..size).find(|&r| s[r + 1] < s[r] + min_layers);
+            if s[1] < lowest_face || s[size - 1] > highest_face || thin.is_some() {
+                return Err(too_many(format!(
+                    "each of its {layers} cell layers' slabs needs at least {min_layers} layers (the halo), rank 0 must hold the base and source (up to layer {lowest_face}) and the last rank the outlet and its reach (from layer {highest_face})"
+                )));
+            }
+        }
+        Ok(Domain {
+            slabs,
+            rank: ranks.rank(),
+            layers,
+            periodic,
+            layer_cells: grid.cells[..D - 1].iter().product(),
+            ghosts: 0,
+            sent: Traffic::default(),
+        })
+    }
+
+    pub fn first(&self) -> usize {
+        self.slabs.starts[self.rank]
+    }
+
+    pub fn end(&self) -> usize {
+        self.slabs.starts[self.rank + 1]
+    }
+
+    /// The layers (unwrapped) rank r's grid holds: its slab and REACH layers each side, clipped at
+    /// the ends of a closed axis.
+    pub fn window(&self, r: usize) -> (isize, isize) {
+        let (first, end) = (self.slabs.starts[r] as isize, self.slabs.starts[r + 1] as isize);
+        let reach = REACH as isize;
+        if self.periodic { (first - reach, end + reach) } else { ((first - reach).max(0), (end + reach).min(self.layers as isize)) }
+    }
+
+    /// This rank's grid: the whole grid cut to its window.
+    pub fn grid<T: Real, const D: usize>(&self, whole: Grid<T, D>) -> Grid<T, D> {
+        let (first, end) = self.window(self.rank);
+        whole.with_window(first, end)
+    }
+
+    /// Whether rank r's window holds global layer `layer` (or, on a periodic axis, an image of it).
+    fn holds(&self, r: usize, layer: usize) -> bool {
+        let (a, b) = self.window(r);
+        let n = self.layers as isize;
+        let l = layer as isize;
+        (a..b).contains(&l) || (self.periodic && ((a..b).contains(&(l - n)) || (a..b).contains(&(l + n))))
+    }
+
+    /// The neighbouring ranks (below and above, on a periodic axis across the ends), each once.
+    fn neighbours(&self) -> Vec<usize> {
+        let size = self.slabs.ranks();
+        let mut near = Vec::new();
+        let mut add = |r: Option<usize>| {
+            if let Some(r) = r.filter(|&r| r != self.rank && !near.contains(&r)) {
+                near.push(r);
+            }
+        };
+        add(self.rank.checked_sub(1).or(if self.periodic { Some(size - 1) } else { None }));
+        add(if self.rank + 1 < size { Some(self.rank + 1) } else if self.periodic { Some(0) } else { None });
+        near.sort_unstable();
+        near
+    }
+
+    /// Sends each particle outside the slab to the rank whose slab holds it; keeps the order of
+    /// one rank's array (module notes). Returns (arrived from lower ranks, left this rank), which
+    /// shift the indices of the particles that stayed above the faces.
+    pub fn migrate<T: Real, const D: usize>(
+        &mut self,
+        grid: &Grid<T, D>,
+        s: &mut Particles<T, D>,
+        pred: &mut Predicted<T, D>,
+        ranks: &Ranks,
+    ) -> (usize, usize) {
+        let size = self.slabs.ranks();
+        let mut to = vec![Vec::new(); size];
+        let mut keep = vec![true; s.len()];
+        let (first, end) = (self.first(), self.end());
+        for i in 0..s.len() {
+            let l = grid.layer_of(&s.pos[i]);
+            if l < first || l >= end {
+                keep[i] = false;
+                pack(s, pred, i, &mut to[self.slabs.rank_of(l)]);
+            }
+        }
+        let left = keep.iter().filter(|&&k| !k).count();
+        self.sent.migrated += left as u64;
+        self.sent.steps += 1;
+        let from = ranks.exchange(&to);
+        if left > 0 {
+            s.retain(&keep);
+            retain_predicted(pred, s.scalar_count, &keep);
+        }
+        let below: Vec<f64> = from[..self.rank].concat();
+        let above: Vec<f64> = from[self.rank + 1..].concat();
+        let arrived_below = prepend(s, pred, &below);
+        for record in above.chunks(record_len::<D>(s.scalar_count)) {
+            unpack(record, s, pred);
+        }
+        (arrived_below, left)
+    }
+
+    /// Appends copies of the neighbours' particles within REACH layers of this slab, in their
+    /// ranks' order and each rank's array order; returns how many.
+    pub fn halo<T: Real, const D: usize>(
+        &mut self,
+        grid: &Grid<T, D>,
+        s: &mut Particles<T, D>,
+        pred: &mut Predicted<T, D>,
+        ranks: &Ranks,
+    ) -> usize {
+        let size = self.slabs.ranks();
+        let near = self.neighbours();
+        let mut to = vec![Vec::new(); size];
+        let (first, end) = (self.first(), self.end());
+        for i in 0..s.len() {
+            let l = grid.layer_of(&s.pos[i]);
+            if l >= first + REACH && l + REACH < end {
+                continue;
+            }
+            for &r in &near {
+                if self.holds(r, l) {
+                    pack(s, pred, i, &mut to[r]);
+                }
+            }
+        }
+        let before = s.len();
+        let len = record_len::<D>(s.scalar_count);
+        self.sent.halo += to.iter().map(|m| (m.len() / len) as u64).sum::<u64>();
+        for record in ranks.exchange(&to).concat().chunks(record_len::<D>(s.scalar_count)) {
+            unpack(record, s, pred);
+        }
+        self.ghosts = s.len() - before;
+        self.ghosts
+    }
+
+    /// After the sort: the range of this rank's own particles (its slab's cells).
+    pub fn owned(&self, start: &[u32]) -> (usize, usize) {
+        let (w0, _) = self.window(self.rank);
+        let cell = |layer: usize| (layer as isize - w0) as usize * self.layer_cells;
+        (start[cell(self.first())] as usize, start[cell(self.end())] as usize)
+    }
+
+    /// The whole grid's cell starts of this rank's cells, from its own `start` (after `trim`), with
+    /// `offset` particles on the ranks before it.
+    pub fn own_cell_starts(&self, start: &[u32], offset: u64) -> Vec<u32> {
+        let (w0, _) = self.window(self.rank);
+        let cell = |layer: usize| (layer as isize - w0) as usize * self.layer_cells;
+        start[cell(self.first())..cell(self.end())].iter().map(|&s| (s as u64 + offset) as u32).collect()
+    }
+
+    /// Whether global layer `layer` is this rank's.
+    pub fn owns(&self, layer: usize) -> bool {
+        (self.first()..self.end()).contains(&layer)
+    }
+}
+
+/// Values per particle record: position, velocity, density, mass, kind, id, scalars, and the
+/// predicted velocity, density and scalars (as f64, which holds f32 and f64 exactly; the id's bits).
+pub fn record_len<const D: usize>(scalars: usize) -> usize {
+    3 * D + 5 + 2 * scalars
+}
+
+fn pack<T: Real, const D: usize>(s: &Particles<T, D>, pred: &Predicted<T, D>, i: usize, out: &mut Vec<f64>) {
+    let ns = s.scalar_count;
+    out.extend(s.pos[i].iter().map(|x| x.to_f64()));
+    out.extend(s.vel[i].iter().map(|x| x.to_f64()));
+    out.push(s.rho[i].to_f64());
+    out.push(s.mass[i].to_f64());
+    out.push(s.kind[i] as f64);
+    out.push(f64::from_bits(s.id[i]));
+    out.extend(s.scalars[i * ns..(i + 1) * ns].iter().map(|x| x.to_f64()));
+    out.extend(pred.vel[i].iter().map(|x| x.to_f64()));
+    out.push(pred.rho[i].to_f64());
+    out.extend(pred.scalars[i * ns..(i + 1) * ns].iter().map(|x| x.to_f64()));
+}
+
+fn unpack<T: Real, const D: usize>(r: &[f64], s: &mut Particles<T, D>, pred: &mut Predicted<T, D>) {
+    let ns = s.scalar_count;
+    let vector = |at: usize| -> Vector<T, D> { std::array::from_fn(|k| T::from_f64(r[at + k])) };
+    let d = D;
+    s.push_with_id(vector(0), vector(d), T::from_f64(r[2 * d]), T::from_f64(r[2 * d + 1]), r[2 * d + 2] as u8, r[2 * d + 3].to_bits());
+    let at = 2 * d + 4;
+    let first = s.scalars.len() - ns;
+    for k in 0..ns {
+        s.scalars[first + k] = T::from_f64(r[at + k]);
+    }
+    pred.vel.push(vector(at + ns));
+    pred.rho.push(T::from_f64(r[at + ns + d]));
+    pred.scalars.extend(r[at + ns + d + 1..at + 2 * ns + d + 1].iter().map(|&x| T::from_f64(x)));
+}
+
+/// Puts the records before the particles held (in their order); returns how many.
+fn prepend<T: Real, const D: usize>(s: &mut Particles<T, D>, pred: &mut Predicted<T, D>, records: &[f64]) -> usize {
+    let len = record_len::<D>(s.scalar_count);
+    let n = records.len() / len;
+    if n == 0 {
+        return 0;
+    }
+    let mut front = Particles::with_scalars(0, s.scalar_count);
+    let mut front_pred = Predicted::default();
+    for r in records.chunks(len) {
+        unpack(r, &mut front, &mut front_pred);
+    }
+    let held = std::mem::replace(s, front);
+    let held_pred = std::mem::replace(pred, front_pred);
+    s.pos.extend(held.pos);
+    s.vel.extend(held.vel);
+    s.rho.extend(held.rho);
+    s.mass.extend(held.mass);
+    s.kind.extend(held.kind);
+    s.id.extend(held.id);
+    s.scalars.extend(held.scalars);
+    pred.vel.extend(held_pred.vel);
+    pred.rho.extend(held_pred.rho);
+    pred.scalars.extend(held_pred.scalars);
+    n
+}
+
+fn retain_predicted<T: Real, const D: usize>(pred: &mut Predicted<T, D>, ns: usize, keep: &[bool]) {
+    let mut it = keep.iter();
+    pred.vel.retain(|_| *it.next().unwrap());
+    let mut it = keep.iter();
+    pred.rho.retain(|_| *it.next().unwrap());
+    crate::step::state::retain_strided(&mut pred.scalars, ns, keep);
+}
+
+/// Keeps values `a..b` of per-particle arrays (`stride` values per particle).
+pub fn keep_range<X: Copy>(values: &mut Vec<X>, (a, b): (usize, usize), stride: usize) {
+    values.copy_within(a * stride..b * stride, 0);
+    values.truncate((b - a) * stride);
+}
+
+/// What every rank sent per step, as one line (rank 0's; a collective).
+pub fn traffic_report<const D: usize>(sent: &Traffic, scalars: usize, ranks: &Ranks) -> String {
+    let steps = sent.steps.max(1) as f64;
+    let all = ranks.gather(&[sent.halo as f64 / steps, sent.migrated as f64 / steps]);
+    let bytes = (record_len::<D>(scalars) * 8) as f64;
+    let per_rank: Vec<String> = all
+        .iter()
+        .enumerate()
+        .map(|(r, t)| format!("rank {r}: halo {:.0} B, migration {:.0} B", t[0] * bytes, t[1] * bytes))
+        .collect();
+    format!(
+        "sent per step ({} B per particle record, {} steps): {}",
+        bytes,
+        sent.steps,
+        per_rank.join("; ")
+    )
+}
+
+/// The whole run's snapshot on rank 0, from every rank's own (`local`, with this rank's cell starts
+/// `own_starts` counted from its first particle): the particles in rank order (one rank's order),
+/// the counters summed (the next id is every rank's), the cell starts of all slabs end to end. The
+/// other ranks get their own back.
+pub fn gather_snapshot(mut local: crate::output::Snapshot, own_starts: &[u32], ranks: &Ranks) -> crate::output::Snapshot {
+    let root_only = |values: Vec<f64>| -> Vec<Vec<f64>> {
+        let mut to = vec![Vec::new(); ranks.size()];
+        to[0] = values;
+        to
+    };
+    let counts: Vec<u64> = ranks.gather(&[local.len() as f64]).iter().map(|c| c[0] as u64).collect();
+    let before: u64 = counts[..ranks.rank()].iter().sum();
+    for f in &mut local.fields {
+        let all = ranks.exchange(&root_only(std::mem::take(&mut f.data)));
+        f.data = all.concat();
+    }
+    let kind = ranks.exchange(&root_only(local.kind.iter().map(|&k| k as f64).collect()));
+    let id = ranks.exchange(&root_only(local.id.iter().map(|&i| f64::from_bits(i)).collect()));
+    let shifted: Vec<f64> = own_starts.iter().map(|&s| (s as u64 + before) as f64).collect();
+    let starts = ranks.exchange(&root_only(if local.cell_starts.is_empty() { Vec::new() } else { shifted }));
+    let totals: Vec<Vec<f64>> =
+        ranks.gather(&local.counters.iter().map(|(_, c)| f64::from_bits(*c)).collect::<Vec<_>>());
+    if !ranks.is_root() {
+        return local;
+    }
+    local.kind = kind.concat().iter().map(|&k| k as u8).collect();
+    local.id = id.concat().iter().map(|i| i.to_bits()).collect();
+    for (k, (name, value)) in local.counters.iter_mut().enumerate() {
+        // The next id is the same on every rank; the others count what each rank did.
+        if name != "next_id" {
+            *value = totals.iter().map(|t| t[k].to_bits()).sum();
+        }
+    }
+    if !local.cell_starts.is_empty() {
+        let mut all: Vec<u32> = starts.concat().iter().map(|&s| s as u32).collect();
+        all.push(counts.iter().sum::<u64>() as u32);
+        local.cell_starts = all;
+    }
+    local
+}

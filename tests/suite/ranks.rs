@@ -1,0 +1,138 @@
+//! Runs over MPI ranks against one rank (issue 26): `mpirun -np N plumesph run` must give the
+//! particles one rank gives, to the bit. Why to the bit, not within a round-off bound: every
+//! per-particle sum is added in one rank's order (cpu::domain's notes: the cell order is the ranks'
+//! slabs end to end, the halo keeps positions and image offsets, the rates pass chunks by fixed
+//! layers of the whole grid, dt and the guard come from maxima), so any difference is a bug, not
+//! round-off. Built with `--features mpi` (the README's test command); needs Open MPI's `mpirun`.
+#![cfg(feature = "mpi")]
+
+use crate::common::{case_path, temp_dir};
+use plumesph::output::Snapshot;
+use plumesph::output::snapshot::read_snapshot;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Runs `plumesph run` on `ranks` ranks (one without mpirun), one thread each, and returns its
+/// combined output.
+fn run_on(ranks: usize, scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let exe = env!("CARGO_BIN_EXE_plumesph");
+    let mut args: Vec<String> = ["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1", "--backend", "cpu"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let mut cmd = if ranks == 1 {
+        Command::new(exe)
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args(["--allow-run-as-root", "--oversubscribe", "-np", &ranks.to_string(), exe]);
+        c
+    };
+    cmd.args(&args).env("OMPI_MCA_rmaps_base_oversubscribe", "1").output().expect("mpirun (Open MPI) on PATH")
+}
+
+fn ran(ranks: usize, scene: &Path, out: &Path, extra: &[&str]) {
+    let o = run_on(ranks, scene, out, extra);
+    assert!(
+        o.status.success(),
+        "{ranks} ranks: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn last_snapshot(dir: &Path) -> Snapshot {
+    let last = crate::common::snapshots(dir).pop().expect("a snapshot");
+    read_snapshot(&last).unwrap()
+}
+
+/// Every field, kind, id, counter and cell start equal to the bit.
+fn assert_same(one: &Snapshot, many: &Snapshot, what: &str) {
+    assert_eq!((one.step, one.time.to_bits()), (many.step, many.time.to_bits()), "{what}: step and time");
+    assert_eq!(one.len(), many.len(), "{what}: particle count");
+    assert_eq!(one.counters, many.counters, "{what}: counters");
+    assert_eq!(one.id, many.id, "{what}: ids in order");
+    assert_eq!(one.kind, many.kind, "{what}: kinds");
+    for (a, b) in one.fields.iter().zip(&many.fields) {
+        assert_eq!(a.name, b.name);
+        if let Some(k) = a.data.iter().zip(&b.data).position(|(x, y)| x.to_bits() != y.to_bits()) {
+            panic!(
+                "{what}: {} differs first at value {k} (particle id {}): {} against {} on one rank",
+                a.name,
+                one.id[k / a.components],
+                b.data[k],
+                a.data[k]
+            );
+        }
+    }
+    assert_eq!(one.cell_starts, many.cell_starts, "{what}: cell starts");
+}
+
+/// One rank, then each of `ranks`, `steps` steps of `scene`: the same last snapshot.
+fn same_on_ranks(scene: &str, steps: u64, ranks: &[usize]) -> Snapshot {
+    let path = case_path(scene);
+    let dir = temp_dir(&format!("ranks-{}", scene.trim_end_matches(".toml")));
+    let steps = steps.to_string();
+    let one_dir = dir.join("1");
+    ran(1, &path, &one_dir, &["--steps", &steps]);
+    let one = last_snapshot(&one_dir);
+    for &n in ranks {
+        let d = dir.join(n.to_string());
+        ran(n, &path, &d, &["--steps", &steps]);
+        assert_same(&one, &last_snapshot(&d), &format!("{scene}, {n} ranks"));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    one
+}
+
+#[test]
+fn taylor_green_on_two_and_three_ranks_is_one_ranks_to_the_bit() {
+    // Periodic along the split axis: the halo and the migration cross the ends.
+    same_on_ranks("taylor_green_2d.toml", 200, &[2, 3]);
+}
+
+#[test]
+fn the_2d_jet_on_two_and_three_ranks_is_one_ranks_to_the_bit() {
+    let one = same_on_ranks("jet_2d_quick.toml", 300, &[2, 3]);
+    let injected = one.counters.iter().find(|(n, _)| n == "injected").unwrap().1;
+    assert!(injected > 0, "the source injected nothing in the steps compared");
+}
+
+#[test]
+fn the_3d_plume_on_two_ranks_is_one_ranks_to_the_bit() {
+    let one = same_on_ranks("plume_3d_quick.toml", 150, &[2]);
+    let injected = one.counters.iter().find(|(n, _)| n == "injected").unwrap().1;
+    assert!(injected > 0, "the source injected nothing in the steps compared");
+}
+
+#[test]
+fn a_restart_on_another_number_of_ranks_continues_one_ranks_run() {
+    let path = case_path("jet_2d_quick.toml");
+    let dir = temp_dir("ranks-restart");
+    let one_dir = dir.join("1");
+    ran(1, &path, &one_dir, &["--steps", "240"]);
+    let one = last_snapshot(&one_dir);
+    // 2 ranks to step 120, then 3 ranks from there.
+    let two = dir.join("2");
+    ran(2, &path, &two, &["--steps", "120"]);
+    let half: PathBuf = crate::common::snapshots(&two).pop().unwrap();
+    ran(3, &path, &two, &["--steps", "120", "--restart", half.to_str().unwrap()]);
+    assert_same(&one, &last_snapshot(&two), "jet_2d_quick, 2 ranks then 3 from a restart");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn too_many_ranks_for_the_box_are_refused_with_the_most_it_takes() {
+    let dir = temp_dir("ranks-thin");
+    // 20 x 20 particles: h = 0.065, 15 cell layers of at least h, room for 7 slabs of REACH = 2.
+    let text = std::fs::read_to_string(case_path("taylor_green_2d.toml")).unwrap();
+    let text = plumesph::scene::override_key(&text, "particles.spacing", toml::Value::Float(0.05)).unwrap();
+    let scene = dir.join("coarse_taylor_green.toml");
+    std::fs::write(&scene, text).unwrap();
+    let o = run_on(8, &scene, &dir.join("out"), &["--steps", "1"]);
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "8 ranks on 15 layers ran");
+    assert!(text.contains("use at most 7 ranks"), "{text}");
+    assert!(text.contains("at least") && text.contains("use at most"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
