@@ -90,6 +90,10 @@ struct RunArgs {
     /// Replace the run of another scene file found in the output directory (refused without it).
     #[arg(long)]
     overwrite: bool,
+    /// Under mpirun: split the slabs again when the busiest rank holds more than this times the mean
+    /// particle count (checked every 100 steps) [default: 1.10].
+    #[arg(long)]
+    rebalance_above: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -330,7 +334,11 @@ fn main_inner() -> Result<()> {
 }
 
 fn run_command(args: RunArgs) -> Result<()> {
-    let RunArgs { case, backend, adapter, out, until, steps, threads, restart, precision, overwrite } = args;
+    let RunArgs { case, backend, adapter, out, until, steps, threads, restart, precision, overwrite, rebalance_above } =
+        args;
+    if let Some(r) = rebalance_above {
+        anyhow::ensure!(r.is_finite() && r >= 1.0, "--rebalance-above {r}: give a ratio of at least 1 (1.10 by default)");
+    }
     if let Some(u) = until {
         anyhow::ensure!(u.is_finite() && u > 0.0, "--until {}: give a finite time > 0", plumesph::scene::Num(u));
     }
@@ -365,6 +373,7 @@ fn run_command(args: RunArgs) -> Result<()> {
     opts.precision = precision.unwrap_or(Precision::F64);
     opts.precision_default = precision.is_none();
     opts.overwrite = overwrite;
+    opts.rebalance_above = rebalance_above;
     opts.progress = plumesph::ranks::world().is_root();
     opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
     let out = opts.out_dir.clone();

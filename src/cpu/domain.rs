@@ -15,6 +15,7 @@
 //!   particle's sums are added in the same order; `trim` then drops the copies.
 //! - dt and the guard are reduced with maxima, which do not depend on the order (`Solver::control`);
 //!   new ids are numbered by the crossing particles' ids over all ranks.
+//!
 //! The source's inflow buffer and the base stay on rank 0 and the outlet on the last rank (faces
 //! are kept clear of them: [`Domain::new`]): their transfers create particles a buffer depth away.
 
@@ -23,7 +24,7 @@ use super::inject::Predicted;
 use crate::ranks::Ranks;
 use crate::real::{Real, Vector};
 use crate::scene::Case;
-use crate::step::slabs::{Slabs, split};
+use crate::step::slabs::{REBALANCE_ABOVE, Slabs, split};
 use crate::step::state::Particles;
 
 /// This rank's slab: layers `first..end` of the whole grid's `layers` along the last axis.
@@ -39,6 +40,59 @@ pub struct Domain {
     pub ghosts: usize,
     /// What this rank has sent: particle records of the halo and of the migration, and the steps.
     pub sent: Traffic,
+    /// The busiest rank's load over the mean above which the slabs are split again
+    /// ([`REBALANCE_ABOVE`] unless `run --rebalance-above` says otherwise), and how often they were.
+    pub rebalance_above: f64,
+    pub rebalanced: u64,
+}
+
+/// Steps between two checks of the balance: a collective of one count per cell layer, cheap beside
+/// a step, while the counts change over many steps (`step::slabs::REBALANCE_ABOVE`).
+pub const REBALANCE_EVERY: u64 = 100;
+
+/// Splits the layers by their particle counts with the faces clear of the base and the outlet (module
+/// notes); too many ranks for the box is refused with the most it takes.
+fn split_pinned<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, counts: &[u64], size: usize) -> anyhow::Result<Slabs> {
+    let layers = counts.len();
+    let periodic = grid.periodic[D - 1];
+    // A periodic axis cut in two: each slab's window (slab and REACH each side) must not wrap onto
+    // itself, so each half needs two halos' thickness.
+    let min_layers = if periodic && size == 2 { 2 * REACH } else { REACH };
+    let at = |z: f64| grid.layer_of(&std::array::from_fn(|k| if k == D - 1 { T::from_f64(z) } else { grid.lo[k] }));
+    let v = D - 1;
+    // Faces above the base's top (where inflow particles cross) by more than the halo, and below the
+    // outlet's sampling reach (its bottom less h, less the kernel's 2h) by more than the halo.
+    let lowest_face = if case.source.is_some() || case.base_layers > 0 { at(case.lo[v]) + REACH + 1 } else { 0 };
+    let highest_face = match case.effects.outlet {
+        Some(o) => at(case.hi[v] - o.depth - 3.0 * case.h).saturating_sub(REACH),
+        None => layers,
+    };
+    let too_many = |why: String| {
+        anyhow::anyhow!(
+            "{}: {size} ranks cannot split this domain: {why}; run with fewer ranks (mpirun -np N), or a taller domain",
+            case.path.display()
+        )
+    };
+    let mut slabs = split(counts, size, min_layers).map_err(|e| too_many(e.to_string()))?;
+    if size > 1 {
+        let s = &mut slabs.starts;
+        s[1] = s[1].max(lowest_face);
+        s[size - 1] = s[size - 1].min(highest_face);
+        for r in 2..size {
+            s[r] = s[r].max(s[r - 1] + min_layers);
+        }
+        for r in (1..size - 1).rev() {
+            s[r] = s[r].min(s[r + 1].saturating_sub(min_layers));
+        }
+        let thin = (0..size).any(|r| s[r + 1] < s[r] + min_layers);
+        if s[1] < lowest_face || s[size - 1] > highest_face || thin {
+            let most = (highest_face.saturating_sub(lowest_face) / min_layers + 2).min(layers / min_layers);
+            return Err(too_many(format!(
+                "rank 0 must hold the base and the source (layers up to {lowest_face} of {layers}), the last rank the outlet and its reach (from layer {highest_face}), and every slab at least {min_layers} layers (the halo): use at most {most} ranks"
+            )));
+        }
+    }
+    Ok(slabs)
 }
 
 /// Particle records a rank sent, and over how many steps.
@@ -55,57 +109,49 @@ impl Domain {
     /// within the outlet's reach below it; too many ranks for the box is refused with the most it takes.
     pub fn new<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, layer: &[usize], ranks: &Ranks) -> anyhow::Result<Self> {
         let layers = grid.global_layers();
-        let periodic = grid.periodic[D - 1];
-        let size = ranks.size();
         let mut counts = vec![0u64; layers];
         for &l in layer {
             counts[l] += 1;
         }
-        // A periodic axis cut in two: each slab's window (slab and REACH each side) must not wrap
-        // onto itself, so each half needs two halos' thickness.
-        let min_layers = if periodic && size == 2 { 2 * REACH } else { REACH };
-        let at = |z: f64| grid.layer_of(&std::array::from_fn(|k| if k == D - 1 { T::from_f64(z) } else { grid.lo[k] }));
-        let v = D - 1;
-        // Faces above the base's top (where inflow particles cross) by more than the halo, and below
-        // the outlet's sampling reach (its bottom less h, less the kernel's 2h) by more than the halo.
-        let lowest_face = if case.source.is_some() || case.base_layers > 0 { at(case.lo[v]) + REACH + 1 } else { 0 };
-        let highest_face = match case.effects.outlet {
-            Some(o) => at(case.hi[v] - o.depth - 3.0 * case.h).saturating_sub(REACH),
-            None => layers,
-        };
-        let too_many = |why: String| {
-            anyhow::anyhow!(
-                "{}: {size} ranks cannot split this domain: {why}; run with fewer ranks (mpirun -np N), or a taller domain",
-                case.path.display()
-            )
-        };
-        let mut slabs = split(&counts, size, min_layers).map_err(|e| too_many(e.to_string()))?;
-        if size > 1 {
-            let s = &mut slabs.starts;
-            s[1] = s[1].max(lowest_face);
-            s[size - 1] = s[size - 1].min(highest_face);
-            for r in 2..size {
-                s[r] = s[r].max(s[r - 1] + min_layers);
-            }
-            for r in (1..size - 1).rev() {
-                s[r] = s[r].min(s[r + 1] - min_layers.min(s[r + 1]));
-            }
-            let thin = (0..size).find(|&r| s[r + 1] < s[r] + min_layers);
-            if s[1] < lowest_face || s[size - 1] > highest_face || thin.is_some() {
-                return Err(too_many(format!(
-                    "each of its {layers} cell layers' slabs needs at least {min_layers} layers (the halo), rank 0 must hold the base and source (up to layer {lowest_face}) and the last rank the outlet and its reach (from layer {highest_face})"
-                )));
-            }
-        }
         Ok(Domain {
-            slabs,
+            slabs: split_pinned(case, grid, &counts, ranks.size())?,
             rank: ranks.rank(),
             layers,
-            periodic,
+            periodic: grid.periodic[D - 1],
             layer_cells: grid.cells[..D - 1].iter().product(),
             ghosts: 0,
             sent: Traffic::default(),
+            rebalance_above: REBALANCE_ABOVE,
+            rebalanced: 0,
         })
+    }
+
+    /// Every rank's particles per layer (a collective), and a new split if the busiest rank holds
+    /// more than `rebalance_above` times the mean; None where the slabs stay.
+    pub fn rebalance<T: Real, const D: usize>(
+        &mut self,
+        case: &Case,
+        grid: &Grid<T, D>,
+        positions: &[Vector<T, D>],
+        ranks: &Ranks,
+    ) -> bool {
+        let mut mine = vec![0.0; self.layers];
+        for x in positions {
+            mine[grid.layer_of(x)] += 1.0;
+        }
+        let all = ranks.gather(&mine);
+        let counts: Vec<u64> = (0..self.layers).map(|l| all.iter().map(|r| r[l] as u64).sum()).collect();
+        if self.slabs.imbalance(&counts) <= self.rebalance_above {
+            return false;
+        }
+        match split_pinned(case, grid, &counts, self.slabs.ranks()) {
+            Ok(slabs) if slabs != self.slabs => {
+                self.slabs = slabs;
+                self.rebalanced += 1;
+                true
+            }
+            _ => false,
+        }
     }
 
     pub fn first(&self) -> usize {
@@ -165,14 +211,10 @@ impl Domain {
     ) -> (usize, usize) {
         let size = self.slabs.ranks();
         let mut to = vec![Vec::new(); size];
-        let mut keep = vec![true; s.len()];
         let (first, end) = (self.first(), self.end());
-        for i in 0..s.len() {
-            let l = grid.layer_of(&s.pos[i]);
-            if l < first || l >= end {
-                keep[i] = false;
-                pack(s, pred, i, &mut to[self.slabs.rank_of(l)]);
-            }
+        let keep: Vec<bool> = s.pos.iter().map(|x| (first..end).contains(&grid.layer_of(x))).collect();
+        for (i, _) in keep.iter().enumerate().filter(|(_, k)| !**k) {
+            pack(s, pred, i, &mut to[self.slabs.rank_of(grid.layer_of(&s.pos[i]))]);
         }
         let left = keep.iter().filter(|&&k| !k).count();
         self.sent.migrated += left as u64;

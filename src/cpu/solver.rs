@@ -109,7 +109,12 @@ impl<T: Real, const D: usize> Solver<T, D> {
         let layers: Vec<usize> = state.particles.pos.iter().map(|x| grid.layer_of(x)).collect();
         let domain = Domain::new(case, &grid, &layers, ranks)?;
         let keep: Vec<bool> = layers.iter().map(|&l| domain.owns(l)).collect();
-        let State { mut particles, tally, time, step, rates, cell_starts } = state;
+        let State { mut particles, mut tally, time, step, rates, cell_starts } = state;
+        if !ranks.is_root() {
+            // The counts so far are the whole run's: rank 0 carries them on; the snapshot sums the
+            // ranks' (the next id is every rank's).
+            tally = Tally { next_id: tally.next_id, ..Tally::default() };
+        }
         let ns = particles.scalar_count;
         let first_kept = keep.iter().position(|&k| k).unwrap_or(keep.len());
         particles.retain(&keep);
@@ -436,13 +441,54 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// Particles that crossed a slab face go to the rank that holds them (`cpu::domain`).
     fn migrate(&mut self) {
         planned(&self.domain, Stage::Migrate);
+        let ranks = crate::ranks::world();
         let d = self.domain.as_mut().expect("planned");
-        let (arrived, left) = d.migrate(&self.grid, &mut self.state, &mut self.pred, crate::ranks::world());
+        let window = d.window(d.rank);
+        if self.step > 0 && self.step.is_multiple_of(super::domain::REBALANCE_EVERY) {
+            d.rebalance(&self.case, &self.grid, &self.state.pos, ranks);
+        }
+        let (arrived, left) = d.migrate(&self.grid, &mut self.state, &mut self.pred, ranks);
         // The last sort's cell starts, which the outlet transfer reads in the cells under the top,
         // far above the faces: the particles there moved by what arrived below them less what left.
-        for s in self.start.iter_mut() {
-            *s = (*s as i64 + arrived as i64 - left as i64).max(0) as u32;
+        let moved = |s: u32| (s as i64 + arrived as i64 - left as i64).max(0) as u32;
+        if d.window(d.rank) == window {
+            for s in self.start.iter_mut() {
+                *s = moved(*s);
+            }
+            return;
         }
+        // New slabs: this rank's grid is cut to its new window; the cells both windows hold keep
+        // their starts (the others, away from the outlet, are left empty).
+        let (old_first, new_first) = (window.0, d.window(d.rank).0);
+        self.grid = d.grid(Self::whole_grid(&self.case));
+        let cells = self.grid.cell_count();
+        let layer = d.layer_cells as isize;
+        let old = std::mem::take(&mut self.start);
+        let mut start = vec![0u32; cells + 1];
+        let mut last = 0;
+        for (c, s) in start.iter_mut().enumerate() {
+            let at = c as isize + (new_first - old_first) * layer;
+            if at >= 0 && (at as usize) < old.len() {
+                last = moved(old[at as usize]).max(last);
+            }
+            *s = last;
+        }
+        self.start = start;
+        self.count = vec![0; cells];
+        self.next = vec![0; cells];
+    }
+
+    /// A run over several ranks: the busiest rank's load over the mean above which the slabs are
+    /// split again (`cpu::domain::Domain::rebalance`; ignored on one rank).
+    pub fn set_rebalance_above(&mut self, ratio: f64) {
+        if let Some(d) = self.domain.as_mut() {
+            d.rebalance_above = ratio;
+        }
+    }
+
+    /// How often the slabs were split again (0 on one rank).
+    pub fn rebalanced(&self) -> u64 {
+        self.domain.as_ref().map_or(0, |d| d.rebalanced)
     }
 
     /// Drops the halo's copies after the step: this rank's particles are its slab's cells, a
@@ -670,6 +716,7 @@ impl<T: Real, const D: usize> Stepper for Solver<T, D> {
     }
     fn exchange_report(&self) -> Option<String> {
         let d = self.domain.as_ref()?;
-        Some(super::domain::traffic_report::<D>(&d.sent, self.scalars.count(), crate::ranks::world()))
+        let sent = super::domain::traffic_report::<D>(&d.sent, self.scalars.count(), crate::ranks::world());
+        Some(format!("{sent}; slabs split again {} times", d.rebalanced))
     }
 }

@@ -49,6 +49,8 @@ pub struct RunOptions {
     pub precision_default: bool,
     /// Replace the snapshots of another scene found in `out_dir` (refused otherwise).
     pub overwrite: bool,
+    /// Over several ranks: the imbalance above which the slabs are split again.
+    pub rebalance_above: Option<f64>,
 }
 
 impl RunOptions {
@@ -64,6 +66,7 @@ impl RunOptions {
             gpu: None,
             precision_default: true,
             overwrite: false,
+            rebalance_above: None,
         }
     }
 }
@@ -235,7 +238,10 @@ pub(crate) fn layout_change(made: &Case, now: &Case) -> Option<&'static str> {
 }
 
 fn run_typed<T: Real, const D: usize>(case: &Case, opts: &RunOptions) -> Result<RunSummary> {
-    let solver = make_solver::<T, D>(case, opts.restart.as_deref())?;
+    let mut solver = make_solver::<T, D>(case, opts.restart.as_deref())?;
+    if let Some(ratio) = opts.rebalance_above {
+        solver.set_rebalance_above(ratio);
+    }
     run_loop(case, opts, solver)
 }
 

@@ -68,56 +68,88 @@ fn assert_same(one: &Snapshot, many: &Snapshot, what: &str) {
     assert_eq!(one.cell_starts, many.cell_starts, "{what}: cell starts");
 }
 
-/// One rank, then each of `ranks`, `steps` steps of `scene`: the same last snapshot.
-fn same_on_ranks(scene: &str, steps: u64, ranks: &[usize]) -> Snapshot {
-    let path = case_path(scene);
-    let dir = temp_dir(&format!("ranks-{}", scene.trim_end_matches(".toml")));
+/// The quick 2-D jet in a box 1.0 wide and 0.4 tall, from a slot `width` wide, so that in 2,000 steps
+/// its fluid reaches the outlet and leaves through the top, and particles cross the slab faces.
+fn short_jet(dir: &Path, width: f64) -> PathBuf {
+    let mut text = std::fs::read_to_string(case_path("jet_2d_quick.toml")).unwrap();
+    text = plumesph::scene::override_key(&text, "source.width", toml::Value::Float(width)).unwrap();
+    for (key, value) in [("domain.max", vec![1.0, 0.4]), ("source.centre", vec![0.5])] {
+        let value = toml::Value::Array(value.into_iter().map(toml::Value::Float).collect());
+        text = plumesph::scene::override_key(&text, key, value).unwrap();
+    }
+    let path = dir.join("short_jet.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn counter(s: &Snapshot, name: &str) -> u64 {
+    s.counters.iter().find(|(n, _)| n == name).unwrap().1
+}
+
+/// One rank, then each of `ranks`, `steps` steps of the scene at `path`: the same last snapshot.
+/// Returns it and the runs' reports of what the ranks sent.
+fn same_on_ranks(path: &Path, dir: &Path, steps: u64, ranks: &[usize]) -> (Snapshot, String) {
     let steps = steps.to_string();
     let one_dir = dir.join("1");
-    ran(1, &path, &one_dir, &["--steps", &steps]);
+    ran(1, path, &one_dir, &["--steps", &steps]);
     let one = last_snapshot(&one_dir);
+    let mut sent = String::new();
     for &n in ranks {
         let d = dir.join(n.to_string());
-        ran(n, &path, &d, &["--steps", &steps]);
-        assert_same(&one, &last_snapshot(&d), &format!("{scene}, {n} ranks"));
+        let o = run_on(n, path, &d, &["--steps", &steps]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{n} ranks: {err}");
+        sent.extend(err.lines().filter(|l| l.starts_with("sent per step")).map(|l| format!("{l}\n")));
+        assert_same(&one, &last_snapshot(&d), &format!("{}, {n} ranks", path.display()));
     }
-    let _ = std::fs::remove_dir_all(&dir);
-    one
+    (one, sent)
+}
+
+/// Whether some rank's migration sent anything (the runs' `sent per step` lines).
+fn migrated(sent: &str) -> bool {
+    sent.split("migration ").skip(1).any(|t| t.split(' ').next().and_then(|b| b.parse::<f64>().ok()).is_some_and(|b| b > 0.0))
 }
 
 #[test]
-fn taylor_green_on_two_and_three_ranks_is_one_ranks_to_the_bit() {
+fn taylor_green_on_two_three_and_five_ranks_is_one_ranks_to_the_bit() {
     // Periodic along the split axis: the halo and the migration cross the ends.
-    same_on_ranks("taylor_green_2d.toml", 200, &[2, 3]);
+    let dir = temp_dir("ranks-taylor-green");
+    let (_, sent) = same_on_ranks(&case_path("taylor_green_2d.toml"), &dir, 300, &[2, 3, 5]);
+    assert!(migrated(&sent), "no particle crossed a face: {sent}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn the_2d_jet_on_two_and_three_ranks_is_one_ranks_to_the_bit() {
-    let one = same_on_ranks("jet_2d_quick.toml", 300, &[2, 3]);
-    let injected = one.counters.iter().find(|(n, _)| n == "injected").unwrap().1;
-    assert!(injected > 0, "the source injected nothing in the steps compared");
+    let dir = temp_dir("ranks-jet");
+    let (one, sent) = same_on_ranks(&short_jet(&dir, 0.05), &dir, 2000, &[2, 3]);
+    assert!(counter(&one, "injected") > 0, "the source injected nothing in the steps compared");
+    assert!(counter(&one, "removed") > 0, "nothing left through the top in the steps compared");
+    assert!(migrated(&sent), "no particle crossed a face: {sent}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn the_3d_plume_on_two_ranks_is_one_ranks_to_the_bit() {
-    let one = same_on_ranks("plume_3d_quick.toml", 150, &[2]);
-    let injected = one.counters.iter().find(|(n, _)| n == "injected").unwrap().1;
-    assert!(injected > 0, "the source injected nothing in the steps compared");
+    let dir = temp_dir("ranks-plume-3d");
+    let (one, _) = same_on_ranks(&case_path("plume_3d_quick.toml"), &dir, 150, &[2]);
+    assert!(counter(&one, "injected") > 0, "the source injected nothing in the steps compared");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn a_restart_on_another_number_of_ranks_continues_one_ranks_run() {
-    let path = case_path("jet_2d_quick.toml");
     let dir = temp_dir("ranks-restart");
+    let path = short_jet(&dir, 0.05);
     let one_dir = dir.join("1");
-    ran(1, &path, &one_dir, &["--steps", "240"]);
+    ran(1, &path, &one_dir, &["--steps", "1600"]);
     let one = last_snapshot(&one_dir);
-    // 2 ranks to step 120, then 3 ranks from there.
+    // 2 ranks to step 800, then 3 ranks from there (past the jet's arrival at the outlet).
     let two = dir.join("2");
-    ran(2, &path, &two, &["--steps", "120"]);
+    ran(2, &path, &two, &["--steps", "800"]);
     let half: PathBuf = crate::common::snapshots(&two).pop().unwrap();
-    ran(3, &path, &two, &["--steps", "120", "--restart", half.to_str().unwrap()]);
-    assert_same(&one, &last_snapshot(&two), "jet_2d_quick, 2 ranks then 3 from a restart");
+    ran(3, &path, &two, &["--steps", "800", "--restart", half.to_str().unwrap()]);
+    assert_same(&one, &last_snapshot(&two), "the short jet, 2 ranks then 3 from a restart");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -134,5 +166,29 @@ fn too_many_ranks_for_the_box_are_refused_with_the_most_it_takes() {
     assert!(!o.status.success(), "8 ranks on 15 layers ran");
     assert!(text.contains("use at most 7 ranks"), "{text}");
     assert!(text.contains("at least") && text.contains("use at most"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn slabs_split_again_during_the_run_keep_one_ranks_bits() {
+    // A threshold of 1 splits the slabs again at every check (every 100 steps) where the split by
+    // the particles now differs. A slot 0.4 wide in the box 1.0 wide injects at the bottom and the
+    // outlet removes at the top fast enough to move the faces within 1,500 steps: the particles
+    // between an old face and a new one move to their new ranks.
+    let dir = temp_dir("ranks-rebalance");
+    let path = short_jet(&dir, 0.4);
+    let one_dir = dir.join("1");
+    ran(1, &path, &one_dir, &["--steps", "1500"]);
+    let many = dir.join("3");
+    let o = run_on(3, &path, &many, &["--steps", "1500", "--rebalance-above", "1.0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let times: u64 = err
+        .split("slabs split again ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no rebalance count in {err}"));
+    assert!(times > 0, "the slabs were never split again: {err}");
+    assert_same(&last_snapshot(&one_dir), &last_snapshot(&many), "the short jet, 3 ranks rebalanced");
     let _ = std::fs::remove_dir_all(&dir);
 }
