@@ -374,7 +374,13 @@ fn run_command(args: RunArgs) -> Result<()> {
     opts.precision_default = precision.is_none();
     opts.overwrite = overwrite;
     opts.rebalance_above = rebalance_above;
-    opts.progress = plumesph::ranks::world().is_root();
+    let ranks = plumesph::ranks::world();
+    anyhow::ensure!(
+        !(ranks.is_parallel() && matches!(backend, Backend::Gpu)),
+        "--backend gpu runs on one rank for now ({} were launched): run the GPU path without mpirun, or the CPU path (--backend cpu) over the ranks",
+        ranks.size()
+    );
+    opts.progress = ranks.is_root();
     opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
     let out = opts.out_dir.clone();
     let summary = run(&scene, &opts)?;

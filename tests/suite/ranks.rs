@@ -192,3 +192,25 @@ fn slabs_split_again_during_the_run_keep_one_ranks_bits() {
     assert_same(&last_snapshot(&one_dir), &last_snapshot(&many), "the short jet, 3 ranks rebalanced");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn under_mpirun_the_commands_that_run_on_one_rank_refuse_with_the_way_out() {
+    let exe = env!("CARGO_BIN_EXE_plumesph");
+    let scene = case_path("taylor_green_2d.toml");
+    let dir = temp_dir("ranks-refused");
+    let mpirun = |args: &[&str]| {
+        let o = Command::new("mpirun")
+            .args(["--allow-run-as-root", "--oversubscribe", "-np", "2", exe])
+            .args(args)
+            .output()
+            .expect("mpirun (Open MPI) on PATH");
+        assert!(!o.status.success(), "{args:?} ran over 2 ranks");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let check = mpirun(&["check", scene.to_str().unwrap()]);
+    assert!(check.contains("only `plumesph run` runs over several"), "{check}");
+    let out = dir.join("gpu");
+    let gpu = mpirun(&["run", scene.to_str().unwrap(), "--backend", "gpu", "--steps", "1", "--out", out.to_str().unwrap()]);
+    assert!(gpu.contains("--backend gpu runs on one rank"), "{gpu}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
