@@ -67,12 +67,7 @@ fn split_pinned<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, counts:
         Some(o) => at(case.hi[v] - o.depth - 3.0 * case.h).saturating_sub(REACH),
         None => layers,
     };
-    let too_many = |why: String| {
-        anyhow::anyhow!(
-            "{}: {size} ranks cannot split this domain: {why}; run with fewer ranks (mpirun -np N), or a taller domain",
-            case.path.display()
-        )
-    };
+    let too_many = |why: String| anyhow::anyhow!("{}: {size} ranks cannot split this domain: {why}", case.path.display());
     let mut slabs = split(counts, size, min_layers).map_err(|e| too_many(e.to_string()))?;
     if size > 1 {
         let s = &mut slabs.starts;
@@ -88,7 +83,7 @@ fn split_pinned<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, counts:
         if s[1] < lowest_face || s[size - 1] > highest_face || thin {
             let most = (highest_face.saturating_sub(lowest_face) / min_layers + 2).min(layers / min_layers);
             return Err(too_many(format!(
-                "rank 0 must hold the base and the source (layers up to {lowest_face} of {layers}), the last rank the outlet and its reach (from layer {highest_face}), and every slab at least {min_layers} layers (the halo): use at most {most} ranks"
+                "rank 0 must hold the base and the source (layers up to {lowest_face} of {layers}), the last rank the outlet and its reach (from layer {highest_face}), and every slab at least {min_layers} layers (the halo): use at most {most} ranks (mpirun -np {most}), or a taller domain"
             )));
         }
     }
