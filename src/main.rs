@@ -337,7 +337,10 @@ fn run_command(args: RunArgs) -> Result<()> {
     let RunArgs { case, backend, adapter, out, until, steps, threads, restart, precision, overwrite, rebalance_above } =
         args;
     if let Some(r) = rebalance_above {
-        anyhow::ensure!(r.is_finite() && r >= 1.0, "--rebalance-above {r}: give a ratio of at least 1 (1.10 by default)");
+        anyhow::ensure!(
+            r.is_finite() && r >= 1.0,
+            "--rebalance-above {r}: give a ratio of at least 1 (1.10 by default)"
+        );
     }
     if let Some(u) = until {
         anyhow::ensure!(u.is_finite() && u > 0.0, "--until {}: give a finite time > 0", plumesph::scene::Num(u));

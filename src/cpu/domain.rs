@@ -52,7 +52,12 @@ pub const REBALANCE_EVERY: u64 = 100;
 
 /// Splits the layers by their particle counts with the faces clear of the base and the outlet (module
 /// notes); too many ranks for the box is refused with the most it takes.
-fn split_pinned<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, counts: &[u64], size: usize) -> anyhow::Result<Slabs> {
+fn split_pinned<T: Real, const D: usize>(
+    case: &Case,
+    grid: &Grid<T, D>,
+    counts: &[u64],
+    size: usize,
+) -> anyhow::Result<Slabs> {
     let layers = counts.len();
     let periodic = grid.periodic[D - 1];
     // A periodic axis cut in two: each slab's window (slab and REACH each side) must not wrap onto
@@ -67,7 +72,8 @@ fn split_pinned<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, counts:
         Some(o) => at(case.hi[v] - o.depth - 3.0 * case.h).saturating_sub(REACH),
         None => layers,
     };
-    let too_many = |why: String| anyhow::anyhow!("{}: {size} ranks cannot split this domain: {why}", case.path.display());
+    let too_many =
+        |why: String| anyhow::anyhow!("{}: {size} ranks cannot split this domain: {why}", case.path.display());
     let mut slabs = split(counts, size, min_layers).map_err(|e| too_many(e.to_string()))?;
     if size > 1 {
         let s = &mut slabs.starts;
@@ -102,7 +108,12 @@ impl Domain {
     /// Splits the whole grid's layers over the ranks by the particles in each (`layer[i]`: particle
     /// i's layer). Rank 0 holds the base and the inflow buffer, the last rank the outlet and what lies
     /// within the outlet's reach below it; too many ranks for the box is refused with the most it takes.
-    pub fn new<T: Real, const D: usize>(case: &Case, grid: &Grid<T, D>, layer: &[usize], ranks: &Ranks) -> anyhow::Result<Self> {
+    pub fn new<T: Real, const D: usize>(
+        case: &Case,
+        grid: &Grid<T, D>,
+        layer: &[usize],
+        ranks: &Ranks,
+    ) -> anyhow::Result<Self> {
         let layers = grid.global_layers();
         let mut counts = vec![0u64; layers];
         for &l in layer {
@@ -162,7 +173,11 @@ impl Domain {
     pub fn window(&self, r: usize) -> (isize, isize) {
         let (first, end) = (self.slabs.starts[r] as isize, self.slabs.starts[r + 1] as isize);
         let reach = REACH as isize;
-        if self.periodic { (first - reach, end + reach) } else { ((first - reach).max(0), (end + reach).min(self.layers as isize)) }
+        if self.periodic {
+            (first - reach, end + reach)
+        } else {
+            ((first - reach).max(0), (end + reach).min(self.layers as isize))
+        }
     }
 
     /// This rank's grid: the whole grid cut to its window.
@@ -189,7 +204,13 @@ impl Domain {
             }
         };
         add(self.rank.checked_sub(1).or(if self.periodic { Some(size - 1) } else { None }));
-        add(if self.rank + 1 < size { Some(self.rank + 1) } else if self.periodic { Some(0) } else { None });
+        add(if self.rank + 1 < size {
+            Some(self.rank + 1)
+        } else if self.periodic {
+            Some(0)
+        } else {
+            None
+        });
         near.sort_unstable();
         near
     }
@@ -307,7 +328,14 @@ fn unpack<T: Real, const D: usize>(r: &[f64], s: &mut Particles<T, D>, pred: &mu
     let ns = s.scalar_count;
     let vector = |at: usize| -> Vector<T, D> { std::array::from_fn(|k| T::from_f64(r[at + k])) };
     let d = D;
-    s.push_with_id(vector(0), vector(d), T::from_f64(r[2 * d]), T::from_f64(r[2 * d + 1]), r[2 * d + 2] as u8, r[2 * d + 3].to_bits());
+    s.push_with_id(
+        vector(0),
+        vector(d),
+        T::from_f64(r[2 * d]),
+        T::from_f64(r[2 * d + 1]),
+        r[2 * d + 2] as u8,
+        r[2 * d + 3].to_bits(),
+    );
     let at = 2 * d + 4;
     let first = s.scalars.len() - ns;
     for k in 0..ns {
@@ -369,19 +397,18 @@ pub fn traffic_report<const D: usize>(sent: &Traffic, scalars: usize, ranks: &Ra
         .enumerate()
         .map(|(r, t)| format!("rank {r}: halo {:.0} B, migration {:.0} B", t[0] * bytes, t[1] * bytes))
         .collect();
-    format!(
-        "sent per step ({} B per particle record, {} steps): {}",
-        bytes,
-        sent.steps,
-        per_rank.join("; ")
-    )
+    format!("sent per step ({} B per particle record, {} steps): {}", bytes, sent.steps, per_rank.join("; "))
 }
 
 /// The whole run's snapshot on rank 0, from every rank's own (`local`, with this rank's cell starts
 /// `own_starts` counted from its first particle): the particles in rank order (one rank's order),
 /// the counters summed (the next id is every rank's), the cell starts of all slabs end to end. The
 /// other ranks get their own back.
-pub fn gather_snapshot(mut local: crate::output::Snapshot, own_starts: &[u32], ranks: &Ranks) -> crate::output::Snapshot {
+pub fn gather_snapshot(
+    mut local: crate::output::Snapshot,
+    own_starts: &[u32],
+    ranks: &Ranks,
+) -> crate::output::Snapshot {
     let root_only = |values: Vec<f64>| -> Vec<Vec<f64>> {
         let mut to = vec![Vec::new(); ranks.size()];
         to[0] = values;

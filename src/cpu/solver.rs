@@ -159,7 +159,8 @@ impl<T: Real, const D: usize> Solver<T, D> {
         let State { particles, tally, time, step, rates, cell_starts } = state;
         let Some(saved) = rates else {
             let state = State { particles, tally, time, step, rates: None, cell_starts };
-            return Self::start_on(case, state, domain).map_err(|b| anyhow::anyhow!("{}", initial_guard_message(case, &b)));
+            return Self::start_on(case, state, domain)
+                .map_err(|b| anyhow::anyhow!("{}", initial_guard_message(case, &b)));
         };
         let mut s = Self::assemble(case, particles, time, step, domain);
         s.set_tally(tally);

@@ -6,8 +6,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The top-level modules from the bottom up. A module may use those before it, never one after.
-const LAYERS: &[&str] =
-    &["real", "ranks", "kernel", "output", "scene", "step", "memory", "cpu", "init", "gpu", "run", "analyse", "commands"];
+const LAYERS: &[&str] = &[
+    "real", "ranks", "kernel", "output", "scene", "step", "memory", "cpu", "init", "gpu", "run", "analyse", "commands",
+];
 
 /// Every `crate::MODULE` a file names, outside comments and its unit tests.
 fn uses(source: &str) -> Vec<String> {

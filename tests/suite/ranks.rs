@@ -16,10 +16,11 @@ use std::process::Command;
 /// combined output.
 fn run_on(ranks: usize, scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let exe = env!("CARGO_BIN_EXE_plumesph");
-    let mut args: Vec<String> = ["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1", "--backend", "cpu"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let mut args: Vec<String> =
+        ["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1", "--backend", "cpu"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
     args.extend(extra.iter().map(|s| s.to_string()));
     let mut cmd = if ranks == 1 {
         Command::new(exe)
@@ -107,7 +108,9 @@ fn same_on_ranks(path: &Path, dir: &Path, steps: u64, ranks: &[usize]) -> (Snaps
 
 /// Whether some rank's migration sent anything (the runs' `sent per step` lines).
 fn migrated(sent: &str) -> bool {
-    sent.split("migration ").skip(1).any(|t| t.split(' ').next().and_then(|b| b.parse::<f64>().ok()).is_some_and(|b| b > 0.0))
+    sent.split("migration ")
+        .skip(1)
+        .any(|t| t.split(' ').next().and_then(|b| b.parse::<f64>().ok()).is_some_and(|b| b > 0.0))
 }
 
 #[test]
@@ -210,7 +213,8 @@ fn under_mpirun_the_commands_that_run_on_one_rank_refuse_with_the_way_out() {
     let check = mpirun(&["check", scene.to_str().unwrap()]);
     assert!(check.contains("only `plumesph run` runs over several"), "{check}");
     let out = dir.join("gpu");
-    let gpu = mpirun(&["run", scene.to_str().unwrap(), "--backend", "gpu", "--steps", "1", "--out", out.to_str().unwrap()]);
+    let gpu =
+        mpirun(&["run", scene.to_str().unwrap(), "--backend", "gpu", "--steps", "1", "--out", out.to_str().unwrap()]);
     assert!(gpu.contains("--backend gpu runs on one rank"), "{gpu}");
     let _ = std::fs::remove_dir_all(&dir);
 }
