@@ -107,6 +107,9 @@ struct VerifyTaylorGreenArgs {
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
+    /// Run to this time instead of the scene's time.end (errors every 0.1).
+    #[arg(long)]
+    until: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -405,8 +408,11 @@ fn run_command(args: RunArgs) -> Result<()> {
 }
 
 fn verify_taylor_green_command(args: VerifyTaylorGreenArgs) -> Result<()> {
-    let VerifyTaylorGreenArgs { case, particles, threads } = args;
+    let VerifyTaylorGreenArgs { case, particles, threads, until } = args;
     anyhow::ensure!(particles >= 8, "--particles {particles}: give at least 8");
+    if let Some(t) = until {
+        anyhow::ensure!(t.is_finite() && t > 0.0, "--until {t}: give a positive time");
+    }
     set_threads(threads)?;
     let text = plumesph::scene::read_case_file(&case).map_err(|e| anyhow::anyhow!("{}: {e}", case.display()))?;
     let base = Case::from_text(&case, &text)?;
@@ -424,14 +430,18 @@ fn verify_taylor_green_command(args: VerifyTaylorGreenArgs) -> Result<()> {
         anyhow::anyhow!("--particles {particles} (dx = {dx:.4e}) makes an invalid scene: {e}")
     })?;
     plumesph::run::ensure_memory(&scene, 8, "lower --particles")?;
-    let steps = (scene.t_end / 0.1).round().max(1.0) as usize;
-    let times: Vec<f64> = (1..=steps).map(|k| scene.t_end * k as f64 / steps as f64).collect();
+    let end = until.unwrap_or(scene.t_end);
+    let steps = (end / 0.1).round().max(1.0) as usize;
+    let times: Vec<f64> = (1..=steps).map(|k| end * k as f64 / steps as f64).collect();
     let rows = plumesph::commands::verify::taylor_green_errors(&scene, &times)
         .map_err(|b| anyhow::anyhow!("the run blew up: {b}"))?;
-    println!("| t | max-u error | L1 error of u |  ({particles}^2 particles, {})", case.display());
-    println!("|---|---|---|");
+    println!(
+        "| t | max-u error | L1 error of u | L1 error of |u| (PySPH's l1) |  ({particles}^2 particles, {})",
+        case.display()
+    );
+    println!("|---|---|---|---|");
     for r in rows {
-        println!("| {:.1} | {:.4} | {:.4} |", r.time, r.amplitude_error, r.l1_error);
+        println!("| {:.1} | {:.4} | {:.4} | {:.4} |", r.time, r.amplitude_error, r.l1_error, r.speed_l1_error);
     }
     Ok(())
 }

@@ -90,6 +90,9 @@ pub struct TaylorGreenRow {
     pub amplitude_error: f64,
     /// sum_i |u_i - u_exact(x_i)| / sum_i |u_exact(x_i)|.
     pub l1_error: f64,
+    /// PySPH's l1 (its examples/taylor_green.py): sum_i ||u_i| - |u_exact(x_i)|| / sum_i |u_exact(x_i)|,
+    /// of the speeds, so blind to a wrong direction; given for the side-by-side with PySPH.
+    pub speed_l1_error: f64,
 }
 
 /// The errors of a Taylor-Green state at time t against the analytic field: (|max|u| - U(t)| / U(t),
@@ -101,18 +104,37 @@ pub fn taylor_green_state_errors(
     states: impl Iterator<Item = ([f64; 2], [f64; 2])>,
     t: f64,
 ) -> (f64, f64) {
+    let e = taylor_green_all_errors(case, states, t);
+    (e.amplitude_error, e.l1_error)
+}
+
+/// All three errors of a Taylor-Green state at time t (`TaylorGreenRow`).
+pub fn taylor_green_all_errors(
+    case: &crate::scene::Case,
+    states: impl Iterator<Item = ([f64; 2], [f64; 2])>,
+    t: f64,
+) -> TaylorGreenRow {
     use crate::init::{taylor_green, taylor_green_amplitude};
     let u_exact = taylor_green_amplitude(case, t);
     let amp = u_exact / case.profile_velocity;
-    let (mut max_speed, mut num, mut den) = (0.0f64, 0.0, 0.0);
+    let (mut max_speed, mut num, mut den, mut speed_num, mut speed_den) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
     for (x, u) in states {
         let (u0, _) = taylor_green(case, x[0], x[1]);
         let exact = [u0[0] * amp, u0[1] * amp];
-        max_speed = max_speed.max((u[0] * u[0] + u[1] * u[1]).sqrt());
+        let speed = (u[0] * u[0] + u[1] * u[1]).sqrt();
+        let exact_speed = (exact[0] * exact[0] + exact[1] * exact[1]).sqrt();
+        max_speed = max_speed.max(speed);
         num += (u[0] - exact[0]).abs() + (u[1] - exact[1]).abs();
         den += exact[0].abs() + exact[1].abs();
+        speed_num += (speed - exact_speed).abs();
+        speed_den += exact_speed;
     }
-    ((max_speed - u_exact).abs() / u_exact, num / den)
+    TaylorGreenRow {
+        time: t,
+        amplitude_error: (max_speed - u_exact).abs() / u_exact,
+        l1_error: num / den,
+        speed_l1_error: speed_num / speed_den,
+    }
 }
 
 /// Runs a Taylor-Green scene and measures its errors against the analytic decay at the given times.
@@ -126,8 +148,7 @@ pub fn taylor_green_errors(
     for &t in times {
         s.advance_to(t)?;
         let states = s.state.pos.iter().zip(&s.state.vel).map(|(x, u)| ([x[0], x[1]], [u[0], u[1]]));
-        let (amplitude_error, l1_error) = taylor_green_state_errors(case, states, t);
-        rows.push(TaylorGreenRow { time: t, amplitude_error, l1_error });
+        rows.push(taylor_green_all_errors(case, states, t));
     }
     Ok(rows)
 }

@@ -238,7 +238,7 @@ impl Domain {
         let from = ranks.exchange(&to);
         if left > 0 {
             s.retain(&keep);
-            retain_predicted(pred, s.scalar_count, &keep);
+            pred.retain(s.scalar_count, &keep);
         }
         let below: Vec<f64> = from[..self.rank].concat();
         let above: Vec<f64> = from[self.rank + 1..].concat();
@@ -346,39 +346,31 @@ fn unpack<T: Real, const D: usize>(r: &[f64], s: &mut Particles<T, D>, pred: &mu
     pred.scalars.extend(r[at + ns + d + 1..at + 2 * ns + d + 1].iter().map(|&x| T::from_f64(x)));
 }
 
-/// Puts the records before the particles held (in their order); returns how many.
+/// Puts the records before the particles held (in their order); returns how many. The held
+/// particles move up in place (one memmove per array, no new arrays), since this runs in every step
+/// where a particle arrives from a lower rank.
 fn prepend<T: Real, const D: usize>(s: &mut Particles<T, D>, pred: &mut Predicted<T, D>, records: &[f64]) -> usize {
-    let len = record_len::<D>(s.scalar_count);
-    let n = records.len() / len;
+    let ns = s.scalar_count;
+    let n = records.len() / record_len::<D>(ns);
     if n == 0 {
         return 0;
     }
-    let mut front = Particles::with_scalars(0, s.scalar_count);
+    let mut front = Particles::with_scalars(0, ns);
     let mut front_pred = Predicted::default();
-    for r in records.chunks(len) {
+    for r in records.chunks(record_len::<D>(ns)) {
         unpack(r, &mut front, &mut front_pred);
     }
-    let held = std::mem::replace(s, front);
-    let held_pred = std::mem::replace(pred, front_pred);
-    s.pos.extend(held.pos);
-    s.vel.extend(held.vel);
-    s.rho.extend(held.rho);
-    s.mass.extend(held.mass);
-    s.kind.extend(held.kind);
-    s.id.extend(held.id);
-    s.scalars.extend(held.scalars);
-    pred.vel.extend(held_pred.vel);
-    pred.rho.extend(held_pred.rho);
-    pred.scalars.extend(held_pred.scalars);
+    s.pos.splice(0..0, front.pos);
+    s.vel.splice(0..0, front.vel);
+    s.rho.splice(0..0, front.rho);
+    s.mass.splice(0..0, front.mass);
+    s.kind.splice(0..0, front.kind);
+    s.id.splice(0..0, front.id);
+    s.scalars.splice(0..0, front.scalars);
+    pred.vel.splice(0..0, front_pred.vel);
+    pred.rho.splice(0..0, front_pred.rho);
+    pred.scalars.splice(0..0, front_pred.scalars);
     n
-}
-
-fn retain_predicted<T: Real, const D: usize>(pred: &mut Predicted<T, D>, ns: usize, keep: &[bool]) {
-    let mut it = keep.iter();
-    pred.vel.retain(|_| *it.next().unwrap());
-    let mut it = keep.iter();
-    pred.rho.retain(|_| *it.next().unwrap());
-    crate::step::state::retain_strided(&mut pred.scalars, ns, keep);
 }
 
 /// Keeps values `a..b` of per-particle arrays (`stride` values per particle).

@@ -32,6 +32,17 @@ pub struct Predicted<T, const D: usize> {
     pub scalars: Vec<T>,
 }
 
+impl<T: Copy, const D: usize> Predicted<T, D> {
+    /// Keeps the values of the particles for which `keep` is true, in order (as `Particles::retain`).
+    pub fn retain(&mut self, scalar_count: usize, keep: &[bool]) {
+        let mut it = keep.iter();
+        self.vel.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.rho.retain(|_| *it.next().unwrap());
+        super::particles::retain_strided(&mut self.scalars, scalar_count, keep);
+    }
+}
+
 /// The inflow buffer's geometry and the state of the particles it creates.
 #[derive(Clone, Debug)]
 pub struct Inflow<T, const D: usize> {
@@ -177,11 +188,7 @@ pub fn remove<T: Real, const D: usize>(
     let removed = keep.iter().filter(|&&k| !k).count();
     if removed > 0 {
         s.retain(keep);
-        let mut it = keep.iter();
-        pred.vel.retain(|_| *it.next().unwrap());
-        let mut it = keep.iter();
-        pred.rho.retain(|_| *it.next().unwrap());
-        super::particles::retain_strided(&mut pred.scalars, s.scalar_count, keep);
+        pred.retain(s.scalar_count, keep);
     }
     removed
 }

@@ -66,8 +66,11 @@ pub fn snapshot_name(step: u64) -> String {
 }
 
 /// The run's snapshot series: each snapshot written atomically, then the XDMF file that lists them.
+/// Over several ranks every rank holds one and calls `write` at the same steps (each snapshot is a
+/// gather), but only rank 0's `writes`.
 pub(super) struct Output {
     pub(super) dir: PathBuf,
+    pub(super) writes: bool,
     pub(super) series: Vec<SeriesEntry>,
     pub(super) last: Option<PathBuf>,
     pub(super) last_step: Option<u64>,
@@ -79,6 +82,10 @@ impl Output {
             return Ok(());
         }
         let snap = solver.snapshot()?;
+        if !self.writes {
+            self.last_step = Some(solver.step());
+            return Ok(());
+        }
         let name = snapshot_name(solver.step());
         let path = self.dir.join(&name);
         write_snapshot(&path, &snap)?;

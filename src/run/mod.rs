@@ -260,51 +260,6 @@ fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> 
     run_loop(case, opts, gpu)
 }
 
-/// A rank other than 0 of a run that writes output: the same steps as rank 0 (every rank's dt and
-/// guard are the same), taking part in each snapshot's gather where rank 0 writes.
-fn run_beside_root(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<RunSummary> {
-    let t_end = opts.until.unwrap_or(case.t_end);
-    let interval = case.snapshot_interval;
-    // A restart's first snapshot is the one it restarts from: rank 0 writes none there.
-    let mut last_written = opts.restart.is_some().then(|| solver.step());
-    let mut gather = |solver: &dyn Stepper| -> Result<()> {
-        if last_written != Some(solver.step()) {
-            solver.snapshot()?;
-            last_written = Some(solver.step());
-        }
-        Ok(())
-    };
-    gather(&solver)?;
-    let mut snapshot_index = (solver.time() / interval + 1e-9).floor() + 1.0;
-    let mut next_snapshot = snapshot_index * interval;
-    let (start_step, wall) = (solver.step(), Instant::now());
-    while before(solver.time(), t_end) && opts.max_steps.is_none_or(|m| solver.step() - start_step < m) {
-        let target = next_snapshot.min(t_end);
-        let left = opts.max_steps.map_or(u64::MAX, |m| m - (solver.step() - start_step));
-        let mut last: Option<StepDone> = None;
-        let verdict = solver.advance_towards(target, t_end, left, &mut |step: StepDone| last = Some(step))?;
-        let Some(last) = last else { break };
-        if verdict.is_err() {
-            return Err(StoppedTogether.into());
-        }
-        if reached(solver.time(), last.stable, next_snapshot, t_end) {
-            gather(&solver)?;
-            snapshot_index += 1.0;
-            next_snapshot = snapshot_index * interval;
-        }
-    }
-    gather(&solver)?;
-    solver.exchange_report();
-    Ok(RunSummary {
-        particles: solver.particles(),
-        steps: solver.step() - start_step,
-        time: solver.time(),
-        wall_seconds: wall.elapsed().as_secs_f64(),
-        last_snapshot: None,
-        dt_limits: Vec::new(),
-    })
-}
-
 fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<RunSummary> {
     let t_end = opts.until.unwrap_or(case.t_end);
     let interval = case.snapshot_interval;
@@ -320,10 +275,19 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     );
     let root = crate::ranks::world().is_root();
     let mut output = None;
-    if opts.write_output {
-        if !root {
-            return run_beside_root(case, opts, solver);
+    if opts.write_output && !root {
+        // Rank 0 owns the directory; this rank takes part in each snapshot's gather.
+        output = Some(Output {
+            dir: opts.out_dir.clone(),
+            writes: false,
+            series: Vec::new(),
+            last: None,
+            last_step: opts.restart.is_some().then(|| solver.step()),
+        });
+        if opts.restart.is_none() {
+            output.as_mut().unwrap().write(&solver)?;
         }
+    } else if opts.write_output {
         anyhow::ensure!(
             !opts.out_dir.exists() || opts.out_dir.is_dir(),
             "--out {}: is a file; give a directory for the snapshots",
@@ -333,7 +297,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
             .with_context(|| format!("cannot create the output directory {}", opts.out_dir.display()))?;
         remove_later_snapshots(&opts.out_dir, solver.step())?;
         let series = scan_series(&opts.out_dir, Some(solver.step()))?;
-        let mut out = Output { dir: opts.out_dir.clone(), series, last: None, last_step: None };
+        let mut out = Output { dir: opts.out_dir.clone(), writes: true, series, last: None, last_step: None };
         if opts.restart.is_none() {
             out.write(&solver)?;
         } else {
@@ -371,6 +335,9 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         let Some(last) = last else { break };
         if let Err(blow_up) = verdict {
             progress.finish();
+            if !root {
+                return Err(StoppedTogether.into());
+            }
             let kept = output.as_ref().and_then(|o| o.last.as_ref());
             // A CFL number well above the usual one is the likelier cause than the sound speed.
             let cfl_hint = if last.limit == DtLimit::Acoustic && case.cfl > 0.3 {

@@ -39,7 +39,12 @@ pub fn max_fluid_speed<T: Real, const D: usize>(s: &Solver<T, D>) -> f64 {
 }
 
 pub fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("plumesph-test-{tag}-{}", std::process::id()));
+    // Tests run in parallel threads of one process, and two of them may pass the same tag (the CPU
+    // and the GPU restart tests both restart the F32 jet): a count per call keeps their directories
+    // apart, where the process id alone let one test delete the other's directory mid-run.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("plumesph-test-{tag}-{}-{call}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir

@@ -162,6 +162,7 @@ fn too_many_ranks_for_the_box_are_refused_with_the_most_it_takes() {
     // 20 x 20 particles: h = 0.065, 15 cell layers of at least h, room for 7 slabs of REACH = 2.
     let text = std::fs::read_to_string(case_path("taylor_green_2d.toml")).unwrap();
     let text = plumesph::scene::override_key(&text, "particles.spacing", toml::Value::Float(0.05)).unwrap();
+    let text = plumesph::scene::override_key(&text, "particles.h_over_dx", toml::Value::Float(1.3)).unwrap();
     let scene = dir.join("coarse_taylor_green.toml");
     std::fs::write(&scene, text).unwrap();
     let o = run_on(8, &scene, &dir.join("out"), &["--steps", "1"]);
