@@ -52,9 +52,9 @@ enum Command {
     /// below the base and an exact mass balance; the deliberately unstable scene must stop with its
     /// report. Prints a table; exits non-zero if a case fails.
     Stress(StressArgs),
-    /// Run the quick 2-D jet, plume and stratified plume scenes on the CPU, analyse them and check them
-    /// against theory and the literature; prints the table, writes OUT/validation.md, exits non-zero if
-    /// a check fails.
+    /// Run the quick 2-D jet, plume and stratified plume scenes (or with --3d the round ones), analyse
+    /// them and check them against theory and the literature; prints the table, writes
+    /// OUT/validation.md, exits non-zero if a check fails.
     Validate(ValidateArgs),
 }
 
@@ -270,6 +270,18 @@ struct ValidateArgs {
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
+    /// The round 3-D set instead (jet_3d, plume_3d, stratified_plume_3d: sized for a GPU).
+    #[arg(long = "3d")]
+    round: bool,
+    /// cpu, or gpu (the runs in f32 on the GPU; any adapter).
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: Backend,
+    /// Pick the GPU adapter whose name contains this text.
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Precision of the CPU runs [default: f64].
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
 }
 
 fn main() -> ExitCode {
@@ -634,12 +646,26 @@ fn stress_command(args: StressArgs) -> Result<()> {
 }
 
 fn validate_command(args: ValidateArgs) -> Result<()> {
-    let ValidateArgs { cases, out, until, reuse, threads } = args;
+    let ValidateArgs { cases, out, until, reuse, threads, round, backend, adapter, precision } = args;
     if let Some(u) = until {
         anyhow::ensure!(u.is_finite() && u > 0.0, "--until {}: give a finite time > 0", plumesph::scene::Num(u));
     }
+    anyhow::ensure!(
+        !(backend == Backend::Gpu && precision == Some(Precision::F64)),
+        "--precision f64 with --backend gpu: the GPU runs f32; drop --precision or give --backend cpu"
+    );
     set_threads(threads)?;
-    let opts = plumesph::commands::validate::ValidateOptions { cases, out: out.clone(), until, reuse, progress: true };
+    let gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
+    let opts = plumesph::commands::validate::ValidateOptions {
+        cases,
+        out: out.clone(),
+        until,
+        reuse,
+        progress: true,
+        round,
+        gpu,
+        precision: precision.unwrap_or(Precision::F64),
+    };
     let report = plumesph::commands::validate::validate(&opts)?;
     print!("{}", report.markdown());
     println!("table written to {}", out.join("validation.md").display());

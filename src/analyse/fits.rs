@@ -20,6 +20,7 @@ pub(crate) struct Fit {
     /// The same about the virtual origin: n in Q, M ~ (z - z_v)^n (NaN where z_v is not below the range).
     pub exponent_q_virtual: f64,
     pub exponent_m_virtual: f64,
+    pub exponent_wc_virtual: f64,
     pub exponent_f: f64,
     pub exponent_wc: f64,
     /// (mean, max |value/mean - 1|) over the range.
@@ -28,6 +29,9 @@ pub(crate) struct Fit {
     pub c: (f64, f64),
     pub q_ratio: f64,
     pub wc_ratio: f64,
+    /// Slope s of the line fitted to 1/w_c^k over the range (k = 1 round, 2 planar): the jet's
+    /// centreline decay, 1/w_c = s (z - z0) round, 1/w_c^2 = s (z - z0) planar.
+    pub decay_slope: f64,
 }
 
 /// A line needs two points; three make its slope mean something.
@@ -78,6 +82,7 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
         exponent_m: power_exponent(&z, &m),
         exponent_q_virtual: power_exponent(&above, &q),
         exponent_m_virtual: power_exponent(&above, &m),
+        exponent_wc_virtual: power_exponent(&zw.iter().map(|z| z - virtual_origin).collect::<Vec<_>>(), &wc),
         exponent_f: power_exponent(&zf, &f),
         exponent_wc: power_exponent(&zw, &wc),
         m: deviation(&m),
@@ -85,6 +90,13 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
         c: deviation(&c),
         q_ratio: ratio(&q),
         wc_ratio: ratio(&wc),
+        decay_slope: {
+            // A similarity jet's w_c ~ (z - z0)^(-1) round, (z - z0)^(-1/2) planar: 1/w_c^k is a line
+            // in z whatever its virtual origin z0.
+            let k = if dimension == 2 { 2 } else { 1 };
+            let inverse: Vec<f64> = wc.iter().map(|w| w.powi(-k)).collect();
+            linear(&zw, &inverse).map_or(f64::NAN, |(_, s)| s)
+        },
     }
 }
 

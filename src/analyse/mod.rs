@@ -145,6 +145,7 @@ pub struct Summary {
     pub exponent_m: f64,
     pub exponent_q_virtual: f64,
     pub exponent_m_virtual: f64,
+    pub exponent_wc_virtual: f64,
     pub exponent_f: f64,
     pub exponent_wc: f64,
     /// Mean of M over the fit range and the largest |M/mean - 1| there; the same for F and for the
@@ -159,6 +160,11 @@ pub struct Summary {
     pub q_ratio: f64,
     /// w_c at the top of the fit range over w_c at its bottom.
     pub wc_ratio: f64,
+    /// The jet's centreline decay constant over the fit range: round B in w_c/w0 = B d/(z - z0), planar
+    /// K in w_c/w0 = K ((z - z0)/W)^(-1/2) (REFERENCE.md; Hussein, Capp & George 1994 B = 5.8,
+    /// Panchapakesan & Lumley 1993 6.06), with w0 the source velocity and d = 2 A^(1/2) the diameter of
+    /// the disc's resolved area (W = A per unit length planar), so that M0 = A w0^2 is the injected one.
+    pub decay_constant: f64,
     /// Time the marked fluid's top first reached the top of the fit range: a window starting earlier
     /// averages the starting jet or plume, not the established one.
     pub front_arrival: f64,
@@ -232,6 +238,12 @@ impl Summary {
                 "",
                 "fitted n in M ~ (z - z_v)^n, z_v the virtual origin",
             ),
+            row(
+                "exponent_wc_virtual",
+                self.exponent_wc_virtual,
+                "",
+                "fitted n in w_c ~ (z - z_v)^n, z_v the virtual origin",
+            ),
             row("exponent_F", self.exponent_f, "", "fitted n in F ~ z^n"),
             row("exponent_wc", self.exponent_wc, "", "fitted n in w_c ~ z^n"),
             row("M_mean", self.m_mean, "", "mean momentum flux over the fit range"),
@@ -242,6 +254,12 @@ impl Summary {
             row("C_deviation", self.c_deviation, "", "max |C/mean - 1| over the fit range"),
             row("Q_ratio", self.q_ratio, "", "Q(top of range)/Q(bottom)"),
             row("wc_ratio", self.wc_ratio, "", "w_c(top of range)/w_c(bottom)"),
+            row(
+                "decay_constant",
+                self.decay_constant,
+                "",
+                "centreline decay: round B in w_c/w0 = B d/(z - z0), planar K in w_c/w0 = K ((z - z0)/W)^(-1/2)",
+            ),
             row("front_arrival", self.front_arrival, "s", "time the marked fluid first reached the fit range's top"),
         ];
         if self.kind == FlowKind::StratifiedPlume {
@@ -486,15 +504,9 @@ fn summarise(
 
     let f0 = area * src.velocity * src.buoyancy;
     let q0 = area * src.velocity;
-    let m0 = q0 * src.velocity;
-    let (alpha_theory, z_max_theory, z_n_theory) = if kind == FlowKind::StratifiedPlume {
-        // MTT with the measured alpha where the fit found one, else the scene's.
-        let alpha = if fit.alpha.is_finite() && fit.alpha > 0.0 { fit.alpha } else { case.entrainment.unwrap_or(nan) };
-        let zm = theory::stratified_z_max(d, alpha, f0, n);
-        (alpha, zm, theory::stratified_zn_ratio(d) * zm)
-    } else {
-        (nan, nan, nan)
-    };
+    // MTT with the measured alpha where the fit found one, else the scene's.
+    let alpha_theory =
+        if fit.alpha.is_finite() && fit.alpha > 0.0 { fit.alpha } else { case.entrainment.unwrap_or(nan) };
     let front_arrival = frames.iter().find(|f| f.top >= fit_range.1).map_or(nan, |f| f.time);
     Ok(Summary {
         kind,
@@ -504,8 +516,8 @@ fn summarise(
         window,
         window_snapshots,
         source_width: src.width,
-        q0: area * src.velocity,
-        m0: area * src.velocity * src.velocity,
+        q0,
+        m0: q0 * src.velocity,
         f0,
         stratification: n,
         alpha_scene: case.entrainment.unwrap_or(f64::NAN),
@@ -522,6 +534,7 @@ fn summarise(
         exponent_m: fit.exponent_m,
         exponent_q_virtual: fit.exponent_q_virtual,
         exponent_m_virtual: fit.exponent_m_virtual,
+        exponent_wc_virtual: fit.exponent_wc_virtual,
         exponent_f: fit.exponent_f,
         exponent_wc: fit.exponent_wc,
         m_mean: fit.m.0,
@@ -532,24 +545,69 @@ fn summarise(
         c_deviation: fit.c.1,
         q_ratio: fit.q_ratio,
         wc_ratio: fit.wc_ratio,
+        decay_constant: decay_constant(d, area, src.velocity, fit.decay_slope),
         front_arrival,
         z_max,
         z_top_window,
         z_m,
         z_n,
-        alpha_theory,
-        z_max_theory,
-        z_n_theory,
-        z_max_source: if kind == FlowKind::StratifiedPlume {
-            theory::stratified_heights_from_source(d, alpha_theory, q0, m0, f0, n).0
-        } else {
-            nan
-        },
-        z_n_source: if kind == FlowKind::StratifiedPlume {
-            theory::stratified_heights_from_source(d, alpha_theory, q0, m0, f0, n).1
-        } else {
-            nan
-        },
+        alpha_theory: nan,
+        z_max_theory: nan,
+        z_n_theory: nan,
+        z_max_source: nan,
+        z_n_source: nan,
         files: Vec::new(),
-    })
+    }
+    .with_mtt_alpha(alpha_theory))
+}
+
+impl Summary {
+    /// The MTT heights of a stratified scene (point source of F0, and from the source's Q0, M0, F0)
+    /// for this alpha; NaN for the other flows. `validate` gives the alpha the uniform-ambient plume
+    /// of its set measures where the stratified run's own fit is not a plume's (docs/validation.md).
+    pub fn with_mtt_alpha(mut self, alpha: f64) -> Summary {
+        if self.kind != FlowKind::StratifiedPlume {
+            return self;
+        }
+        let (d, f0, n) = (self.dimension, self.f0, self.stratification);
+        self.alpha_theory = alpha;
+        self.z_max_theory = theory::stratified_z_max(d, alpha, f0, n);
+        self.z_n_theory = theory::stratified_zn_ratio(d) * self.z_max_theory;
+        (self.z_max_source, self.z_n_source) =
+            theory::stratified_heights_from_source(d, alpha, self.q0, self.m0, f0, n);
+        self
+    }
+}
+
+/// The centreline decay constant from the slope s of 1/w_c (round) or 1/w_c^2 (planar) against z:
+/// round w0/w_c = (z - z0)/(B d) gives B = 1/(s w0 d), d = 2 A^(1/2); planar (w0/w_c)^2 = (z - z0)/(K^2 W)
+/// gives K = (s w0^2 W)^(-1/2), W = A.
+fn decay_constant(dimension: usize, area: f64, w0: f64, slope: f64) -> f64 {
+    if !(slope > 0.0 && w0 > 0.0) {
+        return f64::NAN;
+    }
+    if dimension == 2 { 1.0 / (slope * w0 * w0 * area).sqrt() } else { 1.0 / (slope * w0 * 2.0 * area.sqrt()) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::decay_constant;
+
+    #[test]
+    fn decay_constant_of_exact_similarity_jets() {
+        // w_c/w0 = B d/(z - z0) (round) and K ((z - z0)/W)^(-1/2) (planar), sampled over a range,
+        // fitted as the analysis does (a line through 1/w_c^k), give back B and K to round-off.
+        let (w0, z0) = (1.5, -0.07);
+        let z: Vec<f64> = (0..30).map(|i| 0.4 + 0.03 * i as f64).collect();
+        let (b, area) = (5.8, 0.0036);
+        let d = 2.0 * f64::sqrt(area);
+        let inverse: Vec<f64> = z.iter().map(|z| (z - z0) / (w0 * b * d)).collect();
+        let (_, s) = super::fits::linear(&z, &inverse).unwrap();
+        assert!((decay_constant(3, area, w0, s) / b - 1.0).abs() < 1e-12);
+        let (k, width) = (2.5, 0.05);
+        let inverse: Vec<f64> = z.iter().map(|z| ((z - z0) / width) / (w0 * k).powi(2)).collect();
+        let (_, s) = super::fits::linear(&z, &inverse).unwrap();
+        assert!((decay_constant(2, width, w0, s) / k - 1.0).abs() < 1e-12);
+        assert!(decay_constant(3, area, w0, -s).is_nan(), "a centreline speed that grows has no decay constant");
+    }
 }

@@ -8,6 +8,25 @@ pub const PLANAR_JET_SPREADING: (f64, f64) = (0.10, 0.11);
 /// Round jet half-width spreading rate: 0.094 (Hussein, Capp & George 1994), 0.096 (Panchapakesan &
 /// Lumley 1993), 0.086 (Wygnanski & Fiedler 1969) (REFERENCE.md).
 pub const ROUND_JET_SPREADING: (f64, f64) = (0.086, 0.096);
+/// The two experiments issue 27 names: d b_1/2/dz 0.094 (Hussein, Capp & George 1994, JFM 258) and
+/// 0.096 (Panchapakesan & Lumley 1993, JFM 246), and their centreline decay constants B in
+/// w_c/w0 = B d/(z - z0), 5.8 and 6.06 (REFERENCE.md).
+pub const ROUND_JET_SPREADING_HCG_PL: (f64, f64) = (0.094, 0.096);
+pub const ROUND_JET_DECAY: (f64, f64) = (5.8, 6.06);
+
+/// The round jet of a constant eddy viscosity nu = alpha M^(1/2)/4 (src/scene/eddy.rs) is Schlichting's
+/// (1933) laminar jet, w = 3 M^(1/2)/(2 alpha z) (1 + xi^2/4)^(-2) with xi = (3/16)^(1/2) M^(1/2) r/(nu z)
+/// (M without pi): its half-width, where (1 + xi^2/4)^2 = 2, spreads at 2 ((2^(1/2) - 1)/3)^(1/2) alpha
+/// = 0.7432 alpha, and w_c/w0 = B d/z with B = 3/(4 alpha) (d = 2 A^(1/2), M = A w0^2). Both
+/// experiments' pairs then ask for the same alpha within 2 %: 0.094/0.7432 = 0.126, 3/(4 x 5.8) = 0.129.
+pub fn round_jet_model_spreading(alpha: f64) -> f64 {
+    2.0 * ((std::f64::consts::SQRT_2 - 1.0) / 3.0).sqrt() * alpha
+}
+
+pub fn round_jet_model_decay(alpha: f64) -> f64 {
+    0.75 / alpha
+}
+
 /// Top-hat alpha of a pure line plume, 0.11 +- 15 % (Richardson & Hunt 2022, REFERENCE.md).
 pub const LINE_PLUME_ALPHA: f64 = 0.11;
 pub const LINE_PLUME_ALPHA_TOLERANCE: f64 = 0.15;
@@ -201,5 +220,32 @@ mod tests {
         // The quick scene's lazy source (w0 = 0.1, b0 = 2.5, W = 0.05) rises less far: 0.494 (numpy RK4).
         let (zm, zn) = stratified_heights_from_source(2, alpha, 0.005, 0.0005, 0.0125, n);
         assert!((zm - 0.494).abs() < 3e-3 && (zn - 0.327).abs() < 3e-3, "lazy source: {zm}, {zn}");
+    }
+
+    #[test]
+    fn schlichting_jet_has_the_eddy_viscosity_relation_and_the_stated_constants() {
+        // Schlichting's profile integrated over r (no pi: Q = 2 int w r dr, M = 2 int w^2 r dr) with
+        // nu = alpha M^(1/2)/4 carries the momentum flux M and the volume flux 2 alpha M^(1/2) z of
+        // src/scene/eddy.rs; its half-width and centreline are round_jet_model_*'s.
+        let (alpha, w0, area, z) = (0.127, 1.3, 0.0036_f64, 0.9);
+        let m = area * w0 * w0;
+        let nu = alpha * m.sqrt() / 4.0;
+        let w_c = 3.0 * m.sqrt() / (2.0 * alpha * z);
+        let xi = |r: f64| (3.0_f64 / 16.0).sqrt() * m.sqrt() * r / (nu * z);
+        let w = |r: f64| w_c / (1.0 + xi(r).powi(2) / 4.0).powi(2);
+        let (dr, n) = (1e-5, 2_000_000);
+        let (mut q, mut mm) = (0.0, 0.0);
+        for i in 0..n {
+            let r = (i as f64 + 0.5) * dr;
+            q += 2.0 * w(r) * r * dr;
+            mm += 2.0 * w(r).powi(2) * r * dr;
+        }
+        // The tail beyond r = 20 m (xi = 300) holds 4/xi^2 = 5e-5 of Q, none of M to this precision.
+        assert!((mm / m - 1.0).abs() < 1e-6, "M {mm} against {m}");
+        assert!((q / (2.0 * alpha * m.sqrt() * z) - 1.0).abs() < 1e-3, "Q {q}");
+        let half = round_jet_model_spreading(alpha) * z;
+        assert!((w(half) / w_c - 0.5).abs() < 1e-12);
+        let d = 2.0 * area.sqrt();
+        assert!((w_c / w0 - round_jet_model_decay(alpha) * d / z).abs() < 1e-12);
     }
 }

@@ -248,13 +248,13 @@ fn base_case(cases: &Path, name: &str, long: bool) -> Result<StressCase> {
         "fast_jet" => {
             // w0 = 3 with c0 = 10: Mach 0.3 at the source, the limit of weak compressibility. Without
             // density diffusion a particle by the base expands by 35 % at t = 1.9 and the guard stops the run
-            // (docs/stability.md).
+            // (docs/stability.md). The shipped jet's delta = 0.2, named here so that the case keeps it.
             let c = variant(
                 cases,
                 "jet_2d_quick",
-                &[("source.velocity", f(3.0)), ("effects.density_diffusion", Some(delta(0.1)))],
+                &[("source.velocity", f(3.0)), ("effects.density_diffusion", Some(delta(0.2)))],
             )?;
-            ("jet at Mach 0.3 (w0 = 3, c0 = 10), density diffusion delta = 0.1", c, pick(500, 10_000), 3.0)
+            ("jet at Mach 0.3 (w0 = 3, c0 = 10), density diffusion delta = 0.2", c, pick(500, 10_000), 3.0)
         }
         "strong_buoyancy" => {
             // A lazy source, w0 = 0.1, b0 = 10: the plume velocity scale (F0/(2 alpha))^(1/3) is 0.86,

@@ -1,9 +1,13 @@
-//! `plumesph validate`: runs the three quick 2-D free-shear-flow scenes on the CPU, analyses them and
-//! checks the results against similarity theory and the literature (../shared/REFERENCE.md; the
-//! checks of issue 4). docs/validation.md explains each check and shows a measured table.
+//! `plumesph validate`: runs the three quick 2-D free-shear-flow scenes (or, with `--3d`, the three
+//! round ones), analyses them and checks the results against similarity theory and the literature
+//! (../shared/REFERENCE.md; the checks of issues 4 and 27). docs/validation.md explains each check and
+//! shows a measured table.
 
-use crate::analyse::theory::{self, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE, PLANAR_JET_SPREADING};
-use crate::analyse::{AnalyseOptions, Summary, analyse};
+use crate::analyse::theory::{
+    self, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE, PLANAR_JET_SPREADING, ROUND_JET_DECAY,
+    ROUND_JET_SPREADING_HCG_PL, ROUND_PLUME_ALPHA,
+};
+use crate::analyse::{AnalyseOptions, FlowKind, Summary, analyse};
 use crate::output::significant;
 use crate::output::snapshot::read_snapshot;
 use crate::output::xdmf::scan_series;
@@ -15,6 +19,9 @@ use std::path::{Path, PathBuf};
 
 /// The scenes validated, in order (cases/<name>.toml).
 pub const SCENES: [&str; 3] = ["jet_2d_quick", "plume_2d_quick", "stratified_plume_2d_quick"];
+
+/// The round scenes of `--3d` (issue 27): sized for a GPU (docs/validation.md, "3-D"), hours on 2 cores.
+pub const SCENES_3D: [&str; 3] = ["jet_3d", "plume_3d", "stratified_plume_3d"];
 
 /// The jet is also run at twice its spacing (written to OUT/<this>.toml): its spreading rate carries
 /// a discretisation error that the pair removes by Richardson extrapolation, and the converged rate is
@@ -35,6 +42,14 @@ const FLUX_TOLERANCE: f64 = 0.10;
 const HEIGHT_TOLERANCE: f64 = 0.20;
 const SPREADING_TOLERANCE: f64 = 0.10;
 const EXPONENT_TOLERANCE: f64 = 0.2;
+/// Issue 27's tolerances for the round flows: fluxes constant within 5 %, the plume's alpha within 15 %
+/// of 0.12, the stratified heights and their ratio within 10 % of MTT from the source's own fluxes; the
+/// jet's spreading rate and decay constant within 10 % of the band the two experiments span; the
+/// plume's w_c exponent within 0.1 of -1/3 (a third of the way to a line plume's 0, far from a jet's -1).
+const ROUND_FLUX_TOLERANCE: f64 = 0.05;
+const ROUND_HEIGHT_TOLERANCE: f64 = 0.10;
+const ROUND_PLUME_ALPHA_TOLERANCE: f64 = 0.15;
+const ROUND_WC_EXPONENT_TOLERANCE: f64 = 0.1;
 /// The jet's alpha against the alpha its eddy viscosity was derived from (docs/physics.md): the model
 /// is consistent if the flow entrains at its design rate; 15 % as for the line plume's alpha.
 const DESIGN_ALPHA_TOLERANCE: f64 = 0.15;
@@ -51,6 +66,12 @@ pub struct ValidateOptions {
     /// of running it again.
     pub reuse: bool,
     pub progress: bool,
+    /// The round (3-D) set instead of the planar one.
+    pub round: bool,
+    /// Run on this GPU device instead of the CPU (the GPU runs f32).
+    pub gpu: Option<std::sync::Arc<crate::gpu::GpuContext>>,
+    /// Precision of the CPU runs.
+    pub precision: crate::run::Precision,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -116,15 +137,27 @@ impl Report {
 pub fn validate(opts: &ValidateOptions) -> Result<Report> {
     let mut report = Report { checks: Vec::new(), commands: Vec::new(), summaries: Vec::new() };
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
-    let jet = opts.cases.join(format!("{}.toml", SCENES[0]));
-    let coarse = write_coarse_jet(&jet, &opts.out)?;
-    let runs = SCENES.iter().map(|s| (*s, opts.cases.join(format!("{s}.toml")))).chain([(COARSE_JET, coarse)]);
+    let scenes = if opts.round { SCENES_3D } else { SCENES };
+    let mut runs: Vec<(&'static str, PathBuf)> =
+        scenes.iter().map(|s| (*s, opts.cases.join(format!("{s}.toml")))).collect();
+    // Every scene is read before any runs: a bad one is refused before hours of the others.
+    let cases =
+        runs.iter().map(|(_, path)| Case::load(path).map_err(anyhow::Error::from)).collect::<Result<Vec<_>>>()?;
+    if !opts.round {
+        runs.push((COARSE_JET, write_coarse_jet(&cases[0], &opts.out)?));
+    }
+    let backend = match (&opts.gpu, opts.precision) {
+        (Some(_), _) => " --backend gpu".to_string(),
+        (None, crate::run::Precision::F64) => " --backend cpu".to_string(),
+        (None, crate::run::Precision::F32) => " --backend cpu --precision f32".to_string(),
+    };
+    let mut plume_alpha = None;
     for (scene, path) in runs {
         let case = Case::load(&path)?;
         let out = opts.out.join(scene);
         let until = opts.until.map(|t| format!(" --until {t}")).unwrap_or_default();
         let command = format!(
-            "plumesph run {} --backend cpu --out {}{until} && plumesph analyse {}",
+            "plumesph run {}{backend} --out {}{until} && plumesph analyse {}",
             path.display(),
             out.display(),
             out.display()
@@ -134,18 +167,33 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
         if opts.reuse && finished(&out, &case, t_end) {
             eprintln!("{scene}: reusing the finished run in {}", out.display());
         } else {
-            eprintln!("{scene}: running {} to t = {t_end} on the CPU into {}", path.display(), out.display());
+            let on = opts.gpu.as_ref().map_or("the CPU".to_string(), |g| g.describe());
+            eprintln!("{scene}: running {} to t = {t_end} on {on} into {}", path.display(), out.display());
             clear_snapshots(&out)?;
             let mut ro = RunOptions::new(&out);
             ro.until = opts.until;
             ro.progress = opts.progress;
+            ro.gpu = opts.gpu.clone();
+            ro.precision = opts.precision;
             let summary = run(&case, &ro)?;
             eprintln!("{scene}: {summary}");
         }
         let summary = analyse(&out, &AnalyseOptions::default())
             .with_context(|| format!("cannot analyse {scene} in {}", out.display()))?;
+        // The stratified plume's heights against MTT with the entrainment the same model shows in a
+        // uniform ambient: its own fit below z_max mixes the plume with the intrusion and the return
+        // flow (the quick 2-D scene's gave -0.127 and 0.002 for plumes that entrain at 0.12 and 0.115).
+        let summary = match plume_alpha {
+            Some(a) if summary.kind == FlowKind::StratifiedPlume => summary.with_mtt_alpha(a),
+            _ => summary,
+        };
+        if summary.kind == FlowKind::Plume && summary.alpha_gauss > 0.0 {
+            plume_alpha = Some(summary.alpha_gauss);
+        }
         if scene == COARSE_JET {
             report.checks.extend(jet_convergence(&report.summaries[0], &summary));
+        } else if opts.round {
+            report.checks.extend(round_checks(scene, &summary));
         } else {
             report.checks.extend(checks(scene, &summary));
         }
@@ -160,8 +208,8 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
 
 /// The jet scene at twice its spacing, written beside the runs (its own file, so that its runs are its
 /// own and the printed command reproduces it). Returns its path.
-fn write_coarse_jet(jet: &Path, out: &Path) -> Result<PathBuf> {
-    let case = Case::load(jet)?;
+fn write_coarse_jet(case: &Case, out: &Path) -> Result<PathBuf> {
+    let jet = &case.path;
     let text = crate::scene::override_key(&case.text, "particles.spacing", toml::Value::Float(2.0 * case.dx))
         .map_err(|e| anyhow::anyhow!("{}: {e}", jet.display()))?;
     let text = format!("# {} at twice its spacing, written by plumesph validate.\n{text}", jet.display());
@@ -261,10 +309,10 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             check("rms sway / b_1/2", s.sway_over_b_half, "-".into(), "-".into(), Outcome::Info),
         ]
     };
-    let (eq, em, ew) = theory::exponents(s.dimension, s.kind != crate::analyse::FlowKind::Jet);
+    let (eq, em, ew) = theory::exponents(s.dimension, s.kind != FlowKind::Jet);
     let mut c = Vec::new();
     match s.kind {
-        crate::analyse::FlowKind::Jet => {
+        FlowKind::Jet => {
             c.push(check(
                 "M(z) constant: max abs(M/mean - 1)",
                 s.m_deviation,
@@ -319,7 +367,7 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             ));
             c.push(gaussian_alpha());
         }
-        crate::analyse::FlowKind::Plume => {
+        FlowKind::Plume => {
             c.push(check(
                 "F(z) constant: max abs(F/mean - 1)",
                 s.f_deviation,
@@ -363,7 +411,7 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             c.push(check("spreading rate d b_1/2/dz", s.spreading_half, "-".into(), "-".into(), Outcome::Info));
             c.extend(sway("-".into()));
         }
-        crate::analyse::FlowKind::StratifiedPlume => {
+        FlowKind::StratifiedPlume => {
             c.push(check(
                 "overshoot: z_max - z_n",
                 s.z_max - s.z_n,
@@ -430,16 +478,172 @@ pub fn checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 "-".into(),
                 Outcome::Info,
             ));
+            c.push(check(
+                "alpha of the MTT heights (the uniform plume's Gaussian core where validate ran it)",
+                s.alpha_theory,
+                format!("{LINE_PLUME_ALPHA}"),
+                "-".into(),
+                Outcome::Info,
+            ));
         }
     }
     c.push(check("tracer flux C / Q0", s.c_mean / s.q0, "1 (tracer conserved)".into(), "-".into(), Outcome::Info));
-    if s.kind != crate::analyse::FlowKind::StratifiedPlume {
+    if s.kind != FlowKind::StratifiedPlume {
         c.push(check(
             "front reaches the fit range's top at t",
             s.front_arrival,
             format!("before the window, t = {}", significant(s.window.0, 4)),
             "-".into(),
             Outcome::Info,
+        ));
+    }
+    c
+}
+
+/// The checks of one round (3-D) scene (issue 27).
+pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
+    let check = |quantity: &str, measured: f64, reference: String, tolerance: String, outcome: Outcome| Check {
+        scene,
+        quantity: quantity.to_string(),
+        measured,
+        reference,
+        tolerance,
+        outcome,
+    };
+    let info = |quantity: &str, measured: f64, reference: String| {
+        check(quantity, measured, reference, "-".into(), Outcome::Info)
+    };
+    let pct = |t: f64| format!("±{:.0} %", 100.0 * t);
+    let band = |(a, b): (f64, f64), t: f64| (a * (1.0 - t), b * (1.0 + t));
+    let (eq, em, ew) = theory::exponents(3, s.kind != FlowKind::Jet);
+    let mut c = Vec::new();
+    match s.kind {
+        FlowKind::Jet => {
+            c.push(check(
+                "M(z) constant: max abs(M/mean - 1)",
+                s.m_deviation,
+                "0".into(),
+                format!("≤ {ROUND_FLUX_TOLERANCE}"),
+                pass_if(s.m_deviation <= ROUND_FLUX_TOLERANCE),
+            ));
+            c.push(info("mean M / M0", s.m_mean / s.m0, "1".into()));
+            let (a, b) = ROUND_JET_SPREADING_HCG_PL;
+            let (lo, hi) = band(ROUND_JET_SPREADING_HCG_PL, SPREADING_TOLERANCE);
+            c.push(check(
+                "spreading rate d b_1/2/dz",
+                s.spreading_half,
+                format!("{a} (Hussein et al. 1994), {b} (Panchapakesan & Lumley 1993)"),
+                format!("{lo:.4}-{hi:.4} (±10 %)"),
+                pass_if(s.spreading_half >= lo && s.spreading_half <= hi),
+            ));
+            let (a, b) = ROUND_JET_DECAY;
+            let (lo, hi) = band(ROUND_JET_DECAY, SPREADING_TOLERANCE);
+            c.push(check(
+                "centreline decay constant B (w_c/w0 = B d/(z - z0))",
+                s.decay_constant,
+                format!("{a} (Hussein et al. 1994), {b} (Panchapakesan & Lumley 1993)"),
+                format!("{lo:.2}-{hi:.2} (±10 %)"),
+                pass_if(s.decay_constant >= lo && s.decay_constant <= hi),
+            ));
+            c.push(info(
+                "the model's spreading rate and B (Schlichting jet of the design alpha)",
+                theory::round_jet_model_spreading(s.alpha_scene),
+                format!("B = {:.2}", theory::round_jet_model_decay(s.alpha_scene)),
+            ));
+            c.push(check(
+                "alpha (top-hat)",
+                s.alpha,
+                format!("{} (the scene's design alpha)", s.alpha_scene),
+                pct(DESIGN_ALPHA_TOLERANCE),
+                within(s.alpha, s.alpha_scene, DESIGN_ALPHA_TOLERANCE),
+            ));
+            c.push(info("exponent of Q", s.exponent_q, format!("{eq}")));
+            c.push(info("exponent of w_c", s.exponent_wc, format!("{ew}")));
+            c.push(info("alpha (Gaussian core)", s.alpha_gauss, "-".into()));
+        }
+        FlowKind::Plume => {
+            c.push(check(
+                "F(z) constant: max abs(F/mean - 1)",
+                s.f_deviation,
+                "0".into(),
+                format!("≤ {ROUND_FLUX_TOLERANCE}"),
+                pass_if(s.f_deviation <= ROUND_FLUX_TOLERANCE),
+            ));
+            c.push(info("mean F / F0", s.f_mean / s.f0, "1".into()));
+            // The Gaussian core's fluxes, as for the line plume: the literature's 0.12 is Fischer et
+            // al.'s Gaussian 0.083 in the top-hat convention; the integral fluxes also carry the box's
+            // co-flow (docs/validation.md).
+            c.push(check(
+                "alpha (Gaussian core, top-hat convention)",
+                s.alpha_gauss,
+                format!("{ROUND_PLUME_ALPHA} (round plume, Fischer et al. 1979)"),
+                pct(ROUND_PLUME_ALPHA_TOLERANCE),
+                within(s.alpha_gauss, ROUND_PLUME_ALPHA, ROUND_PLUME_ALPHA_TOLERANCE),
+            ));
+            c.push(info("alpha (integral fluxes, co-flow included)", s.alpha, "-".into()));
+            c.push(check(
+                "w_c ~ (z - z_v)^n: exponent n",
+                s.exponent_wc_virtual,
+                format!("{ew:.4}"),
+                format!("±{ROUND_WC_EXPONENT_TOLERANCE}"),
+                pass_if((s.exponent_wc_virtual - ew).abs() <= ROUND_WC_EXPONENT_TOLERANCE),
+            ));
+            c.push(info("virtual origin z_v", s.virtual_origin, "below the source".into()));
+            c.push(info("exponent of M about z_v", s.exponent_m_virtual, format!("{em:.4}")));
+            c.push(info("exponent of Q about z_v", s.exponent_q_virtual, format!("{eq:.4}")));
+            c.push(info("exponent of w_c about the source", s.exponent_wc, format!("{ew:.4}")));
+            c.push(info("spreading rate d b_1/2/dz", s.spreading_half, "-".into()));
+        }
+        FlowKind::StratifiedPlume => {
+            // MTT from the source's own Q0, M0, F0 (the theory of this source, which for a pure source
+            // far below z_max is the point source's) with the model's alpha (above).
+            let theory_alpha = format!("MTT from Q0, M0, F0 with alpha = {:.3}", s.alpha_theory);
+            c.push(check(
+                "overshoot: z_max - z_n",
+                s.z_max - s.z_n,
+                "> 0".into(),
+                "> 0".into(),
+                pass_if(s.z_max > s.z_n),
+            ));
+            c.push(check(
+                "z_max (highest rise)",
+                s.z_max,
+                format!("{:.3} ({theory_alpha})", s.z_max_source),
+                pct(ROUND_HEIGHT_TOLERANCE),
+                within(s.z_max, s.z_max_source, ROUND_HEIGHT_TOLERANCE),
+            ));
+            c.push(check(
+                "z_n (intrusion centroid)",
+                s.z_n,
+                format!("{:.3} ({theory_alpha})", s.z_n_source),
+                pct(ROUND_HEIGHT_TOLERANCE),
+                within(s.z_n, s.z_n_source, ROUND_HEIGHT_TOLERANCE),
+            ));
+            let ratio = s.z_n_source / s.z_max_source;
+            c.push(check(
+                "z_n / z_max",
+                s.z_n / s.z_max,
+                format!("{ratio:.3} (MTT from the source; point source {})", theory::stratified_zn_ratio(3)),
+                pct(ROUND_HEIGHT_TOLERANCE),
+                within(s.z_n / s.z_max, ratio, ROUND_HEIGHT_TOLERANCE),
+            ));
+            c.push(info("z_max, point source of F0", s.z_max_theory, format!("alpha = {:.3}", s.alpha_theory)));
+            c.push(info("z_top (mean over the window)", s.z_top_window, format!("{:.3}", s.z_max_source)));
+            c.push(info("z_M (mean momentum flux at 5 % of its peak)", s.z_m, format!("{:.3}", s.z_max_source)));
+            c.push(info("alpha (top-hat, below z_max)", s.alpha, format!("{ROUND_PLUME_ALPHA}")));
+            c.push(info(
+                "alpha of the MTT heights (the uniform plume's Gaussian core where validate ran it)",
+                s.alpha_theory,
+                format!("{ROUND_PLUME_ALPHA}"),
+            ));
+        }
+    }
+    c.push(info("tracer flux C / Q0", s.c_mean / s.q0, "1 (tracer conserved)".into()));
+    if s.kind != FlowKind::StratifiedPlume {
+        c.push(info(
+            "front reaches the fit range's top at t",
+            s.front_arrival,
+            format!("before the window, t = {}", significant(s.window.0, 4)),
         ));
     }
     c

@@ -307,7 +307,6 @@ fn height_dependent_viscosity_conserves_momentum_and_scales_the_viscous_force() 
         let mut text = std::fs::read_to_string(&path).unwrap();
         text = remove_key(&text, "initial").unwrap();
         text = remove_key(&text, "effects.body_force").unwrap();
-        text = remove_key(&text, "effects.artificial_viscosity").unwrap();
         // Nor any outlet particle (they take no forces, so the fluid's forces on them would go unpaired).
         text = remove_key(&text, "effects.outlet").unwrap();
         text =
