@@ -2,15 +2,19 @@
 // src/cpu/terms/morris.rs): x, m_j (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2); y, the eddy
 // profile's pair factor (phi_i + phi_j) / 2 (1 without a profile).
 // A height-dependent eddy viscosity nu0 phi(z) (`effects.viscosity.profile`), phi(z) =
-// (1 + (z - column.y)^+ column.z)^(1/2 if column.w = 1, else 1).
+// (1 + (z - column.y)^+ column.z)^p, p = column.w: 1/2 (planar jet), 1 (line plume), 2/3 (round plume).
 override EDDY: bool = false;
 
 fn eddy_factor(z: f32) -> f32 {
     let x = 1.0 + max(z - params.column.y, 0.0) * params.column.z;
-    if (params.column.w != 0.0) {
+    let p = params.column.w;
+    if (p == 1.0) {
+        return x;
+    }
+    if (p == 0.5) {
         return sqrt(x);
     }
-    return x;
+    return pow(x, p);
 }
 
 fn morris(me: Pivot, q: Pair) -> vec2<f32> {

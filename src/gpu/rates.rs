@@ -66,7 +66,7 @@ impl RatesUniform {
                 if case.base_layers > 0 { case.grid_lo()[case.vertical()] as f32 } else { -1e30 },
                 eddy.map_or(0.0, |p| p.z_source as f32),
                 eddy.map_or(0.0, |p| (1.0 / p.z_virtual) as f32),
-                eddy.map_or(0.0, |p| (p.exponent == 0.5) as u32 as f32),
+                eddy.map_or(0.0, |p| p.exponent as f32),
             ),
             axes: UVec4::new(case.vertical() as u32, follows, 0, 0),
             diffusion: Vec4::new(

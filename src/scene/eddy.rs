@@ -41,7 +41,7 @@ pub struct EddyProfile {
     pub z_source: f64,
     /// Distance of the virtual origin below the source.
     pub z_virtual: f64,
-    /// Exponent p: 1/2 (planar jet) or 1 (line plume).
+    /// Exponent p: 1/2 (planar jet), 1 (line plume) or 2/3 (round plume).
     pub exponent: f64,
 }
 
@@ -52,33 +52,118 @@ impl EddyProfile {
     }
 }
 
-/// The self-similar eddy viscosity of a planar (2-D) source (docs/physics.md, "Self-similar eddy
-/// viscosity"): nu_T(z) = c alpha Q(z), with Q(z) the MTT top-hat volume flux from a virtual origin z_v
-/// below the source chosen so that Q(0) = Q0:
-/// - planar jet (Goertler 1942): c = 1/6, Q = 2 (alpha M0 (z + z_v))^(1/2), z_v = W/(4 alpha);
-/// - line plume (Schmidt 1941): c = [`planar_plume_coefficient`] for the buoyancy's Prandtl number,
-///   Q = (2 alpha)^(2/3) F0^(1/3) (z + z_v), z_v = Q0 / ((2 alpha)^(2/3) F0^(1/3)).
-/// Returns nu0 = c alpha Q0 and the profile, or why there is none.
+/// The self-similar eddy viscosity of a source (docs/physics.md, "Self-similar eddy viscosity"):
+/// nu_T(z) = c alpha (b w)(z) from the MTT top-hat solution of a virtual origin z_v below the source
+/// chosen so that Q(0) = Q0:
+/// - planar jet (Goertler 1942): nu_T = alpha Q / 6, Q = 2 (alpha M0 (z + z_v))^(1/2), z_v = W/(4 alpha);
+/// - line plume (Schmidt 1941): nu_T = c alpha Q, c = [`planar_plume_coefficient`] for the buoyancy's
+///   Prandtl number, Q = (2 alpha)^(2/3) F0^(1/3) (z + z_v), z_v = Q0 / ((2 alpha)^(2/3) F0^(1/3));
+/// - round jet: the constant alpha M0^(1/2)/4 ([`eddy_viscosity`]) is already self-similar: no profile;
+/// - round plume: nu_T = c alpha M^(1/2), c = [`round_plume_coefficient`], M^(1/2) = (9 alpha F0/10)^(1/3)
+///   (z + z_v)^(2/3), z_v from Q0 = (6 alpha/5) (9 alpha/10)^(1/3) F0^(1/3) z_v^(5/3).
+/// Returns nu0 = nu_T at the source and the profile (None where nu_T is constant), or why there is none.
 pub fn self_similar_eddy_viscosity(
+    dimension: usize,
     source: &Source,
     alpha: f64,
     z_source: f64,
     prandtl: f64,
-) -> Result<(f64, EddyProfile), String> {
-    // The slot's resolved width (whole columns of dx): the fluxes the run injects.
-    let width = source.area();
-    let q0 = width * source.velocity;
+) -> Result<(f64, Option<EddyProfile>), String> {
+    // The source's resolved area (whole lattice columns): the fluxes the run injects.
+    let area = source.area();
+    let q0 = area * source.velocity;
     let f0 = (q0 * source.buoyancy).abs();
-    if f0 == 0.0 {
-        let z_virtual = width / (4.0 * alpha);
-        return Ok((alpha * q0 / 6.0, EddyProfile { z_source, z_virtual, exponent: 0.5 }));
+    let profile = |z_virtual: f64, exponent: f64| Some(EddyProfile { z_source, z_virtual, exponent });
+    match (dimension, f0 > 0.0) {
+        (3, false) => Ok((eddy_viscosity(3, source, alpha, 1.0), None)),
+        (3, true) => {
+            let c = round_plume_coefficient(prandtl);
+            if !c.is_finite() {
+                return Err(format!(
+                    "the round plume's similarity solution has no solution for Prandtl number {prandtl}"
+                ));
+            }
+            let z_virtual = (q0 / (1.2 * alpha * (0.9 * alpha).cbrt() * f0.cbrt())).powf(0.6);
+            let nu0 = c * alpha * (0.9 * alpha * f0).cbrt() * z_virtual.powf(2.0 / 3.0);
+            Ok((nu0, profile(z_virtual, 2.0 / 3.0)))
+        }
+        (_, false) => Ok((alpha * q0 / 6.0, profile(area / (4.0 * alpha), 0.5))),
+        (_, true) => {
+            let c = planar_plume_coefficient(prandtl);
+            if !c.is_finite() {
+                return Err(format!(
+                    "the line plume's similarity solution has no solution for Prandtl number {prandtl}"
+                ));
+            }
+            let growth = (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt();
+            Ok((c * alpha * q0, profile(q0 / growth, 1.0)))
+        }
     }
-    let c = planar_plume_coefficient(prandtl);
-    if !c.is_finite() {
-        return Err(format!("the line plume's similarity solution has no solution for Prandtl number {prandtl}"));
+}
+
+/// The coefficient c of nu_T = c alpha M^(1/2) of the self-similar turbulent round plume with an eddy
+/// viscosity nu_T = eps z^(2/3) independent of r and a buoyancy diffusivity nu_T / Pr (the round
+/// counterpart of [`planar_plume_coefficient`]). With the Stokes stream function psi = nu_T z F(eta),
+/// eta = sigma r / z, and g' = G z^(-5/3) H(eta), the axisymmetric boundary-layer equations become
+///   3 eta^2 F''' = -3 K eta^3 H - eta F'^2 - 5 eta F F'' + 5 F F' + 3 eta F'' - 3 F',
+///   3 eta H' = -5 Pr F H      (K = G / (eps^2 sigma^4)),
+/// regular on the axis, F = eta^2/2 - (1 + 3 K) eta^4/48 + ..., H = 1 - 5 Pr eta^2/12 + ... (F''(0) = 1
+/// is a scale: F(eta) -> F(a eta) with K -> a^4 K solves them too), and K is found by shooting for
+/// F'(infinity) = 0. The top-hat fluxes (no pi) are Q = 2 eps z^(5/3) F_inf and M = 2 eps^2 sigma^2
+/// z^(4/3) I2 (I2 the integral of F'^2/eta), so alpha = (dQ/dz)/(2 M^(1/2)) = (5/3) F_inf/(sigma
+/// (2 I2)^(1/2)) and c = nu_T/(alpha M^(1/2)) = 3/(5 F_inf): 0.1737 for Pr = 1 (the round jet's constant
+/// nu_T has c = 1/4). Derived and solved independently in Python (sympy for the equations, RK4
+/// shooting; that solution satisfies the momentum integral dM/dz = 2 int g' r dr to 2e-4). NaN where
+/// the shooting finds no bracket.
+pub fn round_plume_coefficient(prandtl: f64) -> f64 {
+    const STEP: f64 = 2e-3;
+    const START: f64 = 1e-3;
+    const END: f64 = 30.0;
+    // Integrates from the axis; returns whether F' went negative (K too large) and F at the end.
+    let shoot = |k: f64| -> (bool, f64) {
+        let rhs = |e: f64, y: [f64; 4]| {
+            let [f, fp, fpp, h] = y;
+            let fppp = (-3.0 * k * e.powi(3) * h - e * fp * fp - 5.0 * e * f * fpp + 5.0 * f * fp + 3.0 * e * fpp
+                - 3.0 * fp)
+                / (3.0 * e * e);
+            [fp, fpp, fppp, -5.0 * prandtl * f * h / (3.0 * e)]
+        };
+        let add = |y: [f64; 4], d: [f64; 4], s: f64| std::array::from_fn::<f64, 4, _>(|i| y[i] + s * d[i]);
+        let (a4, h2) = (-(1.0 + 3.0 * k) / 48.0, -5.0 * prandtl / 12.0);
+        let e0 = START;
+        let mut y = [
+            e0 * e0 / 2.0 + a4 * e0.powi(4),
+            e0 + 4.0 * a4 * e0.powi(3),
+            1.0 + 12.0 * a4 * e0 * e0,
+            1.0 + h2 * e0 * e0,
+        ];
+        let mut e = e0;
+        while e < END {
+            let k1 = rhs(e, y);
+            let k2 = rhs(e + 0.5 * STEP, add(y, k1, 0.5 * STEP));
+            let k3 = rhs(e + 0.5 * STEP, add(y, k2, 0.5 * STEP));
+            let k4 = rhs(e + STEP, add(y, k3, STEP));
+            y = std::array::from_fn(|i| y[i] + STEP / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+            e += STEP;
+            if y[1] < 0.0 {
+                return (true, y[0]);
+            }
+        }
+        (false, y[0])
+    };
+    let (mut lo, mut hi) = (1e-3, 100.0);
+    if !(prandtl.is_finite() && prandtl > 0.0) || shoot(lo).0 || !shoot(hi).0 {
+        return f64::NAN;
     }
-    let growth = (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt();
-    Ok((c * alpha * q0, EddyProfile { z_source, z_virtual: q0 / growth, exponent: 1.0 }))
+    for _ in 0..64 {
+        let mid = (lo * hi).sqrt();
+        if shoot(mid).0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    3.0 / (5.0 * shoot(lo).1)
 }
 
 /// The coefficient c of nu_T = c alpha Q of the self-similar turbulent line plume with an eddy
@@ -143,5 +228,47 @@ mod tests {
         let c07 = planar_plume_coefficient(0.7);
         assert!((c07 - 0.11399).abs() < 2e-4, "Pr 0.7: {c07}");
         assert!(planar_plume_coefficient(-1.0).is_nan());
+    }
+
+    #[test]
+    fn round_plume_coefficient_matches_the_similarity_solution() {
+        // Solved independently (the equations derived with sympy, pure-Python RK4 shooting at steps 2e-3
+        // and 1e-3, which agree to 1e-8): c = 3/(5 F_inf) = 0.173745 for Pr = 1 and 0.131145 for Pr = 0.7.
+        let c1 = round_plume_coefficient(1.0);
+        assert!((c1 - 0.173745).abs() < 1e-4, "Pr 1: {c1}");
+        let c07 = round_plume_coefficient(0.7);
+        assert!((c07 - 0.131145).abs() < 1e-4, "Pr 0.7: {c07}");
+        assert!(round_plume_coefficient(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn round_plume_profile_starts_at_the_source_fluxes() {
+        // The profile's virtual origin gives the MTT plume the source's Q0 at the source, and nu_T(z)
+        // = c alpha M(z)^(1/2) with M from the same plume at every height above it.
+        let disc = |velocity: f64, buoyancy: f64| Source {
+            centre: vec![0.3, 0.3],
+            width: 0.12,
+            velocity,
+            buoyancy,
+            columns: 32,
+            resolved_area: 0.0036,
+        };
+        let (source, alpha) = (disc(0.25, 1.0), 0.12);
+        let (nu0, profile) = self_similar_eddy_viscosity(3, &source, alpha, 0.06, 1.0).unwrap();
+        let p = profile.unwrap();
+        assert_eq!(p.exponent, 2.0 / 3.0);
+        let q0: f64 = 0.0036 * 0.25;
+        let f0 = q0;
+        let q = |z: f64| 1.2 * alpha * (0.9 * alpha).cbrt() * f0.cbrt() * z.powf(5.0 / 3.0);
+        assert!((q(p.z_virtual) / q0 - 1.0).abs() < 1e-12);
+        let c = round_plume_coefficient(1.0);
+        for dz in [0.0, 0.1, 0.5] {
+            let nu = c * alpha * (0.9 * alpha * f0).cbrt() * (dz + p.z_virtual).powf(2.0 / 3.0);
+            assert!((nu0 * p.factor(0.06 + dz) / nu - 1.0).abs() < 1e-12, "at {dz}");
+        }
+        // The round jet keeps its constant nu_T.
+        let jet = disc(1.0, 0.0);
+        let (nu, none) = self_similar_eddy_viscosity(3, &jet, 0.127, 0.06, 1.0).unwrap();
+        assert!(none.is_none() && nu == eddy_viscosity(3, &jet, 0.127, 1.0));
     }
 }

@@ -290,6 +290,22 @@ fn rates_match_all_pairs_across_chunks_3d_jet_with_outlet() {
 }
 
 #[test]
+fn rates_match_all_pairs_across_chunks_3d_plume_with_the_self_similar_profile() {
+    // The round plume's nu_T ~ (z + z_v)^(2/3) (the pow branch of the eddy factor) and the buoyancy's
+    // diffusivity following it, after 20 steps of injection.
+    let case = variant(
+        "plume_3d_quick.toml",
+        &[
+            ("particles.spacing", toml::Value::Float(0.04)),
+            ("source.width", toml::Value::Float(0.16)),
+            ("effects.viscosity.profile", toml::Value::String("self_similar".into())),
+        ],
+    );
+    assert_eq!(case.effects.eddy_profile.map(|p| p.exponent), Some(2.0 / 3.0));
+    assert_rates_match_after_steps::<3>(&case, 20, 2 * 2048);
+}
+
+#[test]
 fn rates_match_all_pairs_across_chunks_3d_periodic_box() {
     // Periodic along every axis, the slowest included: the pairs across its seam are gathered.
     // The bench's perturbed box at rest, given a periodic flow and density field so that every term acts.

@@ -48,22 +48,22 @@ impl<T: Real> Morris<T> {
     }
 }
 
-/// phi(z) = ((z - z_s)^+ / z_v + 1)^p with p = 1/2 or 1 (`scene::EddyProfile`), in the working precision.
+/// phi(z) = ((z - z_s)^+ / z_v + 1)^p with p = 1/2 (planar jet), 1 (line plume) or 2/3 (round plume)
+/// (`scene::EddyProfile`), in the working precision.
 #[derive(Clone, Copy, Debug)]
 pub struct EddyFactor<T> {
     pub z_source: T,
     pub inv_z_virtual: T,
-    /// p = 1/2 (else 1).
-    pub square_root: bool,
+    pub exponent: T,
 }
 
 impl<T: Real> EddyFactor<T> {
     pub fn new(p: &EddyProfile) -> Self {
-        assert!(p.exponent == 0.5 || p.exponent == 1.0, "eddy profile exponent {}", p.exponent);
+        assert!([0.5, 1.0, 2.0 / 3.0].contains(&p.exponent), "eddy profile exponent {}", p.exponent);
         EddyFactor {
             z_source: T::from_f64(p.z_source),
             inv_z_virtual: T::from_f64(1.0 / p.z_virtual),
-            square_root: p.exponent == 0.5,
+            exponent: T::from_f64(p.exponent),
         }
     }
 
@@ -71,6 +71,13 @@ impl<T: Real> EddyFactor<T> {
     pub fn at(&self, z: T) -> T {
         let dz = z - self.z_source;
         let x = T::ONE + if dz > T::ZERO { dz * self.inv_z_virtual } else { T::ZERO };
-        if self.square_root { x.sqrt() } else { x }
+        // The shader's branches (shaders/terms/morris.wgsl): exact sqrt and identity, pow otherwise.
+        if self.exponent == T::ONE {
+            x
+        } else if self.exponent == T::from_f64(0.5) {
+            x.sqrt()
+        } else {
+            x.powf(self.exponent)
+        }
     }
 }

@@ -35,7 +35,7 @@ impl Validator<'_> {
         dom: &spec::DomainSpec,
         buoyancy: Option<&spec::BuoyancySpec>,
     ) -> Result<(f64, Option<EddyProfile>), SceneError> {
-        self.self_similar_needs(v, source, d, buoyancy)?;
+        self.self_similar_needs(v, source, buoyancy)?;
         match (v.nu, v.entrainment) {
             (Some(nu), None) => {
                 self.positive("effects.viscosity.nu", nu)?;
@@ -72,8 +72,7 @@ impl Validator<'_> {
                             format!("is {}; give a turbulent Prandtl number > 0 (0.7-1 is usual)", Num(prandtl)),
                         ));
                     }
-                    return self_similar_eddy_viscosity(src, alpha, dom.min[d - 1], prandtl)
-                        .map(|(nu, p)| (nu, Some(p)))
+                    return self_similar_eddy_viscosity(d, src, alpha, dom.min[d - 1], prandtl)
                         .map_err(|m| self.err("effects.buoyancy.prandtl", m));
                 }
                 let height = dom.max[d - 1] - dom.min[d - 1];
@@ -99,13 +98,12 @@ impl Validator<'_> {
         }
     }
 
-    /// What the "self_similar" profile needs: an entrainment coefficient, a 2-D scene, no reference
-    /// height, and a buoyancy diffusivity that follows nu_T.
+    /// What the "self_similar" profile needs: an entrainment coefficient, no reference height, and a
+    /// buoyancy diffusivity that follows nu_T.
     fn self_similar_needs(
         &self,
         v: &spec::ViscositySpec,
         source: Option<&Source>,
-        d: usize,
         buoyancy: Option<&spec::BuoyancySpec>,
     ) -> Result<(), SceneError> {
         if v.profile == EddyProfileKind::SelfSimilar {
@@ -114,12 +112,6 @@ impl Validator<'_> {
                 return Err(self.err(
                     KEY,
                     "\"self_similar\" derives nu_T(z) from the entrainment coefficient: give `entrainment` (with a [source]) instead of `nu`",
-                ));
-            }
-            if d != 2 {
-                return Err(self.err(
-                    KEY,
-                    "\"self_similar\" is for 2-D scenes: the round jet's constant nu_T is already self-similar (docs/physics.md), and the round plume's profile is not implemented; remove it",
                 ));
             }
             if v.reference_height.is_some() {
@@ -132,7 +124,7 @@ impl Validator<'_> {
                 if b.diffusivity.is_some() && source.is_some_and(|s| s.buoyancy != 0.0) {
                     return Err(self.err(
                         "effects.buoyancy.diffusivity",
-                        "is constant, but the \"self_similar\" line plume needs the buoyancy's diffusivity to follow nu_T(z): give `prandtl` instead",
+                        "is constant, but the \"self_similar\" plume needs the buoyancy's diffusivity to follow nu_T(z): give `prandtl` instead",
                     ));
                 }
             }
