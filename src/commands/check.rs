@@ -58,14 +58,18 @@ pub fn report(case: &Case) -> String {
                     let _ = writeln!(
                         s,
                         "eddy viscosity nu_T(z) = {nu:.4e} ((z + z_v)/z_v)^{} (self-similar, z above the source, virtual origin z_v = {:.4}) from entrainment alpha = {alpha}: {:.4e} at the top",
-                        p.exponent,
+                        match p.exponent {
+                            e if e == 0.5 => "(1/2)".to_string(),
+                            e if e == 2.0 / 3.0 => "(2/3)".to_string(),
+                            e => format!("{}", Num(e)),
+                        },
                         Num(p.z_virtual),
                         nu * p.factor(top)
                     );
                     if case.source.as_ref().is_some_and(|src| src.buoyancy < 0.0) {
                         let _ = writeln!(
                             s,
-                            "note: the source is dense (buoyancy < 0): the self-similar profile is the line plume's for |F0|, a scale for the falling fluid, not a fountain's similarity solution"
+                            "note: the source is dense (buoyancy < 0): the self-similar profile is the plume's for |F0|, a scale for the falling fluid, not a fountain's similarity solution"
                         );
                     }
                 }

@@ -295,9 +295,10 @@ pub struct ViscositySpec {
     /// `constant` profile.
     pub reference_height: Option<f64>,
     /// How nu_T varies with height (with `entrainment`): `constant` [default], one value matched at
-    /// `reference_height`; or `self_similar` (2-D only), nu_T(z) of the self-similar planar jet
-    /// (Goertler 1942, growing as z^(1/2)) or line plume (Schmidt 1941, growing as z) at every height,
-    /// with the virtual origin that gives the source's volume flux (docs/physics.md).
+    /// `reference_height`; or `self_similar`, nu_T(z) of the self-similar planar jet (Goertler 1942,
+    /// growing as z^(1/2)), line plume (Schmidt 1941, growing as z) or round plume (growing as z^(2/3))
+    /// at every height, with the virtual origin that gives the source's volume flux (the round jet's is
+    /// its constant nu_T; docs/physics.md).
     #[serde(default)]
     pub profile: EddyProfileKind,
 }
