@@ -340,13 +340,12 @@ fn a_co_flow_inflates_the_integral_alpha_but_not_the_gaussian_one() {
     );
 }
 
-#[test]
-fn round_gaussian_jet_uses_the_no_pi_convention() {
-    // Round top-hat MTT jet (REFERENCE.md): Q = 2 alpha M^(1/2) (z - z_v), b = Q/M^(1/2) = 2 alpha
-    // (z - z_v). A Gaussian w = w_c exp(-r^2/b_g^2) has, without pi, Q = w_c b_g^2, M = w_c^2 b_g^2/2,
-    // so b = 2^(1/2) b_g. The virtual origin z_v = -0.3 keeps b_g >= 5 dx on a small box; the alpha
-    // fit (an integral of dQ/dz) does not depend on the origin. Cut off at r = 0.19 (a weak return flow
-    // beyond): that truncates Q by exp(-0.19^2/b_g^2), below 0.7 %, which the check includes.
+/// A round Gaussian top-hat MTT jet (REFERENCE.md): Q = 2 alpha M^(1/2) (z - z_v), b = Q/M^(1/2) = 2 alpha
+/// (z - z_v). A Gaussian w = w_c exp(-r^2/b_g^2) has, without pi, Q = w_c b_g^2, M = w_c^2 b_g^2/2,
+/// so b = 2^(1/2) b_g. The virtual origin z_v = -0.3 keeps b_g >= 5 dx on a small box; the alpha
+/// fit (an integral of dQ/dz) does not depend on the origin. Cut off at r = 0.19 (a weak return flow
+/// beyond): that truncates Q by exp(-0.19^2/b_g^2), below 0.7 %. Returns the analysis, w_c(z), b_g(z).
+fn synthetic_round_jet(tag: &str, alpha: f64) -> (Summary, PathBuf, impl Fn(f64) -> f64, impl Fn(f64) -> f64) {
     let dx = 0.01;
     let scene = case_text(
         "jet_3d_quick.toml",
@@ -356,9 +355,9 @@ fn round_gaussian_jet_uses_the_no_pi_convention() {
             ("source.centre", toml::Value::Array(vec![0.2.into(), 0.2.into()])),
         ],
     );
-    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, 0.19);
-    let b_g = |z: f64| 2f64.sqrt() * alpha * (z - z_v);
-    let w_c = |z: f64| (2.0 * m0).sqrt() / b_g(z);
+    let (m0, z_v, r_cut): (f64, f64, f64) = (0.0036, -0.3, 0.19);
+    let b_g = move |z: f64| 2f64.sqrt() * alpha * (z - z_v);
+    let w_c = move |z: f64| (2.0 * m0).sqrt() / b_g(z);
     let n = (0.4 / dx).round() as usize;
     let mut particles = Vec::with_capacity(n * n * n);
     for i in 0..n {
@@ -372,15 +371,24 @@ fn round_gaussian_jet_uses_the_no_pi_convention() {
             }
         }
     }
-    let dir = test_dir("jet3d");
+    let dir = test_dir(tag);
     write(&dir, 5, 0.5, &scene, dx, &particles);
     let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), ..Default::default() };
-    let s = analyse(&dir, &opts).unwrap();
+    (analyse(&dir, &opts).unwrap(), dir, w_c, b_g)
+}
+
+#[test]
+fn round_gaussian_jet_uses_the_no_pi_convention() {
+    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, 0.19);
+    let (s, dir, w_c, b_g) = synthetic_round_jet("jet3d", alpha);
     assert_eq!(s.dimension, 3);
     assert!(rel(s.alpha, alpha) < 0.02, "alpha {}", s.alpha);
     assert!(rel(s.spreading_top_hat, 2.0 * alpha) < 0.02, "db/dz {}", s.spreading_top_hat);
     assert!(rel(s.virtual_origin, z_v) < 0.05, "virtual origin {}", s.virtual_origin);
     assert!(rel(s.m_mean, m0) < 0.01, "M {}", s.m_mean);
+    // w_c (z - z_v) = M^(1/2)/alpha, so B = w_c (z - z_v)/(w0 d) with d = 2 A^(1/2), A = Q0/w0 (w0 = 1).
+    let decay = m0.sqrt() / (alpha * 2.0 * s.q0.sqrt());
+    assert!(rel(s.decay_constant, decay) < 0.025, "B {} against {decay}", s.decay_constant);
     // On the axis in both horizontal directions: no sway, and the centred profile is the mean one.
     assert!(s.sway_over_b_half < 1e-9, "sway {} of b_1/2", s.sway_over_b_half);
     assert!(rel(s.spreading_half_centred, s.spreading_half) < 1e-9, "centred {}", s.spreading_half_centred);
@@ -394,6 +402,24 @@ fn round_gaussian_jet_uses_the_no_pi_convention() {
         assert!(rel(r[iw], w_c(z)) < 0.025, "w_c({z}) = {} against {}", r[iw], w_c(z));
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn validate_round_checks_pass_a_jet_as_the_experiments_and_fail_a_wider_one() {
+    // A Gaussian jet of top-hat alpha 0.085 spreads at (ln 2)^(1/2) 2^(1/2) alpha = 0.100 and decays
+    // with B = 1/(2 alpha) = 5.9 (for M0 = A w0^2): inside both of `validate --3d`'s bands (0.0846-0.1056,
+    // 5.22-6.67). At alpha 0.1 it spreads at 0.118 and decays with B = 5.0: both checks fail.
+    use plumesph::commands::validate::{Outcome, round_checks};
+    let outcome = |s: &Summary, start: &str| {
+        round_checks("jet_3d", s).into_iter().find(|c| c.quantity.starts_with(start)).unwrap().outcome
+    };
+    for (alpha, expect) in [(0.085, Outcome::Pass), (0.1, Outcome::Fail)] {
+        let (s, dir, _, _) = synthetic_round_jet(&format!("jet3d-checks-{alpha}"), alpha);
+        assert_eq!(outcome(&s, "M(z) constant"), Outcome::Pass, "alpha {alpha}: M {}", s.m_deviation);
+        assert_eq!(outcome(&s, "spreading rate"), expect, "alpha {alpha}: {}", s.spreading_half);
+        assert_eq!(outcome(&s, "centreline decay"), expect, "alpha {alpha}: B {}", s.decay_constant);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 #[test]
