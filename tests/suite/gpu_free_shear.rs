@@ -64,8 +64,12 @@ fn jet_and_stratified_plume_match_cpu_f32() {
 
 #[test]
 fn plume_3d_matches_cpu_f32() {
+    // The shipped quick plume has the round plume's self-similar nu_T ~ (z + z_v)^(2/3): the
+    // shader's pow branch of the eddy factor against the CPU's powf.
     let Some(g) = gpu() else { return };
-    let d = compare::<3>(&g, &load("plume_3d_quick.toml"), 40).unwrap();
+    let case = load("plume_3d_quick.toml");
+    assert_eq!(case.effects.eddy_profile.map(|p| p.exponent), Some(2.0 / 3.0));
+    let d = compare::<3>(&g, &case, 40).unwrap();
     assert!(d.injected.1 > 0);
     assert_close("plume_3d_quick", &d);
 }

@@ -389,29 +389,6 @@ fn rates_match_cpu_taylor_green_and_hydrostatic() {
 }
 
 #[test]
-fn rates_match_cpu_3d_plume_with_the_self_similar_profile() {
-    // The round plume's eddy factor (z + z_v)^(2/3) is the shader's pow branch: a sheared flow so that
-    // the viscous and buoyancy-diffusion terms act with it.
-    let Some(g) = gpu() else { return };
-    let case = crate::common::variant(
-        "plume_3d_quick.toml",
-        &[
-            ("particles.spacing", toml::Value::Float(0.04)),
-            ("effects.viscosity.profile", toml::Value::String("self_similar".into())),
-        ],
-    );
-    assert_eq!(case.effects.eddy_profile.map(|p| p.exponent), Some(2.0 / 3.0));
-    let mut p = plumesph::init::initial_particles::<f32, 3>(&case);
-    for i in 0..p.len() {
-        let [x, y, z] = p.pos[i];
-        p.vel[i] = [(6.0 * z).sin() * 0.1, (5.0 * x).cos() * 0.1, (4.0 * y).sin() * 0.1];
-        // The first scalar is the buoyancy (step::Scalars).
-        p.scalars[i * p.scalar_count] = (3.0 * x + 2.0 * z).sin();
-    }
-    check_rates_of::<3>(g, &case, p);
-}
-
-#[test]
 fn rates_match_cpu_with_density_diffusion() {
     let Some(g) = gpu() else { return };
     use plumesph::scene::{Case, override_key};
