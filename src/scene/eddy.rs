@@ -151,19 +151,29 @@ pub fn round_plume_coefficient(prandtl: f64) -> f64 {
         }
         (false, y[0])
     };
-    let (mut lo, mut hi) = (1e-3, 100.0);
-    if !(prandtl.is_finite() && prandtl > 0.0) || shoot(lo).0 || !shoot(hi).0 {
+    if !(prandtl.is_finite() && prandtl > 0.0) {
         return f64::NAN;
     }
+    shooting_parameter(|k| shoot(k).0, 1e-3, 100.0).map_or(f64::NAN, |k| 3.0 / (5.0 * shoot(k).1))
+}
+
+/// The buoyancy parameter K of a plume's similarity solution, bisected (geometrically, 64 times) between
+/// `lo`, where the solution's F' stays positive, and `hi`, where it turns negative (`overshoots`):
+/// the last K that stays positive, the one whose F' decays to zero. None without a bracket.
+fn shooting_parameter(overshoots: impl Fn(f64) -> bool, lo: f64, hi: f64) -> Option<f64> {
+    if overshoots(lo) || !overshoots(hi) {
+        return None;
+    }
+    let (mut lo, mut hi) = (lo, hi);
     for _ in 0..64 {
         let mid = (lo * hi).sqrt();
-        if shoot(mid).0 {
+        if overshoots(mid) {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    3.0 / (5.0 * shoot(lo).1)
+    Some(lo)
 }
 
 /// The coefficient c of nu_T = c alpha Q of the self-similar turbulent line plume with an eddy
@@ -199,20 +209,13 @@ pub fn planar_plume_coefficient(prandtl: f64) -> f64 {
         }
         (false, y[0], i2)
     };
-    let (mut lo, mut hi) = (1e-4, 100.0);
-    if !(prandtl.is_finite() && prandtl > 0.0) || shoot(lo).0 || !shoot(hi).0 {
+    if !(prandtl.is_finite() && prandtl > 0.0) {
         return f64::NAN;
     }
-    for _ in 0..64 {
-        let mid = (lo * hi).sqrt();
-        if shoot(mid).0 {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    let (_, f_inf, i2) = shoot(lo);
-    i2 / (2.0 * f_inf.powi(3))
+    shooting_parameter(|k| shoot(k).0, 1e-4, 100.0).map_or(f64::NAN, |k| {
+        let (_, f_inf, i2) = shoot(k);
+        i2 / (2.0 * f_inf.powi(3))
+    })
 }
 
 #[cfg(test)]
