@@ -27,7 +27,9 @@ mod validate;
 
 pub use case::{Buoyancy, Case, DensityDiffusion, Effects, Eos, Outlet, Sponge, Tracer};
 pub use density::HydrostaticProfile;
-pub use eddy::{EddyProfile, eddy_viscosity, planar_plume_coefficient, self_similar_eddy_viscosity};
+pub use eddy::{
+    EddyProfile, eddy_viscosity, planar_plume_coefficient, round_plume_coefficient, self_similar_eddy_viscosity,
+};
 pub use error::{Num, SceneError};
 pub use file::{override_key, read_case_file, remove_key};
 pub use source::Source;
