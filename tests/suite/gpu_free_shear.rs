@@ -202,7 +202,9 @@ fn outlet_matches_cpu_f32_with_flow_out_and_in() {
     // through the outlet on one half and ambient enters on the other within the first steps, so the
     // transfers, the replacements' ids and slots and the buffer's velocity are all compared.
     let Some(g) = gpu() else { return };
-    let case = variant("jet_2d_quick.toml", &[("effects.outlet.layers", Value::Integer(4))]);
+    // The seed's scheme (artificial viscosity): the re-entry this test needs happens in its flow; with
+    // the shipped jet's density diffusion every crossing of these 250 steps makes its replacement.
+    let case = variant("sweeps/jet_2d_quick_seed.toml", &[("effects.outlet.layers", Value::Integer(4))]);
     let k = 2.0 * std::f32::consts::PI / (case.hi[0] - case.lo[0]) as f32;
     let mut p = initial_particles::<f32, 2>(&case);
     let (ns, c) = (p.scalar_count, plumesph::step::Scalars::of(&case).tracer.unwrap());
@@ -248,7 +250,9 @@ fn outlet_leaves_out_the_replacements_the_cpu_leaves_out() {
     // box finds its earlier replacement still in the buffer (in f64 at t = 0.301), so a crossing makes
     // no replacement, and the GPU must leave out the same one.
     let Some(g) = gpu() else { return };
-    let case = variant("jet_2d_quick.toml", &[("effects.outlet.layers", Value::Integer(4))]);
+    // The seed's scheme (artificial viscosity): the re-entry this test needs happens in its flow; with
+    // the shipped jet's density diffusion every crossing of these 250 steps makes its replacement.
+    let case = variant("sweeps/jet_2d_quick_seed.toml", &[("effects.outlet.layers", Value::Integer(4))]);
     let k = 2.0 * std::f32::consts::PI / (case.hi[0] - case.lo[0]) as f32;
     let mut p = initial_particles::<f32, 2>(&case);
     for i in 0..p.len() {

@@ -558,6 +558,21 @@ fn control_reduction_matches_cpu() {
     assert_eq!((bad.slot, bad.id), (123_457, ids[123_457]), "the lowest non-finite particle");
 }
 
+/// The accelerations' bound, of the largest acceleration or |g|: the pressure terms of a column under
+/// gravity are about g H/h, 60 |g| in the quick plumes, and cancel to the residual; at the periodic seam,
+/// where a pair's separation is taken across the wrap and loses the bits of the box length, their f32
+/// round-off depends on how the shader variant is compiled: 2.0e-4 of |g| at the start of the quick
+/// plume and 3.4e-4 a step later in the stratified one with density diffusion, 2.0e-5 on the same
+/// state with the artificial viscosity's (zero, at rest) term compiled in (session 22). A wrong term
+/// differs by a percent or more.
+const ACCELERATION_BOUND: f64 = 6e-4;
+
+/// The density rates' bound in the stage walk, of the largest density rate: density diffusion acts on
+/// rho - rho_H, about 1e-4 of rho in the quick plumes, so in f32 it carries a relative error of about
+/// 6e-8 / 1e-4 = 6e-4 on either backend (each rounds rho_H and the difference its own way): measured
+/// 4.7e-4 in the stratified plume a step after the start, 1.6e-4 in the plume (session 22).
+const DENSITY_RATE_BOUND: f64 = 1e-3;
+
 /// Walks `steps` steps of a scene stage by stage on both backends from the same state (the CPU's
 /// f32 solver after `warm_up` steps, uploaded) and compares every field after every stage, so that a
 /// stage whose twin disagrees is named, not found later as a drifting run.
@@ -589,6 +604,11 @@ fn walk_stages<const D: usize>(g: &GpuContext, case: &plumesph::scene::Case, war
             let (fields, mismatched) = field_differences(case, &gpu.snapshot().unwrap(), &cpu.snapshot(), &[]);
             assert_eq!(mismatched, 0, "{name}, step {step}, after {}: particles differ", stage.name());
             for (field, d) in &fields {
+                let bound = match field.as_str() {
+                    "acceleration" => ACCELERATION_BOUND,
+                    "density_rate" if case.effects.density_diffusion.is_some() => DENSITY_RATE_BOUND,
+                    _ => bound,
+                };
                 assert!(*d <= bound, "{name}, step {step}, after {}: {field} differs by {d:.2e}", stage.name());
                 if *d > worst.0 {
                     worst = (*d, format!("{field} after {}", stage.name()));
@@ -654,7 +674,10 @@ fn check_start<const D: usize>(g: &GpuContext, scene: &str, steps: usize) {
         if step == 0 || step == steps {
             eprintln!("{scene}: started on the GPU, step {step}: largest difference {:.1e} ({})", worst.1, worst.0);
         }
-        assert!(worst.1 < bound, "{scene}, step {step}: {} differs by {:.2e} (bound {bound:.0e})", worst.0, worst.1);
+        for (field, d) in &fields {
+            let bound = if field == "acceleration" { ACCELERATION_BOUND } else { bound };
+            assert!(*d < bound, "{scene}, step {step}: {field} differs by {d:.2e} (bound {bound:.0e})");
+        }
     }
 }
 
