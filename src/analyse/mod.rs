@@ -545,7 +545,12 @@ fn summarise(
         c_deviation: fit.c.1,
         q_ratio: fit.q_ratio,
         wc_ratio: fit.wc_ratio,
-        decay_constant: decay_constant(d, area, src.velocity, fit.decay_slope),
+        // A jet's constant only: a plume's w_c does not decay as a jet's.
+        decay_constant: if kind == FlowKind::Jet {
+            decay_constant(d, area, src.velocity, fit.decay_slope)
+        } else {
+            nan
+        },
         front_arrival,
         z_max,
         z_top_window,

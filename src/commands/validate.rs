@@ -138,13 +138,15 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
     let mut report = Report { checks: Vec::new(), commands: Vec::new(), summaries: Vec::new() };
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
     let scenes = if opts.round { SCENES_3D } else { SCENES };
-    let mut runs: Vec<(&'static str, PathBuf)> =
-        scenes.iter().map(|s| (*s, opts.cases.join(format!("{s}.toml")))).collect();
     // Every scene is read before any runs: a bad one is refused before hours of the others.
-    let cases =
-        runs.iter().map(|(_, path)| Case::load(path).map_err(anyhow::Error::from)).collect::<Result<Vec<_>>>()?;
+    let mut runs = Vec::new();
+    for scene in scenes {
+        let path = opts.cases.join(format!("{scene}.toml"));
+        runs.push((scene, Case::load(&path)?, path));
+    }
     if !opts.round {
-        runs.push((COARSE_JET, write_coarse_jet(&cases[0], &opts.out)?));
+        let path = write_coarse_jet(&runs[0].1, &opts.out)?;
+        runs.push((COARSE_JET, Case::load(&path)?, path));
     }
     let backend = match (&opts.gpu, opts.precision) {
         (Some(_), _) => " --backend gpu".to_string(),
@@ -152,8 +154,7 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
         (None, crate::run::Precision::F32) => " --backend cpu --precision f32".to_string(),
     };
     let mut plume_alpha = None;
-    for (scene, path) in runs {
-        let case = Case::load(&path)?;
+    for (scene, case, path) in runs {
         let out = opts.out.join(scene);
         let until = opts.until.map(|t| format!(" --until {t}")).unwrap_or_default();
         let command = format!(

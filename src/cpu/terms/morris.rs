@@ -54,30 +54,37 @@ impl<T: Real> Morris<T> {
 pub struct EddyFactor<T> {
     pub z_source: T,
     pub inv_z_virtual: T,
-    pub exponent: T,
+    pub power: Power<T>,
+}
+
+/// The profile's exponent, decided once: the shader's branches (shaders/terms/morris.wgsl), exact
+/// identity and sqrt, pow otherwise.
+#[derive(Clone, Copy, Debug)]
+pub enum Power<T> {
+    One,
+    Half,
+    Other(T),
 }
 
 impl<T: Real> EddyFactor<T> {
     pub fn new(p: &EddyProfile) -> Self {
         assert!([0.5, 1.0, 2.0 / 3.0].contains(&p.exponent), "eddy profile exponent {}", p.exponent);
-        EddyFactor {
-            z_source: T::from_f64(p.z_source),
-            inv_z_virtual: T::from_f64(1.0 / p.z_virtual),
-            exponent: T::from_f64(p.exponent),
-        }
+        let power = match p.exponent {
+            e if e == 1.0 => Power::One,
+            e if e == 0.5 => Power::Half,
+            e => Power::Other(T::from_f64(e)),
+        };
+        EddyFactor { z_source: T::from_f64(p.z_source), inv_z_virtual: T::from_f64(1.0 / p.z_virtual), power }
     }
 
     #[inline(always)]
     pub fn at(&self, z: T) -> T {
         let dz = z - self.z_source;
         let x = T::ONE + if dz > T::ZERO { dz * self.inv_z_virtual } else { T::ZERO };
-        // The shader's branches (shaders/terms/morris.wgsl): exact sqrt and identity, pow otherwise.
-        if self.exponent == T::ONE {
-            x
-        } else if self.exponent == T::from_f64(0.5) {
-            x.sqrt()
-        } else {
-            x.powf(self.exponent)
+        match self.power {
+            Power::One => x,
+            Power::Half => x.sqrt(),
+            Power::Other(e) => x.powf(e),
         }
     }
 }
