@@ -168,6 +168,10 @@ pub struct Summary {
     /// Time the marked fluid's top first reached the top of the fit range: a window starting earlier
     /// averages the starting jet or plume, not the established one.
     pub front_arrival: f64,
+    /// How far the window is from a steady flow: the largest change of M between the window's first
+    /// and second halves (by time) over the fit range, relative to the window's mean M there. NaN with
+    /// fewer than two snapshots in either half.
+    pub m_drift: f64,
     /// Stratified scenes: the highest rise of the tracer over the run (the 5th-highest marked particle
     /// of each snapshot), its mean over the window, the rise height of the time-averaged momentum flux
     /// (where M first falls below 5 % of its largest value, above it), the spreading height, and MTT
@@ -261,6 +265,7 @@ impl Summary {
                 "centreline decay: round B in w_c/w0 = B d/(z - z0), planar K in w_c/w0 = K ((z - z0)/W)^(-1/2)",
             ),
             row("front_arrival", self.front_arrival, "s", "time the marked fluid first reached the fit range's top"),
+            row("M_drift", self.m_drift, "", "max |M(second half) - M(first half)| / mean M over the fit range"),
         ];
         if self.kind == FlowKind::StratifiedPlume {
             rows.extend([
@@ -348,6 +353,10 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
 
     let geometry = Geometry::new(case, options.band, options.radial_bin);
     let mut bins = Bins::new(&geometry);
+    // The window's halves by time, to tell a steady flow from one still settling (`m_drift`).
+    let middle = 0.5 * (from + to.min(last));
+    let mut halves = [Bins::new(&geometry), Bins::new(&geometry)];
+    let mut half_snapshots = [0usize; 2];
     let picture_steps = pictures::choose(&run.entries, options.pictures.as_deref());
     let mut frames = Vec::with_capacity(run.entries.len());
     let mut window = (f64::INFINITY, f64::NEG_INFINITY);
@@ -360,6 +369,9 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
         let t = snap.time;
         if t >= from - 1e-9 && t <= to + 1e-9 {
             bins.add(&frame);
+            let half = usize::from(t > middle + 1e-9);
+            halves[half].add(&frame);
+            half_snapshots[half] += 1;
             in_window.push(entry);
             window = (window.0.min(t), window.1.max(t));
             window_snapshots += 1;
@@ -391,6 +403,19 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     profiles.sway = meander.sway();
     let summary = summarise(case, kind, &run, &profiles, &bins, &frames, window, window_snapshots, options);
     let mut summary = summary?;
+    summary.m_drift = if half_snapshots.iter().all(|&n| n >= 2) {
+        m_drift(&profiles, &halves[0].profiles(), &halves[1].profiles(), summary.fit_range)
+    } else {
+        f64::NAN
+    };
+    if summary.m_drift > STEADY_DRIFT {
+        eprintln!(
+            "warning: {}: the momentum flux over the fit range changes by {:.1} % of its mean between the window's halves (t = {:.3}..{middle:.3} and after): the flow is still settling; run longer and pass a later --from",
+            run_dir.display(),
+            100.0 * summary.m_drift,
+            window.0
+        );
+    }
     // An empty default range has had its own warning.
     if summary.fit_points < 2 && summary.fit_range.0 < summary.fit_range.1 {
         eprintln!(
@@ -428,6 +453,24 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     }
     summary.files = files;
     Ok(summary)
+}
+
+/// The drift of M between the window's halves above which `analyse` warns that the flow is still
+/// settling: the round set's M tolerance (5 %), since a drift that large hides an error that large.
+/// The 3-D jet at 4 across (docs/validation.md, "Settling") drifts by more until 1.5-1.7 times the
+/// front's arrival at a height.
+pub const STEADY_DRIFT: f64 = 0.05;
+
+/// Largest |M_late - M_early| over the bands of the fit range that hold a jet in the whole window's
+/// profiles, over their mean M.
+fn m_drift(all: &Profiles, early: &Profiles, late: &Profiles, (z0, z1): (f64, f64)) -> f64 {
+    let bands: Vec<usize> =
+        (0..all.z.len()).filter(|&j| all.z[j] >= z0 && all.z[j] <= z1 && all.q[j] > 0.0 && all.m[j] > 0.0).collect();
+    if bands.is_empty() {
+        return f64::NAN;
+    }
+    let mean = bands.iter().map(|&j| all.m[j]).sum::<f64>() / bands.len() as f64;
+    bands.iter().map(|&j| (late.m[j] - early.m[j]).abs()).fold(0.0, f64::max) / mean
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -552,6 +595,7 @@ fn summarise(
             nan
         },
         front_arrival,
+        m_drift: nan,
         z_max,
         z_top_window,
         z_m,

@@ -7,7 +7,7 @@ use crate::analyse::theory::{
     self, LINE_PLUME_ALPHA, LINE_PLUME_ALPHA_TOLERANCE, PLANAR_JET_SPREADING, ROUND_JET_DECAY,
     ROUND_JET_SPREADING_HCG_PL, ROUND_PLUME_ALPHA,
 };
-use crate::analyse::{AnalyseOptions, FlowKind, Summary, analyse};
+use crate::analyse::{AnalyseOptions, FlowKind, STEADY_DRIFT, Summary, analyse};
 use crate::output::significant;
 use crate::output::snapshot::read_snapshot;
 use crate::output::xdmf::scan_series;
@@ -645,6 +645,21 @@ pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             "front reaches the fit range's top at t",
             s.front_arrival,
             format!("before the window, t = {}", significant(s.window.0, 4)),
+        ));
+    }
+    // A jet's or a plume's figures describe its steady state only if the window has one: the 3-D jet
+    // settles late (docs/validation.md, "Settling"). The stratified plume's intrusion keeps filling
+    // the box, so its drift is shown, not checked.
+    let drift = "M drift between the window's halves: max abs(M_2 - M_1) / mean M";
+    if s.kind == FlowKind::StratifiedPlume {
+        c.push(info(drift, s.m_drift, "0 (steady)".into()));
+    } else {
+        c.push(check(
+            drift,
+            s.m_drift,
+            "0 (steady)".into(),
+            format!("≤ {STEADY_DRIFT} (NaN: under 2 snapshots in a half)"),
+            pass_if(s.m_drift <= STEADY_DRIFT),
         ));
     }
     c

@@ -34,6 +34,7 @@ fn test_dir(name: &str) -> PathBuf {
 }
 
 /// One particle of a synthetic snapshot: position, velocity, buoyancy, tracer, kind.
+#[derive(Clone)]
 struct P {
     x: Vec<f64>,
     u: Vec<f64>,
@@ -344,8 +345,14 @@ fn a_co_flow_inflates_the_integral_alpha_but_not_the_gaussian_one() {
 /// (z - z_v). A Gaussian w = w_c exp(-r^2/b_g^2) has, without pi, Q = w_c b_g^2, M = w_c^2 b_g^2/2,
 /// so b = 2^(1/2) b_g. The virtual origin z_v = -0.3 keeps b_g >= 5 dx on a small box; the alpha
 /// fit (an integral of dQ/dz) does not depend on the origin. Cut off at r = 0.19 (a weak return flow
-/// beyond): that truncates Q by exp(-0.19^2/b_g^2), below 0.7 %. Returns the analysis, w_c(z), b_g(z).
-fn synthetic_round_jet(tag: &str, alpha: f64) -> (Summary, PathBuf, impl Fn(f64) -> f64, impl Fn(f64) -> f64) {
+/// beyond): that truncates Q by exp(-0.19^2/b_g^2), below 0.7 %. One snapshot per entry of `scales`
+/// (its velocities times that factor, at t = 0.5, 1.0, ...), all in the window. Returns the analysis,
+/// w_c(z), b_g(z).
+fn synthetic_round_jet(
+    tag: &str,
+    alpha: f64,
+    scales: &[f64],
+) -> (Summary, PathBuf, impl Fn(f64) -> f64, impl Fn(f64) -> f64) {
     let dx = 0.01;
     let scene = case_text(
         "jet_3d_quick.toml",
@@ -372,15 +379,19 @@ fn synthetic_round_jet(tag: &str, alpha: f64) -> (Summary, PathBuf, impl Fn(f64)
         }
     }
     let dir = test_dir(tag);
-    write(&dir, 5, 0.5, &scene, dx, &particles);
-    let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), ..Default::default() };
+    for (i, scale) in scales.iter().enumerate() {
+        let scaled: Vec<P> =
+            particles.iter().map(|p| P { u: p.u.iter().map(|u| u * scale).collect(), ..p.clone() }).collect();
+        write(&dir, 5 * (i as u64 + 1), 0.5 * (i as f64 + 1.0), &scene, dx, &scaled);
+    }
+    let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
     (analyse(&dir, &opts).unwrap(), dir, w_c, b_g)
 }
 
 #[test]
 fn round_gaussian_jet_uses_the_no_pi_convention() {
     let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, 0.19);
-    let (s, dir, w_c, b_g) = synthetic_round_jet("jet3d", alpha);
+    let (s, dir, w_c, b_g) = synthetic_round_jet("jet3d", alpha, &[1.0]);
     assert_eq!(s.dimension, 3);
     assert!(rel(s.alpha, alpha) < 0.02, "alpha {}", s.alpha);
     assert!(rel(s.spreading_top_hat, 2.0 * alpha) < 0.02, "db/dz {}", s.spreading_top_hat);
@@ -405,6 +416,33 @@ fn round_gaussian_jet_uses_the_no_pi_convention() {
 }
 
 #[test]
+fn a_jet_still_settling_is_told_apart_from_a_steady_one() {
+    // Four snapshots, two in each half of the window. Steady: the halves are the same jet. Settling:
+    // the second half's velocities 5 % faster, so its M is 1.05^2 = 1.1025 times the first's, and the
+    // drift (M_2 - M_1)/mean M = 0.1025/1.05125 = 0.0975, whatever the profile.
+    use plumesph::analyse::STEADY_DRIFT;
+    use plumesph::commands::validate::{Outcome, round_checks};
+    let steady_check = |s: &Summary| {
+        round_checks("jet_3d", s).into_iter().find(|c| c.quantity.starts_with("M drift")).unwrap().outcome
+    };
+    let (steady, dir, _, _) = synthetic_round_jet("jet3d-steady", 0.085, &[1.0; 4]);
+    assert_eq!(steady.window_snapshots, 4);
+    assert!(steady.m_drift < 1e-9, "steady jet drifts by {}", steady.m_drift);
+    assert_eq!(steady_check(&steady), Outcome::Pass);
+    let _ = std::fs::remove_dir_all(&dir);
+    let (settling, dir, _, _) = synthetic_round_jet("jet3d-settling", 0.085, &[1.0, 1.0, 1.05, 1.05]);
+    assert!(rel(settling.m_drift, 0.1025 / 1.05125) < 0.01, "drift {}", settling.m_drift);
+    assert!(settling.m_drift > STEADY_DRIFT);
+    assert_eq!(steady_check(&settling), Outcome::Fail);
+    let _ = std::fs::remove_dir_all(&dir);
+    // One snapshot: no halves, no steadiness shown, so the check cannot pass.
+    let (single, dir, _, _) = synthetic_round_jet("jet3d-single", 0.085, &[1.0]);
+    assert!(single.m_drift.is_nan());
+    assert_eq!(steady_check(&single), Outcome::Fail);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn validate_round_checks_pass_a_jet_as_the_experiments_and_fail_a_wider_one() {
     // A Gaussian jet of top-hat alpha 0.085 spreads at (ln 2)^(1/2) 2^(1/2) alpha = 0.100 and decays
     // with B = 1/(2 alpha) = 5.9 (for M0 = A w0^2): inside both of `validate --3d`'s bands (0.0846-0.1056,
@@ -414,7 +452,7 @@ fn validate_round_checks_pass_a_jet_as_the_experiments_and_fail_a_wider_one() {
         round_checks("jet_3d", s).into_iter().find(|c| c.quantity.starts_with(start)).unwrap().outcome
     };
     for (alpha, expect) in [(0.085, Outcome::Pass), (0.1, Outcome::Fail)] {
-        let (s, dir, _, _) = synthetic_round_jet(&format!("jet3d-checks-{alpha}"), alpha);
+        let (s, dir, _, _) = synthetic_round_jet(&format!("jet3d-checks-{alpha}"), alpha, &[1.0]);
         assert_eq!(outcome(&s, "M(z) constant"), Outcome::Pass, "alpha {alpha}: M {}", s.m_deviation);
         assert_eq!(outcome(&s, "spreading rate"), expect, "alpha {alpha}: {}", s.spreading_half);
         assert_eq!(outcome(&s, "centreline decay"), expect, "alpha {alpha}: B {}", s.decay_constant);
