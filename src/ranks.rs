@@ -138,25 +138,50 @@ impl Ranks {
     /// Sends `to[r]` to rank r and returns what each rank sent this one, in rank order.
     pub fn exchange(&self, to: &[Vec<f64>]) -> Vec<Vec<f64>> {
         assert_eq!(to.len(), self.size, "one message per rank");
+        let counts: Vec<usize> = to.iter().map(Vec::len).collect();
+        let (mut all, mut from) = (Vec::new(), Vec::new());
+        self.exchange_into(&to.concat(), &counts, &mut all, &mut from);
+        let mut at = 0;
+        from.iter()
+            .map(|&c| {
+                at += c;
+                all[at - c..at].to_vec()
+            })
+            .collect()
+    }
+
+    /// The exchange on the caller's buffers, which it keeps from step to step: `send` holds the
+    /// messages end to end in rank order, `send_counts[r]` values for rank r; `recv` receives what
+    /// each rank sent this one, end to end in rank order, `recv_counts[r]` values from rank r.
+    pub fn exchange_into(
+        &self,
+        send: &[f64],
+        send_counts: &[usize],
+        recv: &mut Vec<f64>,
+        recv_counts: &mut Vec<usize>,
+    ) {
+        assert_eq!(send_counts.len(), self.size, "one message per rank");
+        recv.clear();
+        recv_counts.clear();
         #[cfg(feature = "mpi")]
         if let Some(w) = &self.world {
             use mpi::collective::CommunicatorCollectives;
             use mpi::datatype::{Partition, PartitionMut};
-            let send_counts: Vec<i32> = to.iter().map(|m| m.len() as i32).collect();
-            let mut recv_counts = vec![0i32; self.size];
-            w.all_to_all_into(&send_counts[..], &mut recv_counts[..]);
-            let flat: Vec<f64> = to.concat();
-            let send_displs = offsets(&send_counts);
-            let recv_displs = offsets(&recv_counts);
-            let mut all = vec![0.0; recv_counts.iter().sum::<i32>() as usize];
+            let sent: Vec<i32> = send_counts.iter().map(|&c| c as i32).collect();
+            let mut got = vec![0i32; self.size];
+            w.all_to_all_into(&sent[..], &mut got[..]);
+            let (send_displs, recv_displs) = (offsets(&sent), offsets(&got));
+            recv.resize(got.iter().sum::<i32>() as usize, 0.0);
             {
-                let send = Partition::new(&flat[..], &send_counts[..], &send_displs[..]);
-                let mut recv = PartitionMut::new(&mut all[..], &recv_counts[..], &recv_displs[..]);
-                w.all_to_all_varcount_into(&send, &mut recv);
+                let out = Partition::new(send, &sent[..], &send_displs[..]);
+                let mut into = PartitionMut::new(&mut recv[..], &got[..], &recv_displs[..]);
+                w.all_to_all_varcount_into(&out, &mut into);
             }
-            return split(&all, &recv_counts);
+            recv_counts.extend(got.iter().map(|&c| c as usize));
+            return;
         }
-        to.to_vec()
+        recv.extend_from_slice(send);
+        recv_counts.extend_from_slice(send_counts);
     }
 
     /// Stops every rank (MPI_Abort) after this one's message: a rank that fails cannot leave the

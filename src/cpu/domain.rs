@@ -44,6 +44,24 @@ pub struct Domain {
     /// ([`REBALANCE_ABOVE`] unless `run --rebalance-above` says otherwise), and how often they were.
     pub rebalance_above: f64,
     pub rebalanced: u64,
+    /// The exchanges' buffers, kept from step to step.
+    scratch: Scratch,
+}
+
+/// What `migrate` and `halo` pack, send and receive, kept between steps so that once the buffers
+/// have grown to a step's traffic a step allocates nothing for its particles (issue 26; the MPI
+/// exchange itself allocates its few per-rank counts).
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    keep: Vec<bool>,
+    /// (destination rank, index) of the particles leaving the slab, in array order.
+    leaving: Vec<(usize, usize)>,
+    /// The halo's records for each of the (at most two) neighbours, before they join `send`.
+    near: [Vec<f64>; 2],
+    send: Vec<f64>,
+    send_counts: Vec<usize>,
+    recv: Vec<f64>,
+    recv_counts: Vec<usize>,
 }
 
 /// Steps between two checks of the balance: a collective of one count per cell layer, cheap beside
@@ -129,6 +147,7 @@ impl Domain {
             sent: Traffic::default(),
             rebalance_above: REBALANCE_ABOVE,
             rebalanced: 0,
+            scratch: Scratch::default(),
         })
     }
 
@@ -194,25 +213,30 @@ impl Domain {
         (a..b).contains(&l) || (self.periodic && ((a..b).contains(&(l - n)) || (a..b).contains(&(l + n))))
     }
 
-    /// The neighbouring ranks (below and above, on a periodic axis across the ends), each once.
-    fn neighbours(&self) -> Vec<usize> {
+    /// The neighbouring ranks (below and above, on a periodic axis across the ends), each once, in
+    /// rank order: the first `count` of the array.
+    fn neighbours(&self) -> ([usize; 2], usize) {
         let size = self.slabs.ranks();
-        let mut near = Vec::new();
-        let mut add = |r: Option<usize>| {
-            if let Some(r) = r.filter(|&r| r != self.rank && !near.contains(&r)) {
-                near.push(r);
-            }
-        };
-        add(self.rank.checked_sub(1).or(if self.periodic { Some(size - 1) } else { None }));
-        add(if self.rank + 1 < size {
+        let below = self.rank.checked_sub(1).or(if self.periodic { Some(size - 1) } else { None });
+        let above = if self.rank + 1 < size {
             Some(self.rank + 1)
         } else if self.periodic {
             Some(0)
         } else {
             None
-        });
-        near.sort_unstable();
-        near
+        };
+        let mut near = [0; 2];
+        let mut count = 0;
+        for r in [below, above].into_iter().flatten() {
+            if r != self.rank && !near[..count].contains(&r) {
+                near[count] = r;
+                count += 1;
+            }
+        }
+        if count == 2 && near[0] > near[1] {
+            near.swap(0, 1);
+        }
+        (near, count)
     }
 
     /// Sends each particle outside the slab to the rank whose slab holds it; keeps the order of
@@ -226,24 +250,38 @@ impl Domain {
         ranks: &Ranks,
     ) -> (usize, usize) {
         let size = self.slabs.ranks();
-        let mut to = vec![Vec::new(); size];
         let (first, end) = (self.first(), self.end());
-        let keep: Vec<bool> = s.pos.iter().map(|x| (first..end).contains(&grid.layer_of(x))).collect();
+        let len = record_len::<D>(s.scalar_count);
+        let Scratch { keep, leaving, send, send_counts, recv, recv_counts, .. } = &mut self.scratch;
+        keep.clear();
+        keep.extend(s.pos.iter().map(|x| (first..end).contains(&grid.layer_of(x))));
+        leaving.clear();
         for (i, _) in keep.iter().enumerate().filter(|(_, k)| !**k) {
-            pack(s, pred, i, &mut to[self.slabs.rank_of(grid.layer_of(&s.pos[i]))]);
+            leaving.push((self.slabs.rank_of(grid.layer_of(&s.pos[i])), i));
         }
-        let left = keep.iter().filter(|&&k| !k).count();
+        // Each destination's records together, in rank order, each in this rank's array order.
+        send.clear();
+        send_counts.clear();
+        send_counts.resize(size, 0);
+        for (r, count) in send_counts.iter_mut().enumerate() {
+            let at = send.len();
+            for &(_, i) in leaving.iter().filter(|(to, _)| *to == r) {
+                pack(s, pred, i, send);
+            }
+            *count = send.len() - at;
+        }
+        let left = leaving.len();
         self.sent.migrated += left as u64;
         self.sent.steps += 1;
-        let from = ranks.exchange(&to);
+        ranks.exchange_into(send, send_counts, recv, recv_counts);
         if left > 0 {
-            s.retain(&keep);
-            pred.retain(s.scalar_count, &keep);
+            s.retain(keep);
+            pred.retain(s.scalar_count, keep);
         }
-        let below: Vec<f64> = from[..self.rank].concat();
-        let above: Vec<f64> = from[self.rank + 1..].concat();
-        let arrived_below = prepend(s, pred, &below);
-        for record in above.chunks(record_len::<D>(s.scalar_count)) {
+        // Nothing comes from this rank itself: what lower ranks sent, then what higher ranks sent.
+        let below: usize = recv_counts[..self.rank].iter().sum();
+        let arrived_below = prepend(s, pred, &recv[..below]);
+        for record in recv[below..].chunks(len) {
             unpack(record, s, pred);
         }
         (arrived_below, left)
@@ -259,26 +297,41 @@ impl Domain {
         ranks: &Ranks,
     ) -> usize {
         let size = self.slabs.ranks();
-        let near = self.neighbours();
-        let mut to = vec![Vec::new(); size];
+        let (near, count) = self.neighbours();
+        let near = &near[..count];
         let (first, end) = (self.first(), self.end());
+        let len = record_len::<D>(s.scalar_count);
+        // Taken out for the loop, which asks `self.holds`, and put back after it.
+        let mut sc = std::mem::take(&mut self.scratch);
+        for buffer in &mut sc.near {
+            buffer.clear();
+        }
         for i in 0..s.len() {
             let l = grid.layer_of(&s.pos[i]);
             if l >= first + REACH && l + REACH < end {
                 continue;
             }
-            for &r in &near {
+            for (k, &r) in near.iter().enumerate() {
                 if self.holds(r, l) {
-                    pack(s, pred, i, &mut to[r]);
+                    pack(s, pred, i, &mut sc.near[k]);
                 }
             }
         }
+        // The neighbours are in rank order, so their records join `send` in it.
+        sc.send.clear();
+        sc.send_counts.clear();
+        sc.send_counts.resize(size, 0);
+        for (k, &r) in near.iter().enumerate() {
+            sc.send.extend_from_slice(&sc.near[k]);
+            sc.send_counts[r] = sc.near[k].len();
+        }
         let before = s.len();
-        let len = record_len::<D>(s.scalar_count);
-        self.sent.halo += to.iter().map(|m| (m.len() / len) as u64).sum::<u64>();
-        for record in ranks.exchange(&to).concat().chunks(record_len::<D>(s.scalar_count)) {
+        self.sent.halo += (sc.send.len() / len) as u64;
+        ranks.exchange_into(&sc.send, &sc.send_counts, &mut sc.recv, &mut sc.recv_counts);
+        for record in sc.recv.chunks(len) {
             unpack(record, s, pred);
         }
+        self.scratch = sc;
         self.ghosts = s.len() - before;
         self.ghosts
     }
