@@ -346,12 +346,12 @@ impl Domain {
         (start[cell(self.first())] as usize, start[cell(self.end())] as usize)
     }
 
-    /// The whole grid's cell starts of this rank's cells, from its own `start` (after `trim`), with
-    /// `offset` particles on the ranks before it.
-    pub fn own_cell_starts(&self, start: &[u32], offset: u64) -> Vec<u32> {
+    /// The cell starts of this rank's cells, from its own `start` (after `trim`, which counts them
+    /// from its first own particle).
+    pub fn own_cell_starts(&self, start: &[u32]) -> Vec<u32> {
         let (w0, _) = self.window(self.rank);
         let cell = |layer: usize| (layer as isize - w0) as usize * self.layer_cells;
-        start[cell(self.first())..cell(self.end())].iter().map(|&s| (s as u64 + offset) as u32).collect()
+        start[cell(self.first())..cell(self.end())].to_vec()
     }
 
     /// Whether global layer `layer` is this rank's.
@@ -446,49 +446,4 @@ pub fn traffic_report<const D: usize>(sent: &Traffic, scalars: usize, ranks: &Ra
         .map(|(r, t)| format!("rank {r}: halo {:.0} B, migration {:.0} B", t[0] * bytes, t[1] * bytes))
         .collect();
     format!("sent per step ({} B per particle record, {} steps): {}", bytes, sent.steps, per_rank.join("; "))
-}
-
-/// The whole run's snapshot on rank 0, from every rank's own (`local`, with this rank's cell starts
-/// `own_starts` counted from its first particle): the particles in rank order (one rank's order),
-/// the counters summed (the next id is every rank's), the cell starts of all slabs end to end. The
-/// other ranks get their own back.
-pub fn gather_snapshot(
-    mut local: crate::output::Snapshot,
-    own_starts: &[u32],
-    ranks: &Ranks,
-) -> crate::output::Snapshot {
-    let root_only = |values: Vec<f64>| -> Vec<Vec<f64>> {
-        let mut to = vec![Vec::new(); ranks.size()];
-        to[0] = values;
-        to
-    };
-    let counts: Vec<u64> = ranks.gather(&[local.len() as f64]).iter().map(|c| c[0] as u64).collect();
-    let before: u64 = counts[..ranks.rank()].iter().sum();
-    for f in &mut local.fields {
-        let all = ranks.exchange(&root_only(std::mem::take(&mut f.data)));
-        f.data = all.concat();
-    }
-    let kind = ranks.exchange(&root_only(local.kind.iter().map(|&k| k as f64).collect()));
-    let id = ranks.exchange(&root_only(local.id.iter().map(|&i| f64::from_bits(i)).collect()));
-    let shifted: Vec<f64> = own_starts.iter().map(|&s| (s as u64 + before) as f64).collect();
-    let starts = ranks.exchange(&root_only(if local.cell_starts.is_empty() { Vec::new() } else { shifted }));
-    let totals: Vec<Vec<f64>> =
-        ranks.gather(&local.counters.iter().map(|(_, c)| f64::from_bits(*c)).collect::<Vec<_>>());
-    if !ranks.is_root() {
-        return local;
-    }
-    local.kind = kind.concat().iter().map(|&k| k as u8).collect();
-    local.id = id.concat().iter().map(|i| i.to_bits()).collect();
-    for (k, (name, value)) in local.counters.iter_mut().enumerate() {
-        // The next id is the same on every rank; the others count what each rank did.
-        if name != "next_id" {
-            *value = totals.iter().map(|t| t[k].to_bits()).sum();
-        }
-    }
-    if !local.cell_starts.is_empty() {
-        let mut all: Vec<u32> = starts.concat().iter().map(|&s| s as u32).collect();
-        all.push(counts.iter().sum::<u64>() as u32);
-        local.cell_starts = all;
-    }
-    local
 }

@@ -633,13 +633,15 @@ impl<T: Real, const D: usize> Solver<T, D> {
         Ok(())
     }
 
-    /// The whole run's snapshot (on rank 0 of several: `domain::gather_snapshot`).
+    /// This rank's particles (the whole run's on one rank): over several ranks each writes its own
+    /// part of a snapshot (`output::snapshot`), with its cell starts counted from its first particle.
     pub fn snapshot(&self) -> Snapshot {
-        let local = self.own_snapshot();
-        match &self.domain {
-            Some(d) => super::domain::gather_snapshot(local, &d.own_cell_starts(&self.start, 0), crate::ranks::world()),
-            None => local,
+        let mut own = self.own_snapshot();
+        if let (Some(d), false) = (&self.domain, own.cell_starts.is_empty()) {
+            own.cell_starts = d.own_cell_starts(&self.start);
+            own.cell_starts.push(own.len() as u32);
         }
+        own
     }
 
     /// The particles in the whole run (every rank's).

@@ -1,6 +1,14 @@
 //! One snapshot per HDF5 file: scalar attributes at the root (time, step, dimension, particle_count,
 //! format, scene) and one f64 dataset per field, plus `kind` (u8) and `id` (u64).
 //!
+//! A run over several ranks writes each snapshot in parts (issue 26): every rank writes its own
+//! particles to `snap_N.rankR.h5` ([`write_part`]), all at once, and rank 0 then writes `snap_N.h5`,
+//! the manifest ([`write_manifest`]): the header, the scene, the summed counters, the parts' counts
+//! (`part_counts`), and each field as an HDF5 virtual dataset over the parts, so that h5py or h5dump
+//! read the manifest as one snapshot. The manifest is written only after every part is on disk, so a
+//! snapshot exists exactly when its manifest does. [`read_snapshot`] reads a manifest's parts
+//! itself, checking each one (a missing part reads as zeros through a virtual dataset).
+//!
 //! Files are written under a temporary name and renamed, so `path` only ever holds a complete file.
 //! Reading checks everything it relies on and answers a bad file with an error naming it, never a panic.
 
@@ -12,6 +20,9 @@ use std::path::Path;
 
 /// Value of the `format` attribute; bump it when the layout changes incompatibly.
 pub const FORMAT: &str = "plumesph-snapshot-1";
+
+/// Value of the `format` attribute of one rank's part of a snapshot written over several ranks.
+pub const PART_FORMAT: &str = "plumesph-snapshot-part-1";
 
 /// Fields read back first, in this order; any others follow alphabetically.
 const FIELD_ORDER: [&str; 11] = [
@@ -35,7 +46,39 @@ pub const COUNTERS: [&str; 3] = ["injected", "removed", "next_id"];
 /// Writes `s` to `path` atomically (temporary file in the same directory, then rename).
 pub fn write_snapshot(path: &Path, s: &Snapshot) -> Result<()> {
     check(s).with_context(|| format!("cannot write snapshot {}", path.display()))?;
-    write_atomic(path, |tmp| write_h5(tmp, s)).with_context(|| format!("cannot write snapshot {}", path.display()))
+    write_atomic(path, |tmp| write_h5(tmp, s, Role::Whole))
+        .with_context(|| format!("cannot write snapshot {}", path.display()))
+}
+
+/// The file of rank `rank`'s part of the snapshot file `name` (`snap_00000100.h5` ->
+/// `snap_00000100.rank0001.h5`), in the same directory.
+pub fn part_name(name: &str, rank: usize) -> String {
+    format!("{}.rank{rank:04}.h5", name.strip_suffix(".h5").unwrap_or(name))
+}
+
+/// The snapshot file a part belongs to and the part's rank, if `name` names a part.
+pub fn part_of(name: &str) -> Option<(String, usize)> {
+    let (stem, rank) = name.strip_suffix(".h5")?.rsplit_once(".rank")?;
+    let digits = !rank.is_empty() && rank.bytes().all(|b| b.is_ascii_digit());
+    (digits && !stem.is_empty()).then(|| (format!("{stem}.h5"), rank.parse().ok())).and_then(|(s, r)| Some((s, r?)))
+}
+
+/// Writes this rank's part of a snapshot written over `ranks` ranks, atomically: its particles, its
+/// cell starts counted from its first particle (with its count at the end) and the header, without
+/// the scene and the counters (the manifest holds those).
+pub fn write_part(path: &Path, s: &Snapshot, rank: usize, ranks: usize) -> Result<()> {
+    check(s).with_context(|| format!("cannot write snapshot part {}", path.display()))?;
+    write_atomic(path, |tmp| write_h5(tmp, s, Role::Part { rank, ranks }))
+        .with_context(|| format!("cannot write snapshot part {}", path.display()))
+}
+
+/// Writes the manifest of a snapshot written in parts (module notes), atomically, once every part is
+/// on disk: `first` is rank 0's part (its header, scene and fields' layout), `counts` every part's
+/// particle count in rank order, `counters` the run's (summed over the ranks).
+pub fn write_manifest(path: &Path, first: &Snapshot, counts: &[u64], counters: &[(String, u64)]) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    write_atomic(path, |tmp| write_manifest_h5(tmp, &name, first, counts, counters))
+        .with_context(|| format!("cannot write snapshot {}", path.display()))
 }
 
 /// Reads a snapshot written by [`write_snapshot`], every field in the file, in the canonical order.
@@ -67,8 +110,16 @@ fn scene_file(file: &hdf5::File) -> Result<String> {
 pub(crate) fn read_snapshot_layout(path: &Path) -> Result<(Header, Vec<(String, usize)>)> {
     let layout = open(path).and_then(|file| {
         let h = header(&file)?;
-        let (fields, _, _) = datasets(path, &file, &h)?;
-        Ok((h, fields.iter().map(|(name, ds)| (name.clone(), components(ds))).collect()))
+        let fields = if h.parts.is_empty() {
+            let (fields, _, _) = datasets(path, &file, &h)?;
+            fields.iter().map(|(name, ds)| (name.clone(), components(ds))).collect()
+        } else {
+            // A manifest's fields are its first part's.
+            let (part_path, part) = open_part(path, &h, 0)?;
+            let (fields, _, _) = datasets(&part_path, &part, &part_header(&part, &h, 0)?)?;
+            fields.iter().map(|(name, ds)| (name.clone(), components(ds))).collect()
+        };
+        Ok((h, fields))
     });
     layout.with_context(|| format!("cannot read snapshot {}", path.display()))
 }
@@ -124,19 +175,43 @@ fn check(s: &Snapshot) -> Result<()> {
     Ok(())
 }
 
-fn write_h5(path: &Path, s: &Snapshot) -> Result<()> {
-    let file = hdf5::File::create(path)?;
+/// What a snapshot file is: a whole snapshot, or one rank's part of one.
+#[derive(Clone, Copy)]
+enum Role {
+    Whole,
+    Part { rank: usize, ranks: usize },
+}
+
+/// The root attributes of a whole snapshot or a manifest: the header, the scene, the counters.
+fn write_header(file: &hdf5::File, s: &Snapshot, count: u64, counters: &[(String, u64)]) -> Result<()> {
     file.new_attr::<f64>().create("time")?.write_scalar(&s.time)?;
     file.new_attr::<u64>().create("step")?.write_scalar(&s.step)?;
     file.new_attr::<u64>().create("dimension")?.write_scalar(&(s.dimension as u64))?;
-    file.new_attr::<u64>().create("particle_count")?.write_scalar(&(s.len() as u64))?;
+    file.new_attr::<u64>().create("particle_count")?.write_scalar(&count)?;
     file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(FORMAT)?)?;
     file.new_attr::<VarLenUnicode>().create("scene")?.write_scalar(&vlen(&s.scene)?)?;
     if !s.scene_file.is_empty() {
         file.new_attr::<VarLenUnicode>().create("scene_file")?.write_scalar(&vlen(&s.scene_file)?)?;
     }
-    for (name, value) in &s.counters {
+    for (name, value) in counters {
         file.new_attr::<u64>().create(name.as_str())?.write_scalar(value)?;
+    }
+    Ok(())
+}
+
+fn write_h5(path: &Path, s: &Snapshot, role: Role) -> Result<()> {
+    let file = hdf5::File::create(path)?;
+    match role {
+        Role::Whole => write_header(&file, s, s.len() as u64, &s.counters)?,
+        Role::Part { rank, ranks } => {
+            file.new_attr::<f64>().create("time")?.write_scalar(&s.time)?;
+            file.new_attr::<u64>().create("step")?.write_scalar(&s.step)?;
+            file.new_attr::<u64>().create("dimension")?.write_scalar(&(s.dimension as u64))?;
+            file.new_attr::<u64>().create("particle_count")?.write_scalar(&(s.len() as u64))?;
+            file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(PART_FORMAT)?)?;
+            file.new_attr::<u64>().create("rank")?.write_scalar(&(rank as u64))?;
+            file.new_attr::<u64>().create("ranks")?.write_scalar(&(ranks as u64))?;
+        }
     }
     let n = s.len();
     for f in &s.fields {
@@ -162,6 +237,59 @@ fn write_h5(path: &Path, s: &Snapshot) -> Result<()> {
     Ok(())
 }
 
+/// The manifest: the header and, for each field, `kind` and `id`, a virtual dataset that maps every
+/// part's rows to its place in the whole (rank order).
+fn write_manifest_h5(
+    path: &Path,
+    name: &str,
+    first: &Snapshot,
+    counts: &[u64],
+    counters: &[(String, u64)],
+) -> Result<()> {
+    let file = hdf5::File::create(path)?;
+    let total: u64 = counts.iter().sum();
+    write_header(&file, first, total, counters)?;
+    file.new_attr::<u64>().shape(counts.len()).create("part_counts")?.write_raw(counts)?;
+    let total = total as usize;
+    let mut layout: Vec<(&str, usize)> = first.fields.iter().map(|f| (f.name.as_str(), f.components)).collect();
+    layout.extend([("kind", 1), ("id", 1)]);
+    for (field, components) in layout {
+        let mut builder = match field {
+            "kind" => file.new_dataset::<u8>(),
+            "id" => file.new_dataset::<u64>(),
+            _ => file.new_dataset::<f64>(),
+        };
+        let source = format!("/{field}");
+        let mut at = 0;
+        for (rank, &count) in counts.iter().enumerate() {
+            let (part, n) = (part_name(name, rank), count as usize);
+            // A part without particles maps nothing (HDF5 refuses an empty selection).
+            if n > 0 {
+                builder = if components == 1 {
+                    builder.virtual_map(&part, &source, n, .., total, at..at + n)
+                } else {
+                    builder.virtual_map(
+                        &part,
+                        &source,
+                        (n, components),
+                        (.., ..),
+                        (total, components),
+                        (at..at + n, ..),
+                    )
+                };
+            }
+            at += n;
+        }
+        if components == 1 {
+            builder.shape(total).create(field)?
+        } else {
+            builder.shape((total, components)).create(field)?
+        };
+    }
+    file.close()?;
+    Ok(())
+}
+
 fn vlen(s: &str) -> Result<VarLenUnicode> {
     s.parse::<VarLenUnicode>().map_err(|_| anyhow!("a string attribute cannot hold a NUL character"))
 }
@@ -172,6 +300,8 @@ pub(crate) struct Header {
     pub step: u64,
     pub dimension: usize,
     pub count: usize,
+    /// The particle count of each part, in rank order, for a snapshot written in parts; else empty.
+    pub parts: Vec<usize>,
 }
 
 fn open(path: &Path) -> Result<hdf5::File> {
@@ -193,6 +323,12 @@ fn string_attr(file: &hdf5::File, name: &str) -> Result<String> {
 
 fn header(file: &hdf5::File) -> Result<Header> {
     let format = string_attr(file, "format")?;
+    if format == PART_FORMAT {
+        let name =
+            Path::new(&file.filename()).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let whole = part_of(&name).map_or("the snapshot of the same step".to_string(), |(s, _)| s);
+        bail!("it is one rank's part of a snapshot written over several ranks: give the snapshot itself, {whole}");
+    }
     ensure!(format == FORMAT, "its format is {format:?}, not {FORMAT:?}: not a plumesph snapshot of this version");
     let dimension = attr::<u64>(file, "dimension")?;
     ensure!((1..=3).contains(&dimension), "dimension {dimension} is not 1, 2 or 3");
@@ -204,7 +340,46 @@ fn header(file: &hdf5::File) -> Result<Header> {
         step: attr(file, "step")?,
         dimension: dimension as usize,
         count: usize::try_from(count).map_err(|_| anyhow!("particle_count {count} is too large"))?,
+        parts: part_counts(file, count)?,
     })
+}
+
+/// A manifest's `part_counts` (empty for a whole snapshot), checked against its particle count.
+fn part_counts(file: &hdf5::File, count: u64) -> Result<Vec<usize>> {
+    let Ok(a) = file.attr("part_counts") else { return Ok(Vec::new()) };
+    let counts = a.read_raw::<u64>().map_err(|e| anyhow!("attribute `part_counts` has the wrong type ({e})"))?;
+    ensure!(!counts.is_empty(), "attribute `part_counts` is empty");
+    let sum = counts.iter().try_fold(0u64, |a, &c| a.checked_add(c));
+    ensure!(sum == Some(count), "its parts hold {counts:?} particles, which do not add up to particle_count {count}");
+    counts.iter().map(|&c| usize::try_from(c).map_err(|_| anyhow!("a part count {c} is too large"))).collect()
+}
+
+/// A part's header, checked against its manifest's (`whole`) and its place among the parts.
+fn part_header(file: &hdf5::File, whole: &Header, rank: usize) -> Result<Header> {
+    let format = string_attr(file, "format")?;
+    ensure!(format == PART_FORMAT, "its format is {format:?}, not {PART_FORMAT:?}: not a part of a plumesph snapshot");
+    let (r, ranks) = (attr::<u64>(file, "rank")?, attr::<u64>(file, "ranks")?);
+    ensure!(
+        r == rank as u64 && ranks == whole.parts.len() as u64,
+        "it is the part of rank {r} of {ranks}, where the snapshot expects rank {rank} of {}",
+        whole.parts.len()
+    );
+    let (time, step, dimension) =
+        (attr::<f64>(file, "time")?, attr::<u64>(file, "step")?, attr::<u64>(file, "dimension")?);
+    ensure!(
+        time.to_bits() == whole.time.to_bits() && step == whole.step && dimension == whole.dimension as u64,
+        "it holds step {step} (t = {time}) in {dimension}-D, where the snapshot is step {} (t = {}) in {}-D: a part of another run or step",
+        whole.step,
+        whole.time,
+        whole.dimension
+    );
+    let count = attr::<u64>(file, "particle_count")?;
+    ensure!(
+        count == whole.parts[rank] as u64,
+        "it holds {count} particles, where the snapshot lists {}",
+        whole.parts[rank]
+    );
+    Ok(Header { time, step, dimension: whole.dimension, count: count as usize, parts: Vec::new() })
 }
 
 fn components(ds: &hdf5::Dataset) -> usize {
@@ -274,7 +449,108 @@ fn read_cell_starts(path: &Path, file: &hdf5::File) -> Result<Vec<u32>> {
 fn read(path: &Path) -> Result<Snapshot> {
     let file = open(path)?;
     let h = header(&file)?;
-    let (fields, kind, id) = datasets(path, &file, &h)?;
+    if !h.parts.is_empty() {
+        return read_parts(path, &file, &h);
+    }
+    let (fields, kind, id) = read_particles(path, &file, &h)?;
+    Ok(Snapshot {
+        dimension: h.dimension,
+        time: h.time,
+        step: h.step,
+        scene: string_attr(&file, "scene")?,
+        scene_file: scene_file(&file)?,
+        fields,
+        kind,
+        id,
+        counters: read_counters(&file)?,
+        cell_starts: read_cell_starts(path, &file)?,
+    })
+}
+
+fn read_counters(file: &hdf5::File) -> Result<Vec<(String, u64)>> {
+    COUNTERS.iter().filter(|&&c| file.attr(c).is_ok()).map(|&c| Ok((c.to_string(), attr::<u64>(file, c)?))).collect()
+}
+
+/// Part `rank` of the manifest at `path`, opened.
+fn open_part(path: &Path, h: &Header, rank: usize) -> Result<(std::path::PathBuf, hdf5::File)> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let part = path.with_file_name(part_name(&name, rank));
+    let file = open(&part).with_context(|| {
+        format!(
+            "its part {} (rank {rank} of {}) cannot be read; a snapshot written over ranks needs all its parts beside it",
+            part.display(),
+            h.parts.len()
+        )
+    })?;
+    Ok((part, file))
+}
+
+/// A snapshot written in parts: every part read and checked, the particles in rank order, the cell
+/// starts of all parts end to end (each counted on from the particles of the parts before it).
+fn read_parts(path: &Path, file: &hdf5::File, h: &Header) -> Result<Snapshot> {
+    let mut whole: Option<Snapshot> = None;
+    let mut starts = Vec::new();
+    for rank in 0..h.parts.len() {
+        let (part_path, part) = open_part(path, h, rank)?;
+        let read = part_header(&part, h, rank).and_then(|ph| {
+            let particles = read_particles(&part_path, &part, &ph)?;
+            Ok((particles, read_cell_starts(&part_path, &part)?))
+        });
+        let ((fields, kind, id), cells) =
+            read.with_context(|| format!("its part {} is not its own", part_path.display()))?;
+        let before = whole.as_ref().map_or(0, |w| w.len());
+        if let Some((&last, own)) = cells.split_last() {
+            ensure!(
+                last as usize == id.len(),
+                "its part {} has cell starts that end at {last}, not at its {} particles",
+                part_path.display(),
+                id.len()
+            );
+            starts.extend(own.iter().map(|&s| s + before as u32));
+        }
+        match whole.as_mut() {
+            None => {
+                whole = Some(Snapshot {
+                    dimension: h.dimension,
+                    time: h.time,
+                    step: h.step,
+                    scene: string_attr(file, "scene")?,
+                    scene_file: scene_file(file)?,
+                    fields,
+                    kind,
+                    id,
+                    counters: read_counters(file)?,
+                    cell_starts: Vec::new(),
+                })
+            }
+            Some(w) => {
+                let layout = |f: &[Field]| f.iter().map(|f| (f.name.clone(), f.components)).collect::<Vec<_>>();
+                ensure!(
+                    layout(&w.fields) == layout(&fields),
+                    "its part {} holds other fields than the parts before it",
+                    part_path.display()
+                );
+                for (to, from) in w.fields.iter_mut().zip(fields) {
+                    to.data.extend(from.data);
+                }
+                w.kind.extend(kind);
+                w.id.extend(id);
+            }
+        }
+    }
+    let mut whole = whole.expect("a manifest lists at least one part");
+    if !starts.is_empty() {
+        starts.push(whole.len() as u32);
+        whole.cell_starts = starts;
+    }
+    Ok(whole)
+}
+
+type Particles = (Vec<Field>, Vec<u8>, Vec<u64>);
+
+/// The fields, kinds and ids of a whole snapshot or a part.
+fn read_particles(path: &Path, file: &hdf5::File, h: &Header) -> Result<Particles> {
+    let (fields, kind, id) = datasets(path, file, h)?;
     let read_err = |name: &str, e: hdf5::Error| anyhow!("cannot read dataset `{name}` ({e})");
     let fields = fields
         .into_iter()
@@ -283,20 +559,9 @@ fn read(path: &Path) -> Result<Snapshot> {
             Ok(Field { components: components(&ds), name, data })
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(Snapshot {
-        dimension: h.dimension,
-        time: h.time,
-        step: h.step,
-        scene: string_attr(&file, "scene")?,
-        scene_file: scene_file(&file)?,
+    Ok((
         fields,
-        kind: kind.read_raw::<u8>().map_err(|e| read_err("kind", e))?,
-        id: id.read_raw::<u64>().map_err(|e| read_err("id", e))?,
-        counters: COUNTERS
-            .iter()
-            .filter(|&&c| file.attr(c).is_ok())
-            .map(|&c| Ok((c.to_string(), attr::<u64>(&file, c)?)))
-            .collect::<Result<Vec<_>>>()?,
-        cell_starts: read_cell_starts(path, &file)?,
-    })
+        kind.read_raw::<u8>().map_err(|e| read_err("kind", e))?,
+        id.read_raw::<u64>().map_err(|e| read_err("id", e))?,
+    ))
 }

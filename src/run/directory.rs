@@ -3,8 +3,10 @@
 //! replaces (only files it can show a plumesph run wrote), and the report a stopped run leaves.
 
 use super::layout_change;
-use crate::output::snapshot::write_snapshot;
+use crate::output::Snapshot;
+use crate::output::snapshot::{part_name, part_of, write_manifest, write_part, write_snapshot};
 use crate::output::xdmf::{SeriesEntry, entry_for, write_xdmf};
+use crate::ranks::Ranks;
 use crate::scene::Case;
 use crate::step::{BlowUp, Stepper};
 use anyhow::{Context, Result, bail};
@@ -66,8 +68,9 @@ pub fn snapshot_name(step: u64) -> String {
 }
 
 /// The run's snapshot series: each snapshot written atomically, then the XDMF file that lists them.
-/// Over several ranks every rank holds one and calls `write` at the same steps (each snapshot is a
-/// gather), but only rank 0's `writes`.
+/// Over several ranks every rank holds one and calls `write` at the same steps: each writes its own
+/// part of the snapshot, and rank 0 (the one that `writes`) the manifest and the series
+/// (`output::snapshot`'s notes).
 pub(super) struct Output {
     pub(super) dir: PathBuf,
     pub(super) writes: bool,
@@ -82,20 +85,83 @@ impl Output {
             return Ok(());
         }
         let snap = solver.snapshot()?;
-        if !self.writes {
-            self.last_step = Some(solver.step());
-            return Ok(());
-        }
         let name = snapshot_name(solver.step());
         let path = self.dir.join(&name);
-        write_snapshot(&path, &snap)?;
+        let ranks = crate::ranks::world();
+        let entry = if ranks.is_parallel() {
+            self.write_part(&name, &snap, ranks)?
+        } else {
+            write_snapshot(&path, &snap)?;
+            Some(entry_for(&name, &snap))
+        };
+        self.last_step = Some(solver.step());
+        let Some(entry) = entry else { return Ok(()) };
+        remove_stale_parts(&self.dir, &name, entry.parts.len())?;
         self.series.retain(|e| e.step < solver.step());
-        self.series.push(entry_for(&name, &snap));
+        self.series.push(entry);
         write_xdmf(&self.dir.join("series.xdmf"), &self.series)?;
         self.last = Some(path);
-        self.last_step = Some(solver.step());
         Ok(())
     }
+
+    /// This rank's part of the snapshot `name`, then on rank 0 the manifest, and its series entry.
+    /// The gather after the parts are written is the commit: a rank that failed to write its part
+    /// stops every rank (`main`) before rank 0 can write a manifest that lists it.
+    fn write_part(&self, name: &str, part: &Snapshot, ranks: &Ranks) -> Result<Option<SeriesEntry>> {
+        write_part(&self.dir.join(part_name(name, ranks.rank())), part, ranks.rank(), ranks.size())?;
+        // Counts and counters as bit patterns: exact for any u64.
+        let mut mine = vec![f64::from_bits(part.len() as u64)];
+        mine.extend(part.counters.iter().map(|(_, c)| f64::from_bits(*c)));
+        let all = ranks.gather(&mine);
+        if !self.writes {
+            return Ok(None);
+        }
+        let counts: Vec<u64> = all.iter().map(|v| v[0].to_bits()).collect();
+        let counters: Vec<(String, u64)> = part
+            .counters
+            .iter()
+            .enumerate()
+            .map(|(k, (counter, own))| {
+                // The next id is the same on every rank; the others count what each rank did.
+                let value = if counter == "next_id" { *own } else { all.iter().map(|v| v[k + 1].to_bits()).sum() };
+                (counter.clone(), value)
+            })
+            .collect();
+        write_manifest(&self.dir.join(name), part, &counts, &counters)?;
+        let mut entry = entry_for(name, part);
+        entry.count = counts.iter().sum::<u64>() as usize;
+        entry.parts = counts.iter().map(|&c| c as usize).collect();
+        Ok(Some(entry))
+    }
+}
+
+/// The parts of the snapshot `name` from rank `first` on, which an earlier run over more ranks (or
+/// one written whole, `first` = 0) left and the snapshot now written does not list.
+fn remove_stale_parts(dir: &Path, name: &str, first: usize) -> Result<()> {
+    for rank in first.. {
+        let part = dir.join(part_name(name, rank));
+        if !part.exists() {
+            break;
+        }
+        if is_part(&part) {
+            std::fs::remove_file(&part).with_context(|| format!("cannot remove {}", part.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Whether `path` reads as one rank's part of a snapshot.
+fn is_part(path: &Path) -> bool {
+    hdf5_metno::File::open(path)
+        .ok()
+        .and_then(|f| f.attr("format").ok()?.read_scalar::<hdf5_metno::types::VarLenUnicode>().ok())
+        .is_some_and(|f| f.as_str() == crate::output::snapshot::PART_FORMAT)
+}
+
+/// The step of a snapshot or of a rank's part of one, from its file name.
+fn snapshot_step(name: &str) -> Option<u64> {
+    let whole = part_of(name).map_or(name.to_string(), |(whole, _)| whole);
+    whole.strip_prefix("snap_")?.strip_suffix(".h5")?.parse().ok()
 }
 
 /// A run replaces the snapshots it finds in its directory after its first step, so it refuses a
@@ -155,6 +221,9 @@ pub(crate) fn scene_change(made: &Case, now: &Case) -> Option<String> {
 /// Whether `path` is a file a plumesph run writes into its directory and can be shown to have
 /// written: a snapshot that reads as one, or its own temporary file of that name.
 fn written_by_a_run(name: &str, path: &Path) -> bool {
+    if part_of(name).is_some() {
+        return is_part(path);
+    }
     if name.starts_with("snap_") && name.ends_with(".h5") {
         return crate::output::snapshot::read_snapshot_scene(path).is_ok();
     }
@@ -165,9 +234,9 @@ fn written_by_a_run(name: &str, path: &Path) -> bool {
     // A temporary file a killed run left (output::snapshot::write_atomic's ".stem.tmp.ext") of a
     // snapshot, the series or the report.
     let snapshot_tmp = name
-        .strip_prefix(".snap_")
+        .strip_prefix('.')
         .and_then(|n| n.strip_suffix(".tmp.h5"))
-        .is_some_and(|step| !step.is_empty() && step.bytes().all(|b| b.is_ascii_digit()));
+        .is_some_and(|stem| snapshot_step(&format!("{stem}.h5")).is_some());
     snapshot_tmp || name == ".series.tmp.xdmf" || name == ".blow_up.tmp.toml"
 }
 
@@ -179,11 +248,7 @@ pub(super) fn remove_later_snapshots(dir: &Path, step: u64) -> Result<()> {
     for item in std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))? {
         let path = item?.path();
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let later = name
-            .strip_prefix("snap_")
-            .and_then(|n| n.strip_suffix(".h5"))
-            .and_then(|n| n.parse::<u64>().ok())
-            .is_some_and(|s| s > step);
+        let later = !name.starts_with('.') && snapshot_step(&name).is_some_and(|s| s > step);
         let leftover = name.starts_with('.') && name.contains(".tmp");
         if !(later || leftover || name == BLOW_UP_REPORT) {
             continue;

@@ -279,7 +279,7 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
     let root = crate::ranks::world().is_root();
     let mut output = None;
     if opts.write_output && !root {
-        // Rank 0 owns the directory; this rank takes part in each snapshot's gather.
+        // Rank 0 owns the directory; this rank writes its part of each snapshot.
         output = Some(Output {
             dir: opts.out_dir.clone(),
             writes: false,
@@ -287,9 +287,6 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
             last: None,
             last_step: opts.restart.is_some().then(|| solver.step()),
         });
-        if opts.restart.is_none() {
-            output.as_mut().unwrap().write(&solver)?;
-        }
     } else if opts.write_output {
         anyhow::ensure!(
             !opts.out_dir.exists() || opts.out_dir.is_dir(),
@@ -301,13 +298,16 @@ fn run_loop(case: &Case, opts: &RunOptions, mut solver: impl Stepper) -> Result<
         remove_later_snapshots(&opts.out_dir, solver.step())?;
         let series = scan_series(&opts.out_dir, Some(solver.step()))?;
         let mut out = Output { dir: opts.out_dir.clone(), writes: true, series, last: None, last_step: None };
-        if opts.restart.is_none() {
-            out.write(&solver)?;
-        } else {
+        if opts.restart.is_some() {
             out.last = opts.restart.clone();
             out.last_step = Some(solver.step());
         }
         output = Some(out);
+    }
+    // Rank 0 has cleared the directory before any rank writes its part of the first snapshot.
+    crate::ranks::world().barrier();
+    if let Some(out) = output.as_mut().filter(|_| opts.restart.is_none()) {
+        out.write(&solver)?;
     }
     // Snapshot times are whole multiples of the interval, k x interval with an integer k (not a sum of
     // intervals, whose rounding a restart from a snapshot could not repeat); steps are shortened to

@@ -50,12 +50,14 @@ pub fn temp_dir(tag: &str) -> PathBuf {
     dir
 }
 
-/// The snapshot files of a run directory, in step order.
+/// The snapshot files of a run directory, in step order (a run over ranks' parts left out: each is
+/// read through its snapshot).
 pub fn snapshots(dir: &Path) -> Vec<PathBuf> {
     let mut snaps: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "h5"))
+        .filter(|p| plumesph::output::snapshot::part_of(&p.file_name().unwrap().to_string_lossy()).is_none())
         .collect();
     snaps.sort();
     snaps

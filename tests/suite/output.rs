@@ -304,3 +304,96 @@ fn xdmf_series_of_two_snapshots() {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// `s` cut into parts of `sizes` particles, each with its cell starts counted from its first particle
+/// (as each rank of a run holds them) and its own share of the counters.
+fn split(s: &Snapshot, sizes: &[usize], starts: &[Vec<u32>]) -> Vec<Snapshot> {
+    let mut at = 0;
+    sizes
+        .iter()
+        .zip(starts)
+        .map(|(&n, cells)| {
+            let mut part = s.clone();
+            for f in &mut part.fields {
+                f.data = f.data[at * f.components..(at + n) * f.components].to_vec();
+            }
+            part.kind = s.kind[at..at + n].to_vec();
+            part.id = s.id[at..at + n].to_vec();
+            part.cell_starts = cells.clone();
+            part.counters = vec![("injected".into(), n as u64), ("next_id".into(), u64::MAX - 1)];
+            at += n;
+            part
+        })
+        .collect()
+}
+
+#[test]
+fn a_snapshot_written_in_parts_reads_back_whole_and_refuses_a_missing_or_foreign_part() {
+    use plumesph::output::snapshot::{part_name, write_manifest, write_part};
+    let dir = test_dir("parts");
+    let mut whole = snapshot(3, 10, 300, 0.75);
+    // Three ranks' cells end to end: 4 particles in 2 cells, none in 1 cell, 6 in 3 cells.
+    whole.cell_starts = vec![0, 1, 4, 4, 6, 6, 10];
+    let sizes = [4, 0, 6];
+    let starts = [vec![0, 1, 4], vec![0, 0], vec![0, 2, 2, 6]];
+    let parts = split(&whole, &sizes, &starts);
+    let name = "snap_00000300.h5";
+    for (rank, part) in parts.iter().enumerate() {
+        write_part(&dir.join(part_name(name, rank)), part, rank, parts.len()).unwrap();
+    }
+    let counters = vec![("injected".to_string(), 10), ("next_id".to_string(), u64::MAX - 1)];
+    let manifest = dir.join(name);
+    write_manifest(&manifest, &parts[0], &[4, 0, 6], &counters).unwrap();
+    no_temp_files(&dir);
+
+    let back = read_snapshot(&manifest).unwrap();
+    assert_same(&whole, &back);
+    assert_eq!(back.cell_starts, whole.cell_starts, "the parts' cell starts end to end");
+    assert_eq!(back.counters, counters);
+    assert_eq!(read_snapshot_header(&manifest).unwrap().3, 10);
+
+    // The series lists the manifest alone, with its parts; the XDMF step is their spatial collection.
+    let series = scan_series(&dir, None).unwrap();
+    assert_eq!(series.len(), 1, "{series:?}");
+    assert_eq!((series[0].count, series[0].parts.clone()), (10, vec![4, 0, 6]));
+    let xdmf = dir.join("series.xdmf");
+    write_xdmf(&xdmf, &series).unwrap();
+    let text = std::fs::read_to_string(&xdmf).unwrap();
+    assert_balanced_xml(&text);
+    for want in [
+        "CollectionType=\"Spatial\"",
+        "NumberOfElements=\"4\"",
+        "Dimensions=\"4 3\" NumberType=\"Float\" Precision=\"8\">snap_00000300.rank0000.h5:/position<",
+        "Dimensions=\"6\" NumberType=\"Float\" Precision=\"8\">snap_00000300.rank0002.h5:/density<",
+    ] {
+        assert!(text.contains(want), "series.xdmf lacks {want:?}:\n{text}");
+    }
+    assert!(!text.contains("rank0001"), "a part without particles is no grid:\n{text}");
+
+    // Another tool reads the manifest as one snapshot through its virtual datasets, from any directory.
+    if let Ok(out) =
+        std::process::Command::new("h5dump").args(["-d", "/id", "-w", "0"]).arg(&manifest).current_dir("/").output()
+    {
+        let dump = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "h5dump of the manifest failed: {}", String::from_utf8_lossy(&out.stderr));
+        let last = whole.id.last().unwrap().to_string();
+        assert!(dump.contains(&whole.id[0].to_string()) && dump.contains(&last), "h5dump -d /id:\n{dump}");
+    } else {
+        println!("h5dump not available: the virtual datasets' check did not run");
+    }
+
+    // A part given for the snapshot is refused with the snapshot to give.
+    let e = error_text(read_snapshot(&dir.join(part_name(name, 2))));
+    assert!(e.contains("one rank's part") && e.contains(name), "{e}");
+    // A part of another step in a part's place.
+    let mut other = parts[2].clone();
+    other.step = 299;
+    write_part(&dir.join(part_name(name, 2)), &other, 2, 3).unwrap();
+    let e = error_text(read_snapshot(&manifest));
+    assert!(e.contains("rank0002") && e.contains("step 299"), "{e}");
+    // A missing part.
+    std::fs::remove_file(dir.join(part_name(name, 2))).unwrap();
+    let e = error_text(read_snapshot(&manifest));
+    assert!(e.contains("snap_00000300.rank0002.h5") && e.contains("rank 2 of 3"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -156,6 +156,66 @@ fn a_restart_on_another_number_of_ranks_continues_one_ranks_run() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The names in a run directory, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn each_rank_writes_its_own_part_and_a_rerun_on_fewer_ranks_leaves_none_of_the_old_ones() {
+    let dir = temp_dir("ranks-parts");
+    let path = case_path("taylor_green_2d.toml");
+    let out = dir.join("run");
+    ran(3, &path, &out, &["--steps", "300"]);
+    let snaps: Vec<String> = names(&out).into_iter().filter(|n| n.starts_with("snap_")).collect();
+    let mut want = Vec::new();
+    for step in ["00000000", "00000150", "00000300"] {
+        want.push(format!("snap_{step}.h5"));
+        want.extend((0..3).map(|r| format!("snap_{step}.rank000{r}.h5")));
+    }
+    assert_eq!(snaps, want, "a manifest and three parts per snapshot");
+    let series = std::fs::read_to_string(out.join("series.xdmf")).unwrap();
+    assert_eq!(series.matches("CollectionType=\"Spatial\"").count(), 3, "{series}");
+    assert!(series.contains("snap_00000300.rank0002.h5:/position"), "{series}");
+    // One rank from the middle snapshot: its later snapshot is written whole, the parts it replaces go,
+    // the middle snapshot's parts stay (it is the restart's).
+    let middle = out.join("snap_00000150.h5");
+    ran(1, &path, &out, &["--steps", "150", "--restart", middle.to_str().unwrap()]);
+    let snaps: Vec<String> = names(&out).into_iter().filter(|n| n.starts_with("snap_")).collect();
+    assert!(!snaps.iter().any(|n| n.starts_with("snap_00000300.rank")), "{snaps:?}");
+    assert!(snaps.contains(&"snap_00000150.rank0002.h5".to_string()), "{snaps:?}");
+    assert!(read_snapshot(&middle).is_ok() && read_snapshot(&out.join("snap_00000300.h5")).is_ok());
+    // Two ranks afresh over it: the first snapshot's third part, which no manifest lists now, goes too.
+    ran(2, &path, &out, &["--steps", "150", "--overwrite"]);
+    let snaps: Vec<String> = names(&out).into_iter().filter(|n| n.starts_with("snap_")).collect();
+    let want: Vec<String> = ["00000000", "00000150"]
+        .iter()
+        .flat_map(|step| {
+            [format!("snap_{step}.h5"), format!("snap_{step}.rank0000.h5"), format!("snap_{step}.rank0001.h5")]
+        })
+        .collect();
+    assert_eq!(snaps, want);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_rank_that_cannot_write_its_part_stops_the_run_before_the_snapshot_is_listed() {
+    let dir = temp_dir("ranks-part-fails");
+    let out = dir.join("run");
+    // A directory where rank 1's part of the second snapshot goes: its rename onto it fails.
+    std::fs::create_dir_all(out.join("snap_00000150.rank0001.h5")).unwrap();
+    let o = run_on(2, &case_path("taylor_green_2d.toml"), &out, &["--steps", "300"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "the run went on: {err}");
+    assert!(err.contains("error on rank 1 of 2") && err.contains("snap_00000150.rank0001.h5"), "{err}");
+    assert!(!out.join("snap_00000150.h5").exists(), "a manifest lists a part that was never written");
+    assert!(read_snapshot(&out.join("snap_00000000.h5")).is_ok(), "the first snapshot stays good");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn too_many_ranks_for_the_box_are_refused_with_the_most_it_takes() {
     let dir = temp_dir("ranks-thin");
