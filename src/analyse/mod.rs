@@ -168,6 +168,11 @@ pub struct Summary {
     /// Time the marked fluid's top first reached the top of the fit range: a window starting earlier
     /// averages the starting jet or plume, not the established one.
     pub front_arrival: f64,
+    /// The largest |Q/Q_mtt - 1| and |M/M_mtt - 1| over the fit range, against the top-hat MTT
+    /// equations integrated from the source's own fluxes with the scene's alpha (profiles.csv's
+    /// Q_mtt, M_mtt): how far the run is from its model's theory where no self-similar range is.
+    pub q_mtt_deviation: f64,
+    pub m_mtt_deviation: f64,
     /// How far the window is from a steady flow: the largest change of M between the window's first
     /// and second halves (by time) over the fit range, relative to the window's mean M there. NaN with
     /// fewer than two snapshots in either half.
@@ -256,6 +261,13 @@ impl Summary {
             row("F_deviation", self.f_deviation, "", "max |F/mean - 1| over the fit range"),
             row("C_mean", self.c_mean, flux, "mean tracer flux over the fit range (Q0 if conserved)"),
             row("C_deviation", self.c_deviation, "", "max |C/mean - 1| over the fit range"),
+            row(
+                "Q_mtt_deviation",
+                self.q_mtt_deviation,
+                "",
+                "max |Q/Q_mtt - 1| over the fit range, Q_mtt: MTT from the source's Q0, M0, F0 with alpha_scene",
+            ),
+            row("M_mtt_deviation", self.m_mtt_deviation, "", "the same for M"),
             row("Q_ratio", self.q_ratio, "", "Q(top of range)/Q(bottom)"),
             row("wc_ratio", self.wc_ratio, "", "w_c(top of range)/w_c(bottom)"),
             row(
@@ -403,6 +415,18 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     profiles.sway = meander.sway();
     let summary = summarise(case, kind, &run, &profiles, &bins, &frames, window, window_snapshots, options);
     let mut summary = summary?;
+    let mtt = theory::mtt_from_source(
+        summary.dimension,
+        summary.alpha_scene,
+        summary.q0,
+        summary.m0,
+        summary.f0,
+        summary.stratification,
+        &profiles.z,
+    );
+    (profiles.q_mtt, profiles.m_mtt, profiles.f_mtt) =
+        (mtt.iter().map(|r| r[0]).collect(), mtt.iter().map(|r| r[1]).collect(), mtt.iter().map(|r| r[2]).collect());
+    (summary.q_mtt_deviation, summary.m_mtt_deviation) = mtt_deviations(&profiles, summary.fit_range);
     summary.m_drift = if half_snapshots.iter().all(|&n| n >= 2) {
         m_drift(&profiles, &halves[0].profiles(), &halves[1].profiles(), summary.fit_range)
     } else {
@@ -453,6 +477,17 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     }
     summary.files = files;
     Ok(summary)
+}
+
+/// The largest |Q/Q_mtt - 1| and |M/M_mtt - 1| over the bands of the fit range where both are
+/// defined (NaN where none is).
+fn mtt_deviations(p: &Profiles, (z0, z1): (f64, f64)) -> (f64, f64) {
+    let bands = || (0..p.z.len()).filter(|&j| p.z[j] >= z0 && p.z[j] <= z1);
+    let worst = |got: &[f64], model: &[f64]| {
+        let devs: Vec<f64> = bands().map(|j| (got[j] / model[j] - 1.0).abs()).filter(|d| d.is_finite()).collect();
+        if devs.is_empty() { f64::NAN } else { devs.into_iter().fold(0.0, f64::max) }
+    };
+    (worst(&p.q, &p.q_mtt), worst(&p.m, &p.m_mtt))
 }
 
 /// The drift of M between the window's halves above which `analyse` warns that the flow is still
@@ -600,6 +635,8 @@ fn summarise(
             nan
         },
         front_arrival,
+        q_mtt_deviation: nan,
+        m_mtt_deviation: nan,
         m_drift: nan,
         z_max,
         z_top_window,

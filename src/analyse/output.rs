@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 22] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 25] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -37,6 +37,9 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 22] {
         ("b_half_centred", &p.b_half_centred),
         ("w_c_centred", &p.w_c_centred),
         ("sway", &p.sway),
+        ("Q_mtt", &p.q_mtt),
+        ("M_mtt", &p.m_mtt),
+        ("F_mtt", &p.f_mtt),
     ]
 }
 

@@ -224,6 +224,11 @@ pub struct Profiles {
     pub b_half_centred: Vec<f64>,
     pub w_c_centred: Vec<f64>,
     pub sway: Vec<f64>,
+    /// The top-hat MTT equations integrated from the source's own Q0, M0, F0 with the scene's alpha
+    /// (`theory::mtt_from_source`; NaN above a stratified plume's rise height). Filled by `analyse`.
+    pub q_mtt: Vec<f64>,
+    pub m_mtt: Vec<f64>,
+    pub f_mtt: Vec<f64>,
 }
 
 /// The mean vertical velocity per (height band, radial bin), about the source axis and about each

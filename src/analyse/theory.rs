@@ -185,6 +185,42 @@ pub fn stratified_heights_from_source(dimension: usize, alpha: f64, q0: f64, m0:
     (f64::NAN, f64::NAN)
 }
 
+/// The top-hat MTT equations (the rates of [`stratified_profile`]; N = 0 for a uniform ambient, F0 = 0
+/// for a jet) integrated from the source's own fluxes (q0, m0, f0) (top-hat, no pi): [Q, M, F] at each
+/// height `z` above the source (ascending), by RK4 in 20000 steps to the highest. NaN at heights above
+/// the rise height (where M reaches zero) and everywhere without a solution. The model's own theory
+/// for the run at every height, where a fit needs a self-similar range (a lazy or forced source
+/// reaches it only far from the source).
+pub fn mtt_from_source(dimension: usize, alpha: f64, q0: f64, m0: f64, f0: f64, n: f64, z: &[f64]) -> Vec<[f64; 3]> {
+    let mut out = vec![[f64::NAN; 3]; z.len()];
+    let top = z.iter().copied().fold(0.0, f64::max);
+    if !(alpha > 0.0 && q0 > 0.0 && m0 > 0.0 && f0 >= 0.0 && n >= 0.0 && top > 0.0) {
+        return out;
+    }
+    let rhs = |y: [f64; 3]| mtt_stratified_rates(dimension, alpha, n, y);
+    let h = top / 20000.0;
+    let (mut y, mut zc) = ([q0, m0, f0], 0.0);
+    let mut next = 0;
+    while next < z.len() && z[next] <= 0.0 {
+        out[next] = y;
+        next += 1;
+    }
+    while next < z.len() {
+        let y1 = rk4_step(&rhs, y, h);
+        if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
+            break;
+        }
+        while next < z.len() && z[next] <= zc + h * (1.0 + 1e-9) {
+            let s = ((z[next] - zc) / h).clamp(0.0, 1.0);
+            out[next] = std::array::from_fn(|i| y[i] + s * (y1[i] - y[i]));
+            next += 1;
+        }
+        y = y1;
+        zc += h;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -203,6 +239,33 @@ mod tests {
             let zn = prof.iter().find(|r| r[3] < 0.0).unwrap()[0];
             assert!((zn / zm - stratified_zn_ratio(d)).abs() < 5e-3, "{d}-D: z_n/z_max {}", zn / zm);
         }
+    }
+
+    #[test]
+    fn mtt_from_a_pure_plume_source_follows_the_point_source_plume_above_its_virtual_origin() {
+        // A source with the point-source fluxes at height z_v: Q, M, F at z are the point source's at
+        // z + z_v (uniform ambient, both dimensions); a jet keeps M and grows Q as the jet equations say.
+        let (alpha, f0, zv) = (0.12, 8e-4, 0.3);
+        for d in [2, 3] {
+            let (q0, m0) = (plume_q(d, alpha, f0, zv), plume_m(d, alpha, f0, zv));
+            let z = [0.0, 0.1, 0.45, 1.2];
+            let got = mtt_from_source(d, alpha, q0, m0, f0, 0.0, &z);
+            for (zi, [q, m, f]) in z.iter().zip(got) {
+                let (qp, mp) = (plume_q(d, alpha, f0, zi + zv), plume_m(d, alpha, f0, zi + zv));
+                assert!(
+                    (q / qp - 1.0).abs() < 1e-6 && (m / mp - 1.0).abs() < 1e-6,
+                    "{d}-D at {zi}: {q}, {m} against {qp}, {mp}"
+                );
+                assert!((f / f0 - 1.0).abs() < 1e-12, "F is conserved in a uniform ambient");
+            }
+        }
+        // The round jet: dQ/dz = 2 alpha M^(1/2), M constant.
+        let got = mtt_from_source(3, 0.127, 1e-3, 1e-3, 0.0, 0.0, &[0.5]);
+        assert!((got[0][0] - (1e-3 + 2.0 * 0.127 * 1e-3f64.sqrt() * 0.5)).abs() < 1e-12 && got[0][1] == 1e-3);
+        // In a stratification the curve ends at the rise height that stratified_heights_from_source finds.
+        let (zm, _) = stratified_heights_from_source(3, 0.12, 2e-3, 1e-3, 8e-4, 2.0);
+        let got = mtt_from_source(3, 0.12, 2e-3, 1e-3, 8e-4, 2.0, &[0.99 * zm, 1.01 * zm]);
+        assert!(got[0][1] > 0.0 && got[1][1].is_nan(), "{got:?} about z_max = {zm}");
     }
 
     #[test]

@@ -59,8 +59,10 @@ pub fn part_name(name: &str, rank: usize) -> String {
 /// The snapshot file a part belongs to and the part's rank, if `name` names a part.
 pub fn part_of(name: &str) -> Option<(String, usize)> {
     let (stem, rank) = name.strip_suffix(".h5")?.rsplit_once(".rank")?;
-    let digits = !rank.is_empty() && rank.bytes().all(|b| b.is_ascii_digit());
-    (digits && !stem.is_empty()).then(|| (format!("{stem}.h5"), rank.parse().ok())).and_then(|(s, r)| Some((s, r?)))
+    if stem.is_empty() || !rank.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    Some((format!("{stem}.h5"), rank.parse().ok()?))
 }
 
 /// Writes this rank's part of a snapshot written over `ranks` ranks, atomically: its particles, its
@@ -499,6 +501,13 @@ fn read_parts(path: &Path, file: &hdf5::File, h: &Header) -> Result<Snapshot> {
         let ((fields, kind, id), cells) =
             read.with_context(|| format!("its part {} is not its own", part_path.display()))?;
         let before = whole.as_ref().map_or(0, |w| w.len());
+        ensure!(
+            rank == 0 || cells.is_empty() == starts.is_empty(),
+            "its part {} {} cell starts where the parts before it {}",
+            part_path.display(),
+            if cells.is_empty() { "has no" } else { "has" },
+            if cells.is_empty() { "have them" } else { "have none" }
+        );
         if let Some((&last, own)) = cells.split_last() {
             ensure!(
                 last as usize == id.len(),

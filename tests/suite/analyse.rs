@@ -574,3 +574,43 @@ fn one_jet_snapshot(scene: &str, particles: &[P]) -> PathBuf {
     write(&dir, 0, 0.0, scene, 0.0125, particles);
     dir
 }
+
+#[test]
+fn a_plume_from_a_finite_source_follows_mtt_integrated_from_that_source() {
+    // The MTT line plume of a point source z_v below a finite one (alpha 0.11, F0 = 0.0125): the
+    // source's fluxes are the point plume's at z_v (width 2 alpha z_v = 0.03, six lattice columns),
+    // and the profiles the point plume's at z + z_v. profiles.csv's Q_mtt and M_mtt, integrated from
+    // the source, must give them back: the fit's exponents about the source would not (z_v/z shifts them).
+    let (dx, alpha, f0, xc): (f64, f64, f64, f64) = (0.005, 0.11, 0.0125, 0.5);
+    let zv = 0.03 / (2.0 * alpha);
+    let pi = std::f64::consts::PI;
+    let q = |z: f64| (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt() * (z + zv);
+    let m = |z: f64| (2.0 * alpha).cbrt() * f0.powf(2.0 / 3.0) * (z + zv);
+    let mut keys = old_box(dx, 1.5);
+    keys.extend([
+        ("source.width", toml::Value::Float(q(0.0) * q(0.0) / m(0.0))),
+        ("source.velocity", toml::Value::Float(m(0.0) / q(0.0))),
+        ("source.buoyancy", toml::Value::Float(f0 / q(0.0))),
+    ]);
+    let scene = case_text("plume_2d_quick.toml", &keys);
+    let b_g = |z: f64| q(z) * q(z) / m(z) / (2.0 * pi).sqrt();
+    let w_c = |z: f64| q(z) / (pi.sqrt() * b_g(z));
+    let g_c = |z: f64| f0 / ((0.5 * pi).sqrt() * w_c(z) * b_g(z));
+    let plume = |x: f64, z: f64| {
+        let e = (-((x - xc) / b_g(z)).powi(2)).exp();
+        if (x - xc).abs() < 3.0 * b_g(z) { (w_c(z) * e, g_c(z) * e, e) } else { (-0.005, 0.0, 0.0) }
+    };
+    let dir = test_dir("plume-mtt-source");
+    write(&dir, 10, 1.0, &scene, dx, &lattice_2d(1.0, 1.5, dx, plume));
+    let s = analyse(&dir, &AnalyseOptions { plots: false, ..Default::default() }).unwrap();
+    assert!(rel(s.q0, q(0.0)) < 1e-9 && rel(s.m0, m(0.0)) < 1e-9, "the source's fluxes: {} {}", s.q0, s.m0);
+    assert!(s.q_mtt_deviation < 0.02 && s.m_mtt_deviation < 0.02, "Q {} M {}", s.q_mtt_deviation, s.m_mtt_deviation);
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, iq, im, if_) =
+        (column(&head, "z"), column(&head, "Q_mtt"), column(&head, "M_mtt"), column(&head, "F_mtt"));
+    for r in rows.iter().filter(|r| r[iz] > 0.0) {
+        let z = r[iz];
+        assert!(rel(r[iq], q(z)) < 1e-6 && rel(r[im], m(z)) < 1e-6 && rel(r[if_], f0) < 1e-9, "MTT at {z}: {r:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
