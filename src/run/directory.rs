@@ -155,7 +155,8 @@ fn is_part(path: &Path) -> bool {
     hdf5_metno::File::open(path)
         .ok()
         .and_then(|f| f.attr("format").ok()?.read_scalar::<hdf5_metno::types::VarLenUnicode>().ok())
-        .is_some_and(|f| f.as_str() == crate::output::snapshot::PART_FORMAT)
+        // Bytes, not `as_str`, which assumes valid UTF-8 of a file that may be anything.
+        .is_some_and(|f| f.as_bytes() == crate::output::snapshot::PART_FORMAT.as_bytes())
 }
 
 /// The step of a snapshot or of a rank's part of one, from its file name.
