@@ -186,11 +186,7 @@ enum Role {
 
 /// The root attributes of a whole snapshot or a manifest: the header, the scene, the counters.
 fn write_header(file: &hdf5::File, s: &Snapshot, count: u64, counters: &[(String, u64)]) -> Result<()> {
-    file.new_attr::<f64>().create("time")?.write_scalar(&s.time)?;
-    file.new_attr::<u64>().create("step")?.write_scalar(&s.step)?;
-    file.new_attr::<u64>().create("dimension")?.write_scalar(&(s.dimension as u64))?;
-    file.new_attr::<u64>().create("particle_count")?.write_scalar(&count)?;
-    file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(FORMAT)?)?;
+    write_place(file, s, count, FORMAT)?;
     file.new_attr::<VarLenUnicode>().create("scene")?.write_scalar(&vlen(&s.scene)?)?;
     if !s.scene_file.is_empty() {
         file.new_attr::<VarLenUnicode>().create("scene_file")?.write_scalar(&vlen(&s.scene_file)?)?;
@@ -201,16 +197,22 @@ fn write_header(file: &hdf5::File, s: &Snapshot, count: u64, counters: &[(String
     Ok(())
 }
 
+/// The attributes every snapshot file has, a part's included: time, step, dimension, count, format.
+fn write_place(file: &hdf5::File, s: &Snapshot, count: u64, format: &str) -> Result<()> {
+    file.new_attr::<f64>().create("time")?.write_scalar(&s.time)?;
+    file.new_attr::<u64>().create("step")?.write_scalar(&s.step)?;
+    file.new_attr::<u64>().create("dimension")?.write_scalar(&(s.dimension as u64))?;
+    file.new_attr::<u64>().create("particle_count")?.write_scalar(&count)?;
+    file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(format)?)?;
+    Ok(())
+}
+
 fn write_h5(path: &Path, s: &Snapshot, role: Role) -> Result<()> {
     let file = hdf5::File::create(path)?;
     match role {
         Role::Whole => write_header(&file, s, s.len() as u64, &s.counters)?,
         Role::Part { rank, ranks } => {
-            file.new_attr::<f64>().create("time")?.write_scalar(&s.time)?;
-            file.new_attr::<u64>().create("step")?.write_scalar(&s.step)?;
-            file.new_attr::<u64>().create("dimension")?.write_scalar(&(s.dimension as u64))?;
-            file.new_attr::<u64>().create("particle_count")?.write_scalar(&(s.len() as u64))?;
-            file.new_attr::<VarLenUnicode>().create("format")?.write_scalar(&vlen(PART_FORMAT)?)?;
+            write_place(&file, s, s.len() as u64, PART_FORMAT)?;
             file.new_attr::<u64>().create("rank")?.write_scalar(&(rank as u64))?;
             file.new_attr::<u64>().create("ranks")?.write_scalar(&(ranks as u64))?;
         }
@@ -499,7 +501,7 @@ fn read_parts(path: &Path, file: &hdf5::File, h: &Header) -> Result<Snapshot> {
             Ok((particles, read_cell_starts(&part_path, &part)?))
         });
         let ((fields, kind, id), cells) =
-            read.with_context(|| format!("its part {} is not its own", part_path.display()))?;
+            read.with_context(|| format!("its part {} does not belong to it", part_path.display()))?;
         let before = whole.as_ref().map_or(0, |w| w.len());
         ensure!(
             rank == 0 || cells.is_empty() == starts.is_empty(),
