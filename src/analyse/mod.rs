@@ -130,6 +130,12 @@ pub struct Summary {
     pub alpha: f64,
     /// The same from the Gaussian definition's fluxes (the core, without a co-flow around it).
     pub alpha_gauss: f64,
+    /// What the similarity solution of the scene's eddy viscosity shows in the same definitions:
+    /// alpha_gauss and d b_1/2/dz of the model flow of alpha_scene (NaN without one:
+    /// `theory::model_similarity`). A run that matches them solves its model; the literature's values
+    /// judge the model.
+    pub alpha_gauss_model: f64,
+    pub spreading_half_model: f64,
     /// d b/dz of the top-hat width (round b = Q/M^(1/2), planar b = Q^2/M).
     pub spreading_top_hat: f64,
     /// d b_1/2/dz of the velocity half-width.
@@ -223,8 +229,20 @@ impl Summary {
             row("fit_points", self.fit_points as f64, "", "height bands in the fit range"),
             row("alpha", self.alpha, "", "top-hat entrainment coefficient fitted over the range"),
             row("alpha_gauss", self.alpha_gauss, "", "the same from the Gaussian profile's fluxes (core only)"),
+            row(
+                "alpha_gauss_model",
+                self.alpha_gauss_model,
+                "",
+                "alpha_gauss of the model's similarity solution for alpha_scene",
+            ),
             row("db_dz", self.spreading_top_hat, "", "spreading rate of the top-hat width"),
             row("db_half_dz", self.spreading_half, "", "spreading rate of the velocity half-width"),
+            row(
+                "db_half_dz_model",
+                self.spreading_half_model,
+                "",
+                "the same of the model's similarity solution for alpha_scene",
+            ),
             row(
                 "db_half_centred_dz",
                 self.spreading_half_centred,
@@ -591,6 +609,9 @@ fn summarise(
     let alpha_theory =
         if fit.alpha.is_finite() && fit.alpha > 0.0 { fit.alpha } else { case.entrainment.unwrap_or(nan) };
     let front_arrival = frames.iter().find(|f| f.top >= fit_range.1).map_or(nan, |f| f.time);
+    // The stratified plume is the uniform one only below its neutral height: no model values.
+    let model = theory::model_similarity(case).filter(|_| kind != FlowKind::StratifiedPlume);
+    let alpha_scene = case.entrainment.unwrap_or(nan);
     Ok(Summary {
         kind,
         dimension: d,
@@ -603,11 +624,13 @@ fn summarise(
         m0: q0 * src.velocity,
         f0,
         stratification: n,
-        alpha_scene: case.entrainment.unwrap_or(f64::NAN),
+        alpha_scene,
         fit_range,
         fit_points: fit.points,
         alpha: fit.alpha,
         alpha_gauss: fit.alpha_gauss,
+        alpha_gauss_model: model.map_or(nan, |m| m.gaussian_alpha * alpha_scene),
+        spreading_half_model: model.map_or(nan, |m| m.half_width_spreading * alpha_scene),
         spreading_top_hat: fit.spreading_top_hat,
         spreading_half: fit.spreading_half,
         spreading_half_centred: fit.spreading_half_centred,
@@ -653,6 +676,14 @@ fn summarise(
 }
 
 impl Summary {
+    /// The Gaussian-core alpha in the terms of the model's similarity solution, the alpha MTT's
+    /// equations take for this model (docs/physics.md, "What the model's alpha measures"):
+    /// alpha_gauss x alpha_scene / alpha_gauss_model, or alpha_gauss where the scene has no model.
+    pub fn model_alpha_from_gauss(&self) -> f64 {
+        let ratio = self.alpha_gauss_model / self.alpha_scene;
+        if ratio.is_finite() && ratio > 0.0 { self.alpha_gauss / ratio } else { self.alpha_gauss }
+    }
+
     /// The MTT heights of a stratified scene (point source of F0, and from the source's Q0, M0, F0)
     /// for this alpha; NaN for the other flows. `validate` gives the alpha the uniform-ambient plume
     /// of its set measures where the stratified run's own fit is not a plume's (docs/validation.md).

@@ -2,6 +2,8 @@
 //! ../shared/REFERENCE.md. Fluxes without pi (round Q = b^2 w, M = b^2 w^2, F = b^2 w g'; planar per
 //! unit length Q = b w, ...), z the height above the virtual origin (the analysis puts it at the source).
 
+use crate::scene::{Case, Similarity, similarity};
+
 /// Planar jet velocity half-width spreading rate d b_1/2/dz, 0.10-0.11 (REFERENCE.md, "Planar"; Deo,
 /// Mi & Nathan 2007 show it depends on the nozzle).
 pub const PLANAR_JET_SPREADING: (f64, f64) = (0.10, 0.11);
@@ -33,6 +35,33 @@ pub const LINE_PLUME_ALPHA_TOLERANCE: f64 = 0.15;
 /// Top-hat alpha of a round plume, about 0.12 (Fischer et al. 1979's Gaussian 0.083 x sqrt 2,
 /// REFERENCE.md).
 pub const ROUND_PLUME_ALPHA: f64 = 0.12;
+
+/// The similarity solution of a scene's eddy viscosity where it has one (`scene::similarity`): nu_T
+/// derived from `entrainment` and self-similar (the round jet's constant nu_T; the "self_similar"
+/// profile of the others), the buoyancy's diffusivity nu_T / Pr.
+pub fn model_similarity(case: &Case) -> Option<Similarity> {
+    case.entrainment?;
+    let source = case.source.as_ref()?;
+    let d = case.dimension;
+    let buoyant = source.buoyancy != 0.0;
+    let self_similar = match (d, buoyant) {
+        (3, false) => case.effects.eddy_profile.is_none(),
+        _ => case.effects.eddy_profile.is_some(),
+    };
+    if !self_similar {
+        return None;
+    }
+    let prandtl = match case.effects.buoyancy.as_ref() {
+        Some(b) if buoyant => {
+            if !b.follows_viscosity {
+                return None;
+            }
+            case.effects.viscosity? / b.diffusivity
+        }
+        _ => 1.0,
+    };
+    similarity(d, buoyant, prandtl)
+}
 
 /// Jet volume flux for momentum flux m: planar Q = 2 (alpha M z)^(1/2), round Q = 2 alpha M^(1/2) z.
 pub fn jet_q(dimension: usize, alpha: f64, m: f64, z: f64) -> f64 {

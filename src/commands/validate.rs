@@ -189,7 +189,7 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
             _ => summary,
         };
         if summary.kind == FlowKind::Plume && summary.alpha_gauss > 0.0 {
-            plume_alpha = Some(summary.alpha_gauss);
+            plume_alpha = Some(if opts.round { summary.model_alpha_from_gauss() } else { summary.alpha_gauss });
         }
         if scene == COARSE_JET {
             report.checks.extend(jet_convergence(&report.summaries[0], &summary));
@@ -593,7 +593,18 @@ pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             c.push(info("exponent of M about z_v", s.exponent_m_virtual, format!("{em:.4}")));
             c.push(info("exponent of Q about z_v", s.exponent_q_virtual, format!("{eq:.4}")));
             c.push(info("exponent of w_c about the source", s.exponent_wc, format!("{ew:.4}")));
-            c.push(info("spreading rate d b_1/2/dz", s.spreading_half, "-".into()));
+            c.push(info(
+                "spreading rate d b_1/2/dz",
+                s.spreading_half,
+                format!("{:.4} (the model)", s.spreading_half_model),
+            ));
+            // What the run's own model gives in the Gaussian definition (scene::similarity): the
+            // check above judges the model against the literature, this one the run against its model.
+            c.push(info(
+                "the model's alpha (Gaussian core; similarity solution of the design alpha)",
+                s.alpha_gauss_model,
+                format!("design alpha {}", s.alpha_scene),
+            ));
         }
         FlowKind::StratifiedPlume => {
             // MTT from the source's own Q0, M0, F0 (the theory of this source, which for a pure source
@@ -633,9 +644,9 @@ pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             c.push(info("z_M (mean momentum flux at 5 % of its peak)", s.z_m, format!("{:.3}", s.z_max_source)));
             c.push(info("alpha (top-hat, below z_max)", s.alpha, format!("{ROUND_PLUME_ALPHA}")));
             c.push(info(
-                "alpha of the MTT heights (the uniform plume's Gaussian core where validate ran it)",
+                "alpha of the MTT heights (the uniform plume's Gaussian-core alpha in the model's terms, where validate ran it)",
                 s.alpha_theory,
-                format!("{ROUND_PLUME_ALPHA}"),
+                format!("{} (the scene's design alpha)", s.alpha_scene),
             ));
         }
     }

@@ -30,7 +30,8 @@ mod validate;
 pub use case::{Buoyancy, Case, DensityDiffusion, Effects, Eos, Outlet, Sponge, Tracer};
 pub use density::HydrostaticProfile;
 pub use eddy::{
-    EddyProfile, eddy_viscosity, planar_plume_coefficient, round_plume_coefficient, self_similar_eddy_viscosity,
+    EddyProfile, Similarity, eddy_viscosity, planar_plume_coefficient, planar_plume_similarity,
+    round_plume_coefficient, round_plume_similarity, self_similar_eddy_viscosity, similarity,
 };
 pub use error::{Num, SceneError};
 pub use file::{override_key, read_case_file, remove_key};
