@@ -121,6 +121,13 @@ pub(crate) fn profile_plots(dir: &Path, p: &Profiles, s: &Summary) -> Result<Vec
     if !buoyant {
         m.push(theory_curve("M0 = A w0^2 (jet: constant)".into(), z, |_| m0, 1));
     }
+    // MTT from the source's own fluxes with the scene's alpha (profiles.csv's Q_mtt, M_mtt): the
+    // model's theory at every height, the near field of a finite source included.
+    if p.q_mtt.len() == z.len() && s.alpha_scene > 0.0 {
+        let label = format!("MTT from the source's Q0, M0, F0, alpha = {:.3} (scene)", s.alpha_scene);
+        q.push(Curve { style: Style::Theory, ..measured(&label, z, &p.q_mtt, 2) });
+        m.push(Curve { style: Style::Theory, ..measured(&label, z, &p.m_mtt, 2) });
+    }
     let plots = [
         ("profile_Q.png", format!("volume flux Q {units}"), "Q", q),
         ("profile_M.png", format!("momentum flux M {units}"), "M", m),

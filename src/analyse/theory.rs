@@ -139,23 +139,13 @@ pub fn stratified_profile(dimension: usize, alpha: f64, f0: f64, n: f64, z: &[f6
     if !(alpha > 0.0 && f0 > 0.0 && n > 0.0) {
         return Vec::new();
     }
-    let rhs = |y: [f64; 3]| mtt_stratified_rates(dimension, alpha, n, y);
     let scale = stratified_z_max(dimension, alpha, f0, n);
-    let mut zc = 1e-4 * scale;
-    let mut y = [plume_q(dimension, alpha, f0, zc), plume_m(dimension, alpha, f0, zc), f0];
+    let z_start = 1e-4 * scale;
+    let y = [plume_q(dimension, alpha, f0, z_start), plume_m(dimension, alpha, f0, z_start), f0];
     let h = scale / 4000.0;
     let mut out = Vec::new();
-    let z_start = zc;
     let mut next = z.iter().copied().filter(|&z| z > z_start).peekable();
-    loop {
-        let y1 = rk4_step(&rhs, y, h);
-        if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
-            // The last state before M reaches zero ends the curve at the rise height.
-            if out.last().is_none_or(|r: &[f64; 4]| r[0] < zc) && z.last().is_some_and(|&z| z > zc) {
-                out.push([zc, y[0], y[1], y[2]]);
-            }
-            break;
-        }
+    let end = march(dimension, alpha, n, (z_start, y), h, usize::MAX, |zc, y, y1| {
         while let Some(&zo) = next.peek() {
             if zo > zc + h {
                 break;
@@ -164,8 +154,13 @@ pub fn stratified_profile(dimension: usize, alpha: f64, f0: f64, n: f64, z: &[f6
             out.push([zo, y[0] + s * (y1[0] - y[0]), y[1] + s * (y1[1] - y[1]), y[2] + s * (y1[2] - y[2])]);
             next.next();
         }
-        y = y1;
-        zc += h;
+        true
+    });
+    // The last state before M reaches zero ends the curve at the rise height.
+    if let Some((zc, y)) = end {
+        if out.last().is_none_or(|r: &[f64; 4]| r[0] < zc) && z.last().is_some_and(|&z| z > zc) {
+            out.push([zc, y[0], y[1], y[2]]);
+        }
     }
     out
 }
@@ -188,6 +183,35 @@ fn rk4_step(rhs: &impl Fn([f64; 3]) -> [f64; 3], y: [f64; 3], h: f64) -> [f64; 3
     std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
 }
 
+/// Marches the MTT equations ([`mtt_stratified_rates`]) by RK4 in steps of h from the fluxes at a
+/// height, `start` = (z, [Q, M, F]): `step(z, y, y1)` sees each step from z to z + h and says whether
+/// to go on. Returns the last height and fluxes before M stops being positive (or a flux finite), the
+/// rise height; None if `step` stopped the march first or it took `max_steps`.
+fn march(
+    dimension: usize,
+    alpha: f64,
+    n: f64,
+    start: (f64, [f64; 3]),
+    h: f64,
+    max_steps: usize,
+    mut step: impl FnMut(f64, [f64; 3], [f64; 3]) -> bool,
+) -> Option<(f64, [f64; 3])> {
+    let rhs = |y: [f64; 3]| mtt_stratified_rates(dimension, alpha, n, y);
+    let (mut z, mut y) = start;
+    for _ in 0..max_steps {
+        let y1 = rk4_step(&rhs, y, h);
+        if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
+            return Some((z, y));
+        }
+        if !step(z, y, y1) {
+            return None;
+        }
+        y = y1;
+        z += h;
+    }
+    None
+}
+
 /// Rise and spreading heights above a real source of fluxes (q0, m0, f0) (top-hat, no pi) in a linear
 /// stratification: the same MTT equations as [`stratified_profile`] integrated from the source instead
 /// of a point source (RK4, 20000 steps to the rise height). z_n is where F changes sign, z_max where M
@@ -197,21 +221,15 @@ pub fn stratified_heights_from_source(dimension: usize, alpha: f64, q0: f64, m0:
     if !(alpha > 0.0 && q0 > 0.0 && m0 > 0.0 && f0 > 0.0 && n > 0.0) {
         return (f64::NAN, f64::NAN);
     }
-    let rhs = |y: [f64; 3]| mtt_stratified_rates(dimension, alpha, n, y);
     let h = stratified_z_max(dimension, alpha, f0, n) / 20000.0;
-    let (mut y, mut z, mut z_n) = ([q0, m0, f0], 0.0, f64::NAN);
-    for _ in 0..200_000 {
-        let y1 = rk4_step(&rhs, y, h);
-        if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
-            return (z, z_n);
-        }
+    let mut z_n = f64::NAN;
+    let rise = march(dimension, alpha, n, (0.0, [q0, m0, f0]), h, 200_000, |z, y, y1| {
         if z_n.is_nan() && y1[2] < 0.0 {
             z_n = z + h * y[2] / (y[2] - y1[2]);
         }
-        y = y1;
-        z += h;
-    }
-    (f64::NAN, f64::NAN)
+        true
+    });
+    rise.map_or((f64::NAN, f64::NAN), |(z_max, _)| (z_max, z_n))
 }
 
 /// The top-hat MTT equations (the rates of [`stratified_profile`]; N = 0 for a uniform ambient, F0 = 0
@@ -226,26 +244,22 @@ pub fn mtt_from_source(dimension: usize, alpha: f64, q0: f64, m0: f64, f0: f64, 
     if !(alpha > 0.0 && q0 > 0.0 && m0 > 0.0 && f0 >= 0.0 && n >= 0.0 && top > 0.0) {
         return out;
     }
-    let rhs = |y: [f64; 3]| mtt_stratified_rates(dimension, alpha, n, y);
     let h = top / 20000.0;
-    let (mut y, mut zc) = ([q0, m0, f0], 0.0);
+    let y0 = [q0, m0, f0];
     let mut next = 0;
     while next < z.len() && z[next] <= 0.0 {
-        out[next] = y;
+        out[next] = y0;
         next += 1;
     }
-    while next < z.len() {
-        let y1 = rk4_step(&rhs, y, h);
-        if !(y1[1] > 0.0 && y1.iter().all(|v| v.is_finite())) {
-            break;
-        }
-        while next < z.len() && z[next] <= zc + h * (1.0 + 1e-9) {
-            let s = ((z[next] - zc) / h).clamp(0.0, 1.0);
-            out[next] = std::array::from_fn(|i| y[i] + s * (y1[i] - y[i]));
-            next += 1;
-        }
-        y = y1;
-        zc += h;
+    if next < z.len() {
+        march(dimension, alpha, n, (0.0, y0), h, usize::MAX, |zc, y, y1| {
+            while next < z.len() && z[next] <= zc + h * (1.0 + 1e-9) {
+                let s = ((z[next] - zc) / h).clamp(0.0, 1.0);
+                out[next] = std::array::from_fn(|i| y[i] + s * (y1[i] - y[i]));
+                next += 1;
+            }
+            next < z.len()
+        });
     }
     out
 }
