@@ -1,5 +1,6 @@
 //! `plumesph check`: what follows from a scene, before running it.
 
+use crate::analyse::theory;
 use crate::scene::{Case, Num};
 use std::fmt::Write;
 
@@ -77,6 +78,16 @@ pub fn report(case: &Case) -> String {
             None => {
                 let _ = writeln!(s, "viscosity nu = {nu:.4e}");
             }
+        }
+        // What the model's alpha means in the measures experiments report (a Gaussian fitted to w_c and
+        // b_1/2): the round flows' eddy-viscosity profiles put 40 % of Q outside that core.
+        if let (Some(alpha), Some(model)) = (case.entrainment, theory::model_similarity(case)) {
+            let _ = writeln!(
+                s,
+                "the similarity solution of this eddy viscosity, as experiments measure a flow: Gaussian-core alpha {:.3}, d b_1/2/dz {:.3} (for the model's alpha {alpha}; docs/physics.md, \"What the model's alpha measures\")",
+                model.gaussian_alpha * alpha,
+                model.half_width_spreading * alpha
+            );
         }
     }
     if let Some(sp) = &case.effects.sponge {

@@ -59,6 +59,19 @@ fn check_warns_of_a_scene_the_gpu_path_would_refuse() {
     assert!(!shipped.contains("cannot run in f32"), "{shipped}");
 }
 
+/// `check` says what the model's alpha gives in the measures experiments report: the round plume of
+/// alpha 0.19 has the literature's Gaussian-core 0.12 (0.630 alpha, scene::similarity) and d b_1/2/dz
+/// 0.085 (0.445 alpha); a scene with a constant nu (Taylor-Green) has no such model.
+#[test]
+fn check_prints_what_the_model_alpha_measures_as() {
+    let plume = text(&plumesph(&["check", "cases/plume_3d_quick.toml"]).stdout);
+    assert!(plume.contains("Gaussian-core alpha 0.120, d b_1/2/dz 0.085 (for the model's alpha 0.19"), "{plume}");
+    let jet = text(&plumesph(&["check", "cases/jet_3d_quick.toml"]).stdout);
+    assert!(jet.contains("Gaussian-core alpha 0.080, d b_1/2/dz 0.094 (for the model's alpha 0.127"), "{jet}");
+    let laminar = text(&plumesph(&["check", "cases/taylor_green_2d.toml"]).stdout);
+    assert!(!laminar.contains("Gaussian-core alpha"), "{laminar}");
+}
+
 #[test]
 fn check_refuses_a_bad_scene_on_stderr_without_panicking() {
     let out = plumesph(&["check", "tests/bad_scenes/cfl_above_one.toml"]);
