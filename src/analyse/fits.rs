@@ -21,6 +21,11 @@ pub(crate) struct Fit {
     pub exponent_q_virtual: f64,
     pub exponent_m_virtual: f64,
     pub exponent_wc_virtual: f64,
+    /// Where the line fitted to b_1/2 is zero, and n in w_c ~ (z - that)^n: the half-width sees the
+    /// core only, where the top-hat width Q/M^(1/2) (round) carries the jet region's truncation of a
+    /// profile with tails (docs/physics.md, "What the model's alpha measures").
+    pub virtual_origin_half: f64,
+    pub exponent_wc_half_origin: f64,
     pub exponent_f: f64,
     pub exponent_wc: f64,
     /// (mean, max |value/mean - 1|) over the range.
@@ -65,6 +70,9 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
     let top_hat_line = linear(&zb, &b);
     let ratio = |v: &[f64]| if v.len() >= 2 { v[v.len() - 1] / v[0] } else { f64::NAN };
     let virtual_origin = top_hat_line.map_or(f64::NAN, |(a, s)| -a / s);
+    let half_line = linear(&zh, &bh);
+    let virtual_origin_half = half_line.map_or(f64::NAN, |(a, s)| -a / s);
+    let about = |origin: f64| -> Vec<f64> { zw.iter().map(|z| z - origin).collect() };
     // Heights above the virtual origin: a finite source's plume grows like a point source's placed
     // there (a pure line plume's origin lies Q0 / (2 alpha)^(2/3) F0^(1/3) below the source, 4.6 slot
     // widths for the quick plume), so its power laws hold in z - z_v, not in z.
@@ -74,7 +82,7 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
         alpha: entrainment(&z, &q, &m, dimension),
         alpha_gauss: entrainment(&zg, &qg, &mg, dimension),
         spreading_top_hat: top_hat_line.map_or(f64::NAN, |(_, s)| s),
-        spreading_half: linear(&zh, &bh).map_or(f64::NAN, |(_, s)| s),
+        spreading_half: half_line.map_or(f64::NAN, |(_, s)| s),
         spreading_half_centred: linear(&zhc, &bhc).map_or(f64::NAN, |(_, s)| s),
         sway_over_b_half: deviation(&sway_ratio).0,
         virtual_origin,
@@ -82,7 +90,9 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
         exponent_m: power_exponent(&z, &m),
         exponent_q_virtual: power_exponent(&above, &q),
         exponent_m_virtual: power_exponent(&above, &m),
-        exponent_wc_virtual: power_exponent(&zw.iter().map(|z| z - virtual_origin).collect::<Vec<_>>(), &wc),
+        exponent_wc_virtual: power_exponent(&about(virtual_origin), &wc),
+        virtual_origin_half,
+        exponent_wc_half_origin: power_exponent(&about(virtual_origin_half), &wc),
         exponent_f: power_exponent(&zf, &f),
         exponent_wc: power_exponent(&zw, &wc),
         m: deviation(&m),

@@ -152,6 +152,9 @@ pub struct Summary {
     pub exponent_q_virtual: f64,
     pub exponent_m_virtual: f64,
     pub exponent_wc_virtual: f64,
+    /// Where the fitted b_1/2 line is zero, and n in w_c ~ (z - that)^n (the round plume's check).
+    pub virtual_origin_half: f64,
+    pub exponent_wc_half_origin: f64,
     pub exponent_f: f64,
     pub exponent_wc: f64,
     /// Mean of M over the fit range and the largest |M/mean - 1| there; the same for F and for the
@@ -270,6 +273,13 @@ impl Summary {
                 self.exponent_wc_virtual,
                 "",
                 "fitted n in w_c ~ (z - z_v)^n, z_v the virtual origin",
+            ),
+            row("virtual_origin_half", self.virtual_origin_half, length, "height where the fitted b_1/2 is 0"),
+            row(
+                "exponent_wc_half_origin",
+                self.exponent_wc_half_origin,
+                "",
+                "fitted n in w_c ~ (z - z_h)^n, z_h where the fitted b_1/2 is 0",
             ),
             row("exponent_F", self.exponent_f, "", "fitted n in F ~ z^n"),
             row("exponent_wc", self.exponent_wc, "", "fitted n in w_c ~ z^n"),
@@ -641,6 +651,8 @@ fn summarise(
         exponent_q_virtual: fit.exponent_q_virtual,
         exponent_m_virtual: fit.exponent_m_virtual,
         exponent_wc_virtual: fit.exponent_wc_virtual,
+        virtual_origin_half: fit.virtual_origin_half,
+        exponent_wc_half_origin: fit.exponent_wc_half_origin,
         exponent_f: fit.exponent_f,
         exponent_wc: fit.exponent_wc,
         m_mean: fit.m.0,

@@ -582,12 +582,20 @@ pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 within(s.alpha_gauss, ROUND_PLUME_ALPHA, ROUND_PLUME_ALPHA_TOLERANCE),
             ));
             c.push(info("alpha (integral fluxes, co-flow included)", s.alpha, "-".into()));
+            // About the half-width's origin: the top-hat width Q/M^(1/2) of the jet region carries the
+            // truncation of the model's tails, and its line's origin with it (docs/validation.md).
             c.push(check(
-                "w_c ~ (z - z_v)^n: exponent n",
-                s.exponent_wc_virtual,
+                "w_c ~ (z - z_h)^n: exponent n, z_h where the fitted b_1/2 is 0",
+                s.exponent_wc_half_origin,
                 format!("{ew:.4}"),
                 format!("±{ROUND_WC_EXPONENT_TOLERANCE}"),
-                pass_if((s.exponent_wc_virtual - ew).abs() <= ROUND_WC_EXPONENT_TOLERANCE),
+                pass_if((s.exponent_wc_half_origin - ew).abs() <= ROUND_WC_EXPONENT_TOLERANCE),
+            ));
+            c.push(info("virtual origin of b_1/2, z_h", s.virtual_origin_half, "below the source".into()));
+            c.push(info(
+                "w_c ~ (z - z_v)^n about the top-hat width's origin z_v",
+                s.exponent_wc_virtual,
+                format!("{ew:.4}"),
             ));
             c.push(info("virtual origin z_v", s.virtual_origin, "below the source".into()));
             c.push(info("exponent of M about z_v", s.exponent_m_virtual, format!("{em:.4}")));

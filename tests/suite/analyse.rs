@@ -396,6 +396,9 @@ fn round_gaussian_jet_uses_the_no_pi_convention() {
     assert!(rel(s.alpha, alpha) < 0.02, "alpha {}", s.alpha);
     assert!(rel(s.spreading_top_hat, 2.0 * alpha) < 0.02, "db/dz {}", s.spreading_top_hat);
     assert!(rel(s.virtual_origin, z_v) < 0.05, "virtual origin {}", s.virtual_origin);
+    // The half-width's line has the same origin (b_1/2 = (ln 2)^(1/2) b_g), and about it w_c falls as 1/z.
+    assert!(rel(s.virtual_origin_half, z_v) < 0.05, "b_1/2 origin {}", s.virtual_origin_half);
+    assert!((s.exponent_wc_half_origin + 1.0).abs() < 0.05, "w_c exponent {}", s.exponent_wc_half_origin);
     assert!(rel(s.m_mean, m0) < 0.01, "M {}", s.m_mean);
     // w_c (z - z_v) = M^(1/2)/alpha, so B = w_c (z - z_v)/(w0 d) with d = 2 A^(1/2), A = Q0/w0 (w0 = 1).
     let decay = m0.sqrt() / (alpha * 2.0 * s.q0.sqrt());
