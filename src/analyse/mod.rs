@@ -688,14 +688,6 @@ fn summarise(
 }
 
 impl Summary {
-    /// The Gaussian-core alpha in the terms of the model's similarity solution, the alpha MTT's
-    /// equations take for this model (docs/physics.md, "What the model's alpha measures"):
-    /// alpha_gauss x alpha_scene / alpha_gauss_model, or alpha_gauss where the scene has no model.
-    pub fn model_alpha_from_gauss(&self) -> f64 {
-        let ratio = self.alpha_gauss_model / self.alpha_scene;
-        if ratio.is_finite() && ratio > 0.0 { self.alpha_gauss / ratio } else { self.alpha_gauss }
-    }
-
     /// The MTT heights of a stratified scene (point source of F0, and from the source's Q0, M0, F0)
     /// for this alpha; NaN for the other flows. `validate` gives the alpha the uniform-ambient plume
     /// of its set measures where the stratified run's own fit is not a plume's (docs/validation.md).

@@ -189,7 +189,7 @@ pub fn validate(opts: &ValidateOptions) -> Result<Report> {
             _ => summary,
         };
         if summary.kind == FlowKind::Plume && summary.alpha_gauss > 0.0 {
-            plume_alpha = Some(if opts.round { summary.model_alpha_from_gauss() } else { summary.alpha_gauss });
+            plume_alpha = Some(summary.alpha_gauss);
         }
         if scene == COARSE_JET {
             report.checks.extend(jet_convergence(&report.summaries[0], &summary));
@@ -652,9 +652,9 @@ pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
             c.push(info("z_M (mean momentum flux at 5 % of its peak)", s.z_m, format!("{:.3}", s.z_max_source)));
             c.push(info("alpha (top-hat, below z_max)", s.alpha, format!("{ROUND_PLUME_ALPHA}")));
             c.push(info(
-                "alpha of the MTT heights (the uniform plume's Gaussian-core alpha in the model's terms, where validate ran it)",
+                "alpha of the MTT heights (the uniform plume's Gaussian core where validate ran it)",
                 s.alpha_theory,
-                format!("{} (the scene's design alpha)", s.alpha_scene),
+                format!("{ROUND_PLUME_ALPHA}"),
             ));
         }
     }
