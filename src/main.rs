@@ -216,6 +216,10 @@ struct AnalyseArgs {
     /// domain height, or of z_max in a stratified scene].
     #[arg(long, value_delimiter = ',')]
     fit_range: Option<Vec<f64>>,
+    /// The alpha of a stratified scene's MTT heights [default: the fitted alpha where positive, else
+    /// the scene's], e.g. the alpha_gauss of the same plume in a uniform ambient.
+    #[arg(long)]
+    mtt_alpha: Option<f64>,
     /// Write the CSV and HDF5 files only, no PNGs.
     #[arg(long)]
     no_plots: bool,
@@ -610,13 +614,22 @@ fn check_command(args: CheckArgs) -> Result<()> {
 }
 
 fn analyse_command(args: AnalyseArgs) -> Result<()> {
-    let AnalyseArgs { run_dir, from, to, out, pictures, fit_range, no_plots } = args;
+    let AnalyseArgs { run_dir, from, to, out, pictures, fit_range, mtt_alpha, no_plots } = args;
     let fit_range = match fit_range.as_deref() {
         None => None,
         Some([z0, z1]) => Some((*z0, *z1)),
         Some(v) => anyhow::bail!("--fit-range takes two heights z0,z1, not {}", v.len()),
     };
-    let opts = AnalyseOptions { from, to, out_dir: out, pictures, fit_range, plots: !no_plots, ..Default::default() };
+    let opts = AnalyseOptions {
+        from,
+        to,
+        out_dir: out,
+        pictures,
+        fit_range,
+        mtt_alpha,
+        plots: !no_plots,
+        ..Default::default()
+    };
     let summary = plumesph::analyse::analyse(&run_dir, &opts)?;
     print!("{summary}");
     println!(

@@ -43,6 +43,9 @@ pub struct AnalyseOptions {
     /// Heights above the source (z0, z1) of the self-similar range the fits use [default: 5 source
     /// widths to 80 % of the height, or of z_max in a stratified scene].
     pub fit_range: Option<(f64, f64)>,
+    /// The alpha of a stratified scene's MTT heights [default: the fitted alpha where positive, else
+    /// the scene's]: `validate` gives the uniform plume's alpha_gauss.
+    pub mtt_alpha: Option<f64>,
     /// Draw the PNG plots and pictures (tests switch them off for speed).
     pub plots: bool,
     /// Thickness of the height bands, in particle spacings.
@@ -62,6 +65,7 @@ impl Default for AnalyseOptions {
             out_dir: None,
             pictures: None,
             fit_range: None,
+            mtt_alpha: None,
             plots: true,
             band: 2.0,
             radial_bin: 1.0,
@@ -375,6 +379,9 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let to = options.to.unwrap_or(f64::INFINITY);
     ensure!(!from.is_nan() && !to.is_nan(), "--from/--to: give times, not NaN");
     ensure!(from <= to, "--from {from} is after --to {to}");
+    if let Some(a) = options.mtt_alpha {
+        ensure!(a.is_finite() && a > 0.0, "--mtt-alpha {a}: give an entrainment coefficient > 0 (about 0.1)");
+    }
     if let Some(times) = &options.pictures {
         ensure!(
             times.iter().all(|t| t.is_finite() && *t >= 0.0),
@@ -616,8 +623,11 @@ fn summarise(
     let f0 = area * src.velocity * src.buoyancy;
     let q0 = area * src.velocity;
     // MTT with the measured alpha where the fit found one, else the scene's.
-    let alpha_theory =
-        if fit.alpha.is_finite() && fit.alpha > 0.0 { fit.alpha } else { case.entrainment.unwrap_or(nan) };
+    let alpha_theory = options.mtt_alpha.unwrap_or(if fit.alpha.is_finite() && fit.alpha > 0.0 {
+        fit.alpha
+    } else {
+        case.entrainment.unwrap_or(nan)
+    });
     let front_arrival = frames.iter().find(|f| f.top >= fit_range.1).map_or(nan, |f| f.time);
     // The stratified plume is the uniform one only below its neutral height: no model values.
     let model = theory::model_similarity(case).filter(|_| kind != FlowKind::StratifiedPlume);

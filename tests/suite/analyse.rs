@@ -490,6 +490,18 @@ fn stratified_rise_and_spreading_heights_of_a_synthetic_intrusion() {
     // No upward flow: no jet to fit, and the theory falls back to the scene's alpha.
     assert!(s.alpha.is_nan());
     assert!(s.z_max_theory.is_finite());
+    // --mtt-alpha sets the alpha of the MTT heights (z_max ~ alpha^(-1/3) in 2-D); a bad one is refused.
+    let half = s.alpha_scene / 2.0;
+    let given = analyse(&dir, &AnalyseOptions { plots: false, mtt_alpha: Some(half), ..Default::default() }).unwrap();
+    assert_eq!(given.alpha_theory, half);
+    assert!(
+        rel(given.z_max_theory / s.z_max_theory, 2f64.cbrt()) < 1e-9,
+        "{} against {}",
+        given.z_max_theory,
+        s.z_max_theory
+    );
+    let bad = analyse(&dir, &AnalyseOptions { plots: false, mtt_alpha: Some(-0.1), ..Default::default() });
+    assert!(bad.unwrap_err().to_string().contains("--mtt-alpha -0.1"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
