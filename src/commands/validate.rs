@@ -606,8 +606,8 @@ pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
                 s.spreading_half,
                 format!("{:.4} (the model)", s.spreading_half_model),
             ));
-            // What the run's own model gives in the Gaussian definition (scene::similarity): the
-            // check above judges the model against the literature, this one the run against its model.
+            // What the run's own model gives in the Gaussian definition (scene::similarity): the alpha
+            // check judges the model against the literature; this line is the model to judge the run by.
             c.push(info(
                 "the model's alpha (Gaussian core; similarity solution of the design alpha)",
                 s.alpha_gauss_model,

@@ -629,3 +629,53 @@ fn a_plume_from_a_finite_source_follows_mtt_integrated_from_that_source() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `validate --3d`'s w_c check on a Gaussian round plume whose b_1/2 grows linearly from z_v = -0.3 and
+/// whose F is constant: w_c ~ (z - z_v)^(-1/3) passes about the half-width's origin z_h (= z_v here);
+/// w_c constant with height (a line plume's law) fails; F stays constant in both.
+#[test]
+fn validate_round_checks_judge_a_plume_s_centreline_about_the_half_width_s_origin() {
+    use plumesph::commands::validate::{Outcome, round_checks};
+    let dx = 0.01;
+    let scene = case_text(
+        "plume_3d_quick.toml",
+        &[
+            ("particles.spacing", toml::Value::Float(dx)),
+            ("domain.max", toml::Value::Array(vec![0.4.into(), 0.4.into(), 0.4.into()])),
+            ("source.centre", toml::Value::Array(vec![0.2.into(), 0.2.into()])),
+        ],
+    );
+    let (z_v, r_cut, f0): (f64, f64, f64) = (-0.3, 0.19, 1e-3);
+    let b_g = move |z: f64| 0.1 * (z - z_v);
+    for (exponent, expect) in [(-1.0 / 3.0, Outcome::Pass), (0.0, Outcome::Fail)] {
+        let w_c = move |z: f64| 0.5 * (z - z_v).powf(exponent);
+        // F = w_c g'_c b_g^2 / 2 (no pi) for the same Gaussian width in w and b.
+        let g_c = move |z: f64| 2.0 * f0 / (w_c(z) * b_g(z).powi(2));
+        let n = (0.4 / dx).round() as usize;
+        let mut particles = Vec::with_capacity(n * n * n);
+        for i in 0..n {
+            for j in 0..n {
+                let (x, y) = ((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx);
+                let r = ((x - 0.2).powi(2) + (y - 0.2).powi(2)).sqrt();
+                for k in 0..n {
+                    let z = (k as f64 + 0.5) * dx;
+                    let shape = (-(r / b_g(z)).powi(2)).exp();
+                    let (w, b) = if r < r_cut { (w_c(z) * shape, g_c(z) * shape) } else { (-0.002, 0.0) };
+                    particles.push(P { x: vec![x, y, z], u: vec![0.0, 0.0, w], b, c: 0.0, kind: 0 });
+                }
+            }
+        }
+        let dir = test_dir(&format!("plume3d-checks-{exponent:.2}"));
+        write(&dir, 5, 0.5, &scene, dx, &particles);
+        let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
+        let s = analyse(&dir, &opts).unwrap();
+        assert_eq!(s.kind, FlowKind::Plume);
+        assert!(rel(s.virtual_origin_half, z_v) < 0.05, "b_1/2 origin {}", s.virtual_origin_half);
+        let outcome = |start: &str| {
+            round_checks("plume_3d", &s).into_iter().find(|c| c.quantity.starts_with(start)).unwrap().outcome
+        };
+        assert_eq!(outcome("w_c ~ (z - z_h)^n"), expect, "n {} about z_h", s.exponent_wc_half_origin);
+        assert_eq!(outcome("F(z) constant"), Outcome::Pass, "F deviation {}", s.f_deviation);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
