@@ -348,36 +348,51 @@ fn a_co_flow_inflates_the_integral_alpha_but_not_the_gaussian_one() {
 /// beyond): that truncates Q by exp(-0.19^2/b_g^2), below 0.7 %. One snapshot per entry of `scales`
 /// (its velocities times that factor, at t = 0.5, 1.0, ...), all in the window. Returns the analysis,
 /// w_c(z), b_g(z).
+/// Spacing of the synthetic round flows: a 0.4 m cube, the axis at (0.2, 0.2).
+const ROUND_DX: f64 = 0.01;
+
+/// A 3-D shipped scene resized to the synthetic round flows' cube.
+fn round_scene(name: &str) -> String {
+    case_text(
+        name,
+        &[
+            ("particles.spacing", toml::Value::Float(ROUND_DX)),
+            ("domain.max", toml::Value::Array(vec![0.4.into(), 0.4.into(), 0.4.into()])),
+            ("source.centre", toml::Value::Array(vec![0.2.into(), 0.2.into()])),
+        ],
+    )
+}
+
+/// The cube's lattice with (w, b) = flow(r, z) at distance r from the axis and height z.
+fn round_lattice(flow: impl Fn(f64, f64) -> (f64, f64)) -> Vec<P> {
+    let n = (0.4 / ROUND_DX).round() as usize;
+    let mut particles = Vec::with_capacity(n * n * n);
+    for i in 0..n {
+        for j in 0..n {
+            let (x, y) = ((i as f64 + 0.5) * ROUND_DX, (j as f64 + 0.5) * ROUND_DX);
+            let r = ((x - 0.2).powi(2) + (y - 0.2).powi(2)).sqrt();
+            for k in 0..n {
+                let z = (k as f64 + 0.5) * ROUND_DX;
+                let (w, b) = flow(r, z);
+                particles.push(P { x: vec![x, y, z], u: vec![0.0, 0.0, w], b, c: 0.0, kind: 0 });
+            }
+        }
+    }
+    particles
+}
+
 fn synthetic_round_jet(
     tag: &str,
     alpha: f64,
     scales: &[f64],
 ) -> (Summary, PathBuf, impl Fn(f64) -> f64, impl Fn(f64) -> f64) {
-    let dx = 0.01;
-    let scene = case_text(
-        "jet_3d_quick.toml",
-        &[
-            ("particles.spacing", toml::Value::Float(dx)),
-            ("domain.max", toml::Value::Array(vec![0.4.into(), 0.4.into(), 0.4.into()])),
-            ("source.centre", toml::Value::Array(vec![0.2.into(), 0.2.into()])),
-        ],
-    );
+    let dx = ROUND_DX;
+    let scene = round_scene("jet_3d_quick.toml");
     let (m0, z_v, r_cut): (f64, f64, f64) = (0.0036, -0.3, 0.19);
     let b_g = move |z: f64| 2f64.sqrt() * alpha * (z - z_v);
     let w_c = move |z: f64| (2.0 * m0).sqrt() / b_g(z);
-    let n = (0.4 / dx).round() as usize;
-    let mut particles = Vec::with_capacity(n * n * n);
-    for i in 0..n {
-        for j in 0..n {
-            let (x, y) = ((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx);
-            let r = ((x - 0.2).powi(2) + (y - 0.2).powi(2)).sqrt();
-            for k in 0..n {
-                let z = (k as f64 + 0.5) * dx;
-                let w = if r < r_cut { w_c(z) * (-(r / b_g(z)).powi(2)).exp() } else { -0.002 };
-                particles.push(P { x: vec![x, y, z], u: vec![0.0, 0.0, w], b: 0.0, c: 0.0, kind: 0 });
-            }
-        }
-    }
+    let particles =
+        round_lattice(|r, z| (if r < r_cut { w_c(z) * (-(r / b_g(z)).powi(2)).exp() } else { -0.002 }, 0.0));
     let dir = test_dir(tag);
     for (i, scale) in scales.iter().enumerate() {
         let scaled: Vec<P> =
@@ -636,37 +651,19 @@ fn a_plume_from_a_finite_source_follows_mtt_integrated_from_that_source() {
 #[test]
 fn validate_round_checks_judge_a_plume_s_centreline_about_the_half_width_s_origin() {
     use plumesph::commands::validate::{Outcome, round_checks};
-    let dx = 0.01;
-    let scene = case_text(
-        "plume_3d_quick.toml",
-        &[
-            ("particles.spacing", toml::Value::Float(dx)),
-            ("domain.max", toml::Value::Array(vec![0.4.into(), 0.4.into(), 0.4.into()])),
-            ("source.centre", toml::Value::Array(vec![0.2.into(), 0.2.into()])),
-        ],
-    );
+    let scene = round_scene("plume_3d_quick.toml");
     let (z_v, r_cut, f0): (f64, f64, f64) = (-0.3, 0.19, 1e-3);
     let b_g = move |z: f64| 0.1 * (z - z_v);
     for (exponent, expect) in [(-1.0 / 3.0, Outcome::Pass), (0.0, Outcome::Fail)] {
         let w_c = move |z: f64| 0.5 * (z - z_v).powf(exponent);
         // F = w_c g'_c b_g^2 / 2 (no pi) for the same Gaussian width in w and b.
         let g_c = move |z: f64| 2.0 * f0 / (w_c(z) * b_g(z).powi(2));
-        let n = (0.4 / dx).round() as usize;
-        let mut particles = Vec::with_capacity(n * n * n);
-        for i in 0..n {
-            for j in 0..n {
-                let (x, y) = ((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx);
-                let r = ((x - 0.2).powi(2) + (y - 0.2).powi(2)).sqrt();
-                for k in 0..n {
-                    let z = (k as f64 + 0.5) * dx;
-                    let shape = (-(r / b_g(z)).powi(2)).exp();
-                    let (w, b) = if r < r_cut { (w_c(z) * shape, g_c(z) * shape) } else { (-0.002, 0.0) };
-                    particles.push(P { x: vec![x, y, z], u: vec![0.0, 0.0, w], b, c: 0.0, kind: 0 });
-                }
-            }
-        }
+        let particles = round_lattice(|r, z| {
+            let shape = (-(r / b_g(z)).powi(2)).exp();
+            if r < r_cut { (w_c(z) * shape, g_c(z) * shape) } else { (-0.002, 0.0) }
+        });
         let dir = test_dir(&format!("plume3d-checks-{exponent:.2}"));
-        write(&dir, 5, 0.5, &scene, dx, &particles);
+        write(&dir, 5, 0.5, &scene, ROUND_DX, &particles);
         let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
         let s = analyse(&dir, &opts).unwrap();
         assert_eq!(s.kind, FlowKind::Plume);
