@@ -74,27 +74,21 @@ pub fn self_similar_eddy_viscosity(
     let q0 = area * source.velocity;
     let f0 = (q0 * source.buoyancy).abs();
     let profile = |z_virtual: f64, exponent: f64| Some(EddyProfile { z_source, z_virtual, exponent });
-    match (dimension, f0 > 0.0) {
+    let buoyant = f0 > 0.0;
+    // The coefficient c of each flow's similarity solution (`similarity`): one place for all four.
+    let c = similarity(dimension, buoyant, prandtl).map(|s| s.coefficient).ok_or_else(|| {
+        let flow = if dimension == 3 { "round plume" } else { "line plume" };
+        format!("the {flow}'s similarity solution has no solution for Prandtl number {prandtl}")
+    })?;
+    match (dimension, buoyant) {
         (3, false) => Ok((eddy_viscosity(3, source, alpha, 1.0), None)),
         (3, true) => {
-            let c = round_plume_coefficient(prandtl);
-            if !c.is_finite() {
-                return Err(format!(
-                    "the round plume's similarity solution has no solution for Prandtl number {prandtl}"
-                ));
-            }
             let z_virtual = (q0 / (1.2 * alpha * (0.9 * alpha).cbrt() * f0.cbrt())).powf(0.6);
             let nu0 = c * alpha * (0.9 * alpha * f0).cbrt() * z_virtual.powf(2.0 / 3.0);
             Ok((nu0, profile(z_virtual, 2.0 / 3.0)))
         }
-        (_, false) => Ok((alpha * q0 / 6.0, profile(area / (4.0 * alpha), 0.5))),
+        (_, false) => Ok((c * alpha * q0, profile(area / (4.0 * alpha), 0.5))),
         (_, true) => {
-            let c = planar_plume_coefficient(prandtl);
-            if !c.is_finite() {
-                return Err(format!(
-                    "the line plume's similarity solution has no solution for Prandtl number {prandtl}"
-                ));
-            }
             let growth = (2.0 * alpha).powf(2.0 / 3.0) * f0.cbrt();
             Ok((c * alpha * q0, profile(q0 / growth, 1.0)))
         }
