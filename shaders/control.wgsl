@@ -163,6 +163,20 @@ fn stable_dt(max_speed: f32, max_accel: f32, max_density: f32) -> vec2<f32> {
     return vec2<f32>(dt, f32(limit));
 }
 
+// The next step's clock from the maxima (speed^2, acceleration^2, density, deviation).
+fn write_clock(top: vec4<f32>) {
+    let speed = sqrt(top.x);
+    let next = stable_dt(speed, sqrt(top.y), top.z);
+    clock[0] = vec4<f32>(0.5 * next.x, next.x, speed, next.y);
+}
+
+// On one rank of several, after the host has put every rank's maxima into `result` (their maxima):
+// the next step's clock as `finish` chooses it for one rank holding them all.
+@compute @workgroup_size(1)
+fn choose() {
+    write_clock(result[0]);
+}
+
 @compute @workgroup_size(256)
 fn finish(@builtin(local_invocation_index) lid: u32) {
     var m = vec4<f32>(0.0);
@@ -184,9 +198,7 @@ fn finish(@builtin(local_invocation_index) lid: u32) {
         let top = maxima[0];
         result[0] = top;
         found[5].y = slots[0];
-        let speed = sqrt(top.x);
-        let next = stable_dt(speed, sqrt(top.y), top.z);
-        clock[0] = vec4<f32>(0.5 * next.x, next.x, speed, next.y);
+        write_clock(top);
         if (params.counts.w != 0u) {
             atomicStore(&counters[BASE_EXCESS], bitcast<u32>(sums[0].x / max(sums[0].y, 1.0)));
         }

@@ -8,7 +8,9 @@
 //#include common/dispatch.wgsl
 
 struct ScatterParams {
-    // x: particle count, y: the grid's cells (the sentinel after them not counted)
+    // x: particle count, y: the grid's cells (the sentinel after them not counted), zw: on one rank of
+    // several, the slots [z, w) of the particles that arrived from lower ranks this step (`migrate`):
+    // one rank's array holds them before this rank's own, so a cell lists them first (`order_key`).
     n: vec4<u32>,
 }
 
@@ -29,7 +31,21 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     order[start[c] + atomicAdd(&next[c], 1u)] = i;
 }
 
-// One invocation per cell: an insertion sort of the cell's slots by particle index.
+// A slot's place in one rank's order: the slots [z, w) of the arrivals from below come first, then
+// those before them, then the rest (identity on one rank, where z = w = 0).
+fn order_key(i: u32) -> u32 {
+    let a = params.n.z;
+    let b = params.n.w;
+    if (i < a) {
+        return i + (b - a);
+    }
+    if (i < b) {
+        return i - a;
+    }
+    return i;
+}
+
+// One invocation per cell: an insertion sort of the cell's slots by `order_key`.
 @compute @workgroup_size(64)
 fn order_cells(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                @builtin(local_invocation_index) lid: u32) {
@@ -41,8 +57,9 @@ fn order_cells(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
     let end = start[c + 1u];
     for (var a = first + 1u; a < end; a = a + 1u) {
         let particle = order[a];
+        let key = order_key(particle);
         var b = a;
-        while (b > first && order[b - 1u] > particle) {
+        while (b > first && order_key(order[b - 1u]) > key) {
             order[b] = order[b - 1u];
             b = b - 1u;
         }

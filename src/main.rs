@@ -397,13 +397,22 @@ fn run_command(args: RunArgs) -> Result<()> {
     opts.overwrite = overwrite;
     opts.rebalance_above = rebalance_above;
     let ranks = plumesph::ranks::world();
+    let gpu_over_ranks = ranks.is_parallel() && matches!(backend, Backend::Gpu);
     anyhow::ensure!(
-        !(ranks.is_parallel() && matches!(backend, Backend::Gpu)),
-        "--backend gpu runs on one rank for now ({} were launched): run the GPU path without mpirun, or the CPU path (--backend cpu) over the ranks",
-        ranks.size()
+        !(gpu_over_ranks && rebalance_above.is_some()),
+        "--rebalance-above: the GPU path over ranks keeps the slabs of its first split for now; drop --rebalance-above, or run the CPU path (--backend cpu), which splits them again"
     );
     opts.progress = ranks.is_root();
-    opts.gpu = choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new);
+    opts.gpu = match (gpu_over_ranks, adapter.as_deref()) {
+        // Each rank takes the GPU of its place on its node (Open MPI's local rank), unless told.
+        (true, None) => {
+            let local = plumesph::ranks::local_rank();
+            let ctx = plumesph::gpu::GpuContext::for_local_rank(local)?;
+            eprintln!("backend: gpu on {} (rank {}, local rank {local})", ctx.describe(), ranks.rank());
+            Some(std::sync::Arc::new(ctx))
+        }
+        _ => choose_backend(backend, adapter.as_deref())?.map(std::sync::Arc::new),
+    };
     let out = opts.out_dir.clone();
     let summary = run(&scene, &opts)?;
     if !plumesph::ranks::world().is_root() {

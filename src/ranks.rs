@@ -48,6 +48,14 @@ pub fn launched_ranks() -> Option<usize> {
     ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"].iter().find_map(|v| std::env::var(v).ok()?.parse().ok())
 }
 
+/// This process's place among the ranks on its node (Open MPI's and MPICH's environment; 0 alone).
+pub fn local_rank() -> usize {
+    ["OMPI_COMM_WORLD_LOCAL_RANK", "MPI_LOCALRANKID"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok()?.parse().ok())
+        .unwrap_or(0)
+}
+
 /// Initialises MPI when the process was launched by `mpirun` (and this build has MPI); refuses a
 /// launch of several ranks by a build without it, which would run the whole case once per rank.
 pub fn start() -> Result<Session> {

@@ -25,7 +25,7 @@ use crate::ranks::Ranks;
 use crate::real::{Real, Vector};
 use crate::scene::Case;
 use crate::step::slabs::{REBALANCE_ABOVE, Slabs, split};
-use crate::step::state::Particles;
+use crate::step::state::{Particles, State, Tally};
 
 /// This rank's slab: layers `first..end` of the whole grid's `layers` along the last axis.
 #[derive(Clone, Debug)]
@@ -216,7 +216,7 @@ impl Domain {
 
     /// The neighbouring ranks (below and above, on a periodic axis across the ends), each once, in
     /// rank order: the first `count` of the array.
-    fn neighbours(&self) -> ([usize; 2], usize) {
+    pub fn neighbours(&self) -> ([usize; 2], usize) {
         let size = self.slabs.ranks();
         let below = self.rank.checked_sub(1).or(if self.periodic { Some(size - 1) } else { None });
         let above = if self.rank + 1 < size {
@@ -360,6 +360,59 @@ impl Domain {
     }
 }
 
+/// On one rank of several, the slabs split by the whole state's particles and this rank's part of
+/// it: its slab's particles, rates and cell starts (the state is in the whole run's order, so the
+/// part keeps one rank's order: module notes). Both backends start from it.
+pub fn split_state<T: Real, const D: usize>(
+    case: &Case,
+    state: State<T, D>,
+) -> anyhow::Result<(Option<Domain>, State<T, D>)> {
+    let ranks = crate::ranks::world();
+    if !ranks.is_parallel() {
+        return Ok((None, state));
+    }
+    let grid = Grid::<T, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
+    let layers: Vec<usize> = state.particles.pos.iter().map(|x| grid.layer_of(x)).collect();
+    let domain = Domain::new(case, &grid, &layers, ranks)?;
+    let keep: Vec<bool> = layers.iter().map(|&l| domain.owns(l)).collect();
+    let State { mut particles, mut tally, time, step, rates, cell_starts } = state;
+    if !ranks.is_root() {
+        // The counts so far are the whole run's: rank 0 carries them on; the snapshot sums the
+        // ranks' (the next id is every rank's).
+        tally = Tally { next_id: tally.next_id, ..Tally::default() };
+    }
+    let ns = particles.scalar_count;
+    let first_kept = keep.iter().position(|&k| k).unwrap_or(keep.len());
+    particles.retain(&keep);
+    let rates = rates.map(|mut r| {
+        let mut it = keep.iter();
+        r.acc.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        r.drho.retain(|_| *it.next().unwrap());
+        crate::step::state::retain_strided(&mut r.dscalar, ns, &keep);
+        r
+    });
+    // The whole grid's starts of this slab's cells, from this rank's first particle; the halo's
+    // cells are empty (`trim` leaves them so).
+    let cell_starts = cell_starts.map(|whole| {
+        let local = domain.grid(grid.clone());
+        let (w0, _) = domain.window(domain.rank);
+        let cell = |layer: isize| ((layer - w0) as usize) * domain.layer_cells;
+        let (a, b) = (domain.first() * domain.layer_cells, domain.end() * domain.layer_cells);
+        let own = particles.len() as u32;
+        let mut starts = vec![0u32; local.cell_count() + 1];
+        let at = cell(domain.first() as isize);
+        for (k, c) in (a..b).enumerate() {
+            starts[at + k] = whole[c].saturating_sub(first_kept as u32);
+        }
+        for s in starts.iter_mut().skip(cell(domain.end() as isize)) {
+            *s = own;
+        }
+        starts
+    });
+    Ok((Some(domain), State { particles, tally, time, step, rates, cell_starts }))
+}
+
 /// Values per particle record: position, velocity, density, mass, kind, id, scalars, and the
 /// predicted velocity, density and scalars (as f64, which holds f32 and f64 exactly; the id's bits).
 pub fn record_len<const D: usize>(scalars: usize) -> usize {
@@ -436,10 +489,10 @@ pub fn keep_range<X: Copy>(values: &mut Vec<X>, (a, b): (usize, usize), stride: 
 }
 
 /// What every rank sent per step, as one line (rank 0's; a collective).
-pub fn traffic_report<const D: usize>(sent: &Traffic, scalars: usize, ranks: &Ranks) -> String {
+pub fn traffic_report(sent: &Traffic, record_bytes: usize, ranks: &Ranks) -> String {
     let steps = sent.steps.max(1) as f64;
     let all = ranks.gather(&[sent.halo as f64 / steps, sent.migrated as f64 / steps]);
-    let bytes = (record_len::<D>(scalars) * 8) as f64;
+    let bytes = record_bytes as f64;
     let per_rank: Vec<String> = all
         .iter()
         .enumerate()

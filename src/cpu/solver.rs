@@ -4,7 +4,7 @@
 use super::bin::bin;
 use super::buoyancy::{BuoyancyInput, buoyancy};
 use super::control::{control, locate};
-use super::domain::{Domain, keep_range};
+use super::domain::{Domain, keep_range, split_state};
 use super::eos::{DiffusionReference, EquationOfState, diffusion_density, eos};
 use super::gather::{gather, gather_one, gather_strided};
 use super::grid::Grid;
@@ -97,56 +97,6 @@ impl<T: Real, const D: usize> Solver<T, D> {
         Grid::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h)
     }
 
-    /// On one rank of several, the slabs split by the whole state's particles and this rank's part of
-    /// it: its slab's particles, rates and cell starts (the state is in the whole run's order, so the
-    /// part keeps one rank's order: `cpu::domain`).
-    fn split_over_ranks(case: &Case, state: State<T, D>) -> anyhow::Result<(Option<Domain>, State<T, D>)> {
-        let ranks = crate::ranks::world();
-        if !ranks.is_parallel() {
-            return Ok((None, state));
-        }
-        let grid = Self::whole_grid(case);
-        let layers: Vec<usize> = state.particles.pos.iter().map(|x| grid.layer_of(x)).collect();
-        let domain = Domain::new(case, &grid, &layers, ranks)?;
-        let keep: Vec<bool> = layers.iter().map(|&l| domain.owns(l)).collect();
-        let State { mut particles, mut tally, time, step, rates, cell_starts } = state;
-        if !ranks.is_root() {
-            // The counts so far are the whole run's: rank 0 carries them on; the snapshot sums the
-            // ranks' (the next id is every rank's).
-            tally = Tally { next_id: tally.next_id, ..Tally::default() };
-        }
-        let ns = particles.scalar_count;
-        let first_kept = keep.iter().position(|&k| k).unwrap_or(keep.len());
-        particles.retain(&keep);
-        let rates = rates.map(|mut r| {
-            let mut it = keep.iter();
-            r.acc.retain(|_| *it.next().unwrap());
-            let mut it = keep.iter();
-            r.drho.retain(|_| *it.next().unwrap());
-            crate::step::state::retain_strided(&mut r.dscalar, ns, &keep);
-            r
-        });
-        // The whole grid's starts of this slab's cells, from this rank's first particle; the halo's
-        // cells are empty (`trim` leaves them so).
-        let cell_starts = cell_starts.map(|whole| {
-            let local = domain.grid(grid.clone());
-            let (w0, _) = domain.window(domain.rank);
-            let cell = |layer: isize| ((layer - w0) as usize) * domain.layer_cells;
-            let (a, b) = (domain.first() * domain.layer_cells, domain.end() * domain.layer_cells);
-            let own = particles.len() as u32;
-            let mut starts = vec![0u32; local.cell_count() + 1];
-            let at = cell(domain.first() as isize);
-            for (k, c) in (a..b).enumerate() {
-                starts[at + k] = whole[c].saturating_sub(first_kept as u32);
-            }
-            for s in starts.iter_mut().skip(cell(domain.end() as isize)) {
-                *s = own;
-            }
-            starts
-        });
-        Ok((Some(domain), State { particles, tally, time, step, rates, cell_starts }))
-    }
-
     /// A solver continuing from a snapshot: state and rates exactly as they were saved.
     pub fn from_snapshot(case: &Case, snap: &Snapshot) -> anyhow::Result<Self> {
         Self::from_state(case, State::from_snapshot(case, snap)?)
@@ -155,7 +105,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
     /// A solver for a state: one without rates starts (its rates and time step evaluated), one with
     /// them continues, after the step guard has checked it.
     pub fn from_state(case: &Case, state: State<T, D>) -> anyhow::Result<Self> {
-        let (domain, state) = Self::split_over_ranks(case, state)?;
+        let (domain, state) = split_state(case, state)?;
         let State { particles, tally, time, step, rates, cell_starts } = state;
         let Some(saved) = rates else {
             let state = State { particles, tally, time, step, rates: None, cell_starts };
@@ -215,7 +165,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
 
     /// At the state's time with its rates to evaluate: the plan's start (`Plan::start`).
     fn start(case: &Case, state: State<T, D>) -> Result<Self, BlowUp> {
-        match Self::split_over_ranks(case, state) {
+        match split_state(case, state) {
             Ok((domain, state)) => Self::start_on(case, state, domain),
             Err(e) => Err(BlowUp { quantity: "count", particle_id: 0, detail: format!("{e:#}") }),
         }
@@ -719,7 +669,8 @@ impl<T: Real, const D: usize> Stepper for Solver<T, D> {
     }
     fn exchange_report(&self) -> Option<String> {
         let d = self.domain.as_ref()?;
-        let sent = super::domain::traffic_report::<D>(&d.sent, self.scalars.count(), crate::ranks::world());
+        let record = super::domain::record_len::<D>(self.scalars.count()) * 8;
+        let sent = super::domain::traffic_report(&d.sent, record, crate::ranks::world());
         Some(format!("{sent}; slabs split again {} times", d.rebalanced))
     }
 }

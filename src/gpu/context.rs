@@ -34,6 +34,14 @@ pub fn adapters() -> Vec<(wgpu::AdapterInfo, wgpu::Limits)> {
     all.iter().map(|a| (a.get_info(), a.limits())).collect()
 }
 
+/// Which adapter a context opens.
+enum Pick<'a> {
+    /// The first whose name contains this (case-insensitive), or the default one.
+    Named(Option<&'a str>),
+    /// A node's local rank: its hardware GPU.
+    Local(usize),
+}
+
 impl GpuContext {
     /// The first adapter whose name contains `name` (case-insensitive), or the default one.
     pub fn new(name: Option<&str>) -> Result<GpuContext> {
@@ -43,24 +51,56 @@ impl GpuContext {
     /// The same with the adapter's limits adjusted before the device is requested (lower limits show
     /// how a scene fares on a smaller GPU, and let the tests reach the refusals).
     pub fn with_limits(name: Option<&str>, adjust: impl FnOnce(wgpu::Limits) -> wgpu::Limits) -> Result<GpuContext> {
+        Self::open(Pick::Named(name), adjust)
+    }
+
+    /// On one of several ranks on a node: the hardware GPU of its place among the node's ranks
+    /// (`local` modulo how many there are: ranks beyond the GPUs share them), or the default adapter
+    /// (lavapipe) where the node has none.
+    pub fn for_local_rank(local: usize) -> Result<GpuContext> {
+        Self::open(Pick::Local(local), |limits| limits)
+    }
+
+    fn open(pick: Pick<'_>, adjust: impl FnOnce(wgpu::Limits) -> wgpu::Limits) -> Result<GpuContext> {
         let instance = instance();
-        let adapter = match name {
-            Some(name) => {
-                let wanted = name.trim().to_lowercase();
-                if wanted.is_empty() {
-                    bail!(
-                        "--adapter {name:?} is empty and would match any adapter; give part of one's name (plumesph adapters lists them)"
-                    );
-                }
-                let all = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
-                let names: Vec<String> = all.iter().map(|a| a.get_info().name).collect();
-                match all.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&wanted)) {
-                    Some(a) => a,
-                    None => bail!("no GPU adapter matches `{name}`; found: {}", names.join(", ")),
-                }
+        let name = match pick {
+            Pick::Named(name) => name,
+            Pick::Local(_) => None,
+        };
+        let hardware = |a: &wgpu::Adapter| {
+            matches!(a.get_info().device_type, wgpu::DeviceType::DiscreteGpu | wgpu::DeviceType::IntegratedGpu)
+        };
+        let local = match pick {
+            Pick::Local(local) => {
+                let gpus: Vec<wgpu::Adapter> = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
+                    .into_iter()
+                    .filter(hardware)
+                    .collect();
+                let count = gpus.len();
+                gpus.into_iter().nth(local % count.max(1))
             }
-            None => pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
-                .context("no GPU adapter found (install mesa-vulkan-drivers for the software adapter lavapipe)")?,
+            Pick::Named(_) => None,
+        };
+        let adapter = match (local, name) {
+            (Some(a), _) => a,
+            (None, name) => match name {
+                Some(name) => {
+                    let wanted = name.trim().to_lowercase();
+                    if wanted.is_empty() {
+                        bail!(
+                            "--adapter {name:?} is empty and would match any adapter; give part of one's name (plumesph adapters lists them)"
+                        );
+                    }
+                    let all = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+                    let names: Vec<String> = all.iter().map(|a| a.get_info().name).collect();
+                    match all.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&wanted)) {
+                        Some(a) => a,
+                        None => bail!("no GPU adapter matches `{name}`; found: {}", names.join(", ")),
+                    }
+                }
+                None => pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+                    .context("no GPU adapter found (install mesa-vulkan-drivers for the software adapter lavapipe)")?,
+            },
         };
         let info = adapter.get_info();
         let limits = adjust(adapter.limits());

@@ -138,6 +138,8 @@ pub struct TimeStepRule {
 pub struct GpuControl {
     partials: Dispatch,
     finish: Dispatch,
+    /// Over ranks: the clock from every rank's maxima.
+    choose: Dispatch,
     locate: Dispatch,
     bad: wgpu::Buffer,
     /// 0xffffffff twice: copied over `bad` before each reduction.
@@ -252,6 +254,8 @@ impl GpuControl {
             &[],
         )?
         .with_groups((1, 1));
+        let choose = Dispatch::entry(ctx, "control", "choose", &[(0, &params), (7, &result), (9, &clock)], 1, &[])?
+            .with_groups((1, 1));
         let staging = (0..RING)
             .map(|_| {
                 ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -265,6 +269,7 @@ impl GpuControl {
         Ok(GpuControl {
             partials,
             finish,
+            choose,
             locate,
             bad,
             no_index,
@@ -308,6 +313,18 @@ impl GpuControl {
         encoder.copy_buffer_to_buffer(&self.counters, 0, staging, COUNTERS_AT, 4 * counter::COUNT as u64);
         encoder.copy_buffer_to_buffer(&self.clock, 0, staging, NEXT_AT, 16);
         encoder.copy_buffer_to_buffer(&self.found, 0, staging, FOUND_AT, 96);
+    }
+
+    /// On one rank of several: the next step's clock chosen on this device from every rank's maxima
+    /// (speed^2, acceleration^2, density, deviation), as one rank holding all the particles chooses it
+    /// (`finish`), read back.
+    pub fn choose(&self, ctx: &GpuContext, maxima: [f32; 4]) -> Result<Clock> {
+        ctx.queue.write_buffer(&self.result, 0, bytemuck::cast_slice(&maxima));
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        self.choose.record_pass(&mut encoder, "control: choose");
+        ctx.queue.submit([encoder.finish()]);
+        let words: Vec<f32> = bytemuck::cast_slice(&ctx.read_back(&self.clock, 16)?).to_vec();
+        Ok(Clock::from_words(&words))
     }
 
     /// Asks for read-back `ring` once the submission that fills it is done; `read` takes it.

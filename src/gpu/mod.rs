@@ -7,6 +7,7 @@ pub mod compare;
 pub mod context;
 pub mod control;
 pub mod dispatch;
+pub mod domain;
 pub mod eos;
 pub mod gather;
 pub mod grid;

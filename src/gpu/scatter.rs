@@ -10,7 +10,9 @@ pub struct GpuScatter {
     scatter: Dispatch,
     order_cells: Dispatch,
     next: wgpu::Buffer,
-    _params: wgpu::Buffer,
+    params: wgpu::Buffer,
+    n: u32,
+    grid_cells: u32,
 }
 
 impl GpuScatter {
@@ -30,12 +32,18 @@ impl GpuScatter {
         let scatter = Dispatch::new(ctx, "scatter", &[&params, cell, start, &next, order], n)?;
         let order_cells =
             Dispatch::entry(ctx, "scatter", "order_cells", &[(0, &params), (2, start), (4, order)], grid_cells, &[])?;
-        Ok(GpuScatter { scatter, order_cells, next, _params: params })
+        Ok(GpuScatter { scatter, order_cells, next, params, n, grid_cells })
+    }
+
+    /// On one rank of several: the slots `[a, b)` of this step's arrivals from lower ranks, which
+    /// the next sort orders before the rank's own particles (shaders/scatter.wgsl, `order_key`).
+    pub fn set_arrivals(&self, ctx: &GpuContext, (a, b): (u32, u32)) {
+        ctx.write_uniform(&self.params, &UVec4::new(self.n, self.grid_cells, a, b));
     }
 
     /// Bytes of the buffers this stage allocated.
     pub fn bytes(&self) -> u64 {
-        self.next.size() + self._params.size()
+        self.next.size() + self.params.size()
     }
 
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder) {

@@ -14,6 +14,7 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("common/kernel.wgsl", include_str!("../../shaders/common/kernel.wgsl")),
     ("common/ambient.wgsl", include_str!("../../shaders/common/ambient.wgsl")),
     ("common/counters.wgsl", include_str!("../../shaders/common/counters.wgsl")),
+    ("common/record.wgsl", include_str!("../../shaders/common/record.wgsl")),
     ("eos.wgsl", include_str!("../../shaders/eos.wgsl")),
     ("rates.wgsl", include_str!("../../shaders/rates.wgsl")),
     ("terms/continuity.wgsl", include_str!("../../shaders/terms/continuity.wgsl")),
@@ -35,6 +36,9 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("buoyancy.wgsl", include_str!("../../shaders/buoyancy.wgsl")),
     ("sponge.wgsl", include_str!("../../shaders/sponge.wgsl")),
     ("outlet.wgsl", include_str!("../../shaders/outlet.wgsl")),
+    ("migrate.wgsl", include_str!("../../shaders/migrate.wgsl")),
+    ("halo.wgsl", include_str!("../../shaders/halo.wgsl")),
+    ("trim.wgsl", include_str!("../../shaders/trim.wgsl")),
 ];
 
 /// The composed source of a stage; each module is included once.

@@ -13,6 +13,7 @@ use super::bin::GpuBin;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
 use super::control::{self, BaseLayer, Clock, ControlBuffers, ControlResult, GpuControl, TimeStepRule};
 use super::dispatch::PingPong;
+use super::domain::{Exchange, GpuDomain};
 use super::eos::{EosBuffers, GpuEos};
 use super::gather::GpuGather;
 use super::grid::GridUniform;
@@ -25,8 +26,9 @@ use super::scatter::GpuScatter;
 use super::shift::{GpuShift, ShiftUniform};
 use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::Solver;
+use crate::cpu::domain::{Domain, split_state};
 use crate::cpu::eos::EquationOfState;
-use crate::cpu::grid::Grid;
+use crate::cpu::grid::{Grid, REACH};
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
@@ -91,6 +93,10 @@ pub struct GpuSolver<'a, const D: usize> {
     pub clock: StageClock,
     /// The stage clock's timestamps, on a device that writes them inside an encoder.
     timestamps: Option<Timestamps>,
+    /// On one rank of several: its slab and the stages `migrate`, `halo` and `trim` (src/gpu/domain.rs).
+    domain: Option<GpuDomain>,
+    /// Over ranks: the next id when this step began (the step's new ids are numbered over the ranks).
+    step_first_id: Option<u32>,
 }
 
 /// One timestamp before the step's first stage and one after each stage (`bench --stages`).
@@ -349,13 +355,20 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     pub fn from_state(ctx: &'a GpuContext, case: &Case, state: State<f32, D>, t_end: f64) -> Result<Self> {
         let n = state.particles.len();
         let next_id = state.tally.next_id;
-        let slots = case.capacity(n, t_end - state.time);
+        let capacity = case.capacity(n, t_end - state.time);
         ensure!(
-            slots < u32::MAX as usize && next_id + (slots - n) as u64 <= u32::MAX as u64,
-            "{}: the run needs {slots} particle slots and ids up to {}, beyond the GPU path's u32; use --backend cpu",
+            capacity < u32::MAX as usize && next_id + (capacity - n) as u64 <= u32::MAX as u64,
+            "{}: the run needs {capacity} particle slots and ids up to {}, beyond the GPU path's u32; use --backend cpu",
             case.path.display(),
-            next_id + (slots - n) as u64
+            next_id + (capacity - n) as u64
         );
+        let whole = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
+        let layers: Vec<u64> = layer_counts(&whole, &state.particles);
+        let (domain, state) = split_state(case, state)?;
+        let slots = match &domain {
+            None => capacity,
+            Some(d) => rank_slots(d, &layers, state.particles.len(), capacity - n),
+        };
         let what = format!(
             "{}: {slots} particle slots ({n} particles + inflow to t = {})",
             case.path.display(),
@@ -365,9 +378,13 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let per_slot = crate::step::resources::bytes_per_particle(&crate::step::resources::gpu_arrays(case), 4);
         ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;
         let restart = state.rates.is_some();
-        let mut solver = ctx.guarded(&what, || Self::build(ctx, case, &state, slots as u32))?;
+        let mut solver = ctx.guarded(&what, || Self::build(ctx, case, &state, slots as u32, domain))?;
         if restart {
-            solver.run_stage(Stage::Control, 0.0)?.map_err(|b| anyhow::anyhow!("{}", restart_guard_message(&b)))?;
+            let verdict = match solver.domain {
+                Some(_) => solver.run_over_ranks(&[Stage::Control])?,
+                None => solver.run_stage(Stage::Control, 0.0)?,
+            };
+            verdict.map_err(|b| anyhow::anyhow!("{}", restart_guard_message(&b)))?;
         } else {
             solver.start()?.map_err(|b| anyhow::anyhow!("{}", initial_guard_message(case, &b)))?;
         }
@@ -378,6 +395,10 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// time step.
     fn start(&mut self) -> Result<Result<(), BlowUp>> {
         let ctx = self.ctx;
+        if self.domain.is_some() {
+            let stages: Vec<Stage> = self.plan.start().collect();
+            return self.run_over_ranks(&stages);
+        }
         let mut e = ctx.device.create_command_encoder(&Default::default());
         for stage in self.plan.start() {
             self.record(stage, 0, &mut e);
@@ -406,14 +427,13 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         Ok(s)
     }
 
-    fn build(ctx: &'a GpuContext, case: &Case, state: &State<f32, D>, slots: u32) -> Result<Self> {
-        let ranks = crate::ranks::world();
-        anyhow::ensure!(
-            !ranks.is_parallel(),
-            "{}: --backend gpu runs on one rank for now ({} were launched); run the GPU path without mpirun, or the CPU path (--backend cpu) over the ranks",
-            case.path.display(),
-            ranks.size()
-        );
+    fn build(
+        ctx: &'a GpuContext,
+        case: &Case,
+        state: &State<f32, D>,
+        slots: u32,
+        domain: Option<Domain>,
+    ) -> Result<Self> {
         let case = case.clone();
         let st = &state.particles;
         let tally = state.tally;
@@ -435,16 +455,25 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let ping_pong = Arc::new(PingPong { pairs, parity: Arc::new(AtomicUsize::new(0)) });
         // Every stage made from here on binds the particle arrays in both roles.
         let _scope = ping_pong.scope();
-        let grid = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
+        let whole = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
+        // On one rank of several: its window, its own layers stored first.
+        let (grid, below) = match &domain {
+            Some(d) => (d.grid(whole), d.first() - d.window(d.rank).0 as usize),
+            None => (whole, 0),
+        };
         let cells = grid.cell_count() as u32;
-        let grid_u = GridUniform::new(&grid, slots);
+        let grid_u = GridUniform::new(&grid, slots, below);
         let cell = ctx.storage_buffer("cell", slots as u64 * 4);
         // One more cell than the grid has: the free slots' sentinel.
         let count = ctx.storage_buffer("count", (cells as u64 + 1) * 4);
         // The last sort's cell starts (the same grid as the CPU's), and the free slots' sentinel cell
         // after them: the first step's outlet transfer looks up buffer particles through them before
         // any GPU sort. Unknown (a snapshot's state), none: the start's sort, or the first step's, makes them.
-        let mut starts = state.cell_starts.clone().unwrap_or_else(|| vec![0; cells as usize + 1]);
+        let mut starts = match (&state.cell_starts, &domain) {
+            (Some(cpu), Some(d)) => own_first(cpu, d),
+            (Some(starts), None) => starts.clone(),
+            (None, _) => vec![0; cells as usize + 1],
+        };
         ensure!(
             starts.len() == cells as usize + 1,
             "the state's grid has {} cells, the GPU's {cells}",
@@ -479,7 +508,11 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             scal: scalars.as_ref().map(|[s, _, _]| s),
             counters: &counters_buffer,
         };
-        let inject = inject_host(ctx, &case, st, slots, mass_unit, &inject_buffers)?;
+        // Over ranks the source and the base are rank 0's, the outlet the last rank's (cpu::domain).
+        let rank = domain.as_ref().map(|d| (d.rank, d.slabs.ranks()));
+        let holds_source = rank.is_none_or(|(r, _)| r == 0);
+        let holds_outlet = rank.is_none_or(|(r, size)| r + 1 == size);
+        let inject = if holds_source { inject_host(ctx, &case, st, slots, mass_unit, &inject_buffers)? } else { None };
         let remove = match case.open_top {
             true => Some(GpuRemove::new(ctx, slots, vertical, case.hi[D - 1] as f32, mass_unit, &inject_buffers)?),
             false => None,
@@ -540,15 +573,18 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             )?),
             None => None,
         };
-        let outlet = outlet_host(
-            ctx,
-            &case,
-            st,
-            slots,
-            grid_u,
-            mass_unit,
-            &OutletBuffers { particles: &inject_buffers, start: &start },
-        )?;
+        let outlet = match holds_outlet {
+            true => outlet_host(
+                ctx,
+                &case,
+                st,
+                slots,
+                grid_u,
+                mass_unit,
+                &OutletBuffers { particles: &inject_buffers, start: &start },
+            )?,
+            false => None,
+        };
         let base = case.source.as_ref().map(|_| BaseLayer {
             bottom: (case.lo[D - 1] - case.dx) as f32,
             vertical,
@@ -575,9 +611,16 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
             None => None,
         };
+        let domain = match domain {
+            Some(d) => {
+                let capacity = exchange_capacity(&d);
+                Some(GpuDomain::new(ctx, d, &grid_u, slots, capacity, &inject_buffers, &start)?)
+            }
+            None => None,
+        };
         let solver = GpuSolver {
             ctx,
-            plan: Plan::of(&case),
+            plan: if domain.is_some() { Plan::over_ranks(&case) } else { Plan::of(&case) },
             slots,
             counters,
             counters_buffer,
@@ -611,6 +654,8 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             case,
             clock: StageClock::default(),
             timestamps: None,
+            domain,
+            step_first_id: None,
         };
         Ok(solver)
     }
@@ -624,6 +669,14 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// submission, then the control reduction read back (the twin tests' and probes' step;
     /// `advance_towards` runs ahead).
     pub fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
+        if self.domain.is_some() {
+            self.set_clock(dt);
+            let stages = self.plan.stages().to_vec();
+            let verdict = self.run_over_ranks(&stages)?;
+            self.time += dt;
+            self.step += 1;
+            return Ok(verdict);
+        }
         let f = self.submit(Some(dt))?;
         Ok(self.complete(f)?.1)
     }
@@ -734,6 +787,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 e.copy_buffer_to_buffer(clock, 0, self.integrate.params(), 0, 8);
                 self.integrate.record_first_half(e)
             }
+            // Over ranks, the ranks that do not hold the source or the outlet skip their stages.
+            Stage::Inject if self.domain.is_some() && self.inject.is_none() => {}
+            Stage::OutletTransfer | Stage::Outlet if self.domain.is_some() && self.outlet.is_none() => {}
             Stage::Inject => planned(&self.inject, stage).record(e),
             Stage::OutletTransfer => planned(&self.outlet, stage).record_transfer(e),
             Stage::Remove => planned(&self.remove, stage).record(e),
@@ -771,8 +827,110 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
             Stage::Control => self.control.record(e, ring),
             // `build` refuses a run over several ranks, whose plan alone has these.
-            Stage::Migrate | Stage::Halo | Stage::Trim => unreachable!("the GPU path runs on one rank"),
+            Stage::Trim => {
+                // Recorded only by `run_over_ranks`, which holds the domain mutably.
+                unreachable!("`trim` is recorded by run_over_ranks")
+            }
+            Stage::Migrate | Stage::Halo => {
+                unreachable!("`{}` exchanges with other ranks: run_over_ranks", stage.name())
+            }
         }
+    }
+
+    /// On one rank of several: runs `stages` (a step's, or the start's) with the host between the
+    /// submissions where the ranks exchange (the pack read back, the records sent, the unpack
+    /// recorded), and the control's reduction over the ranks at the end.
+    fn run_over_ranks(&mut self, stages: &[Stage]) -> Result<Result<(), BlowUp>> {
+        let ctx = self.ctx;
+        let mut e = ctx.device.create_command_encoder(&Default::default());
+        for &stage in stages {
+            match stage {
+                Stage::Migrate => self.exchange(Exchange::Migrate, &mut e)?,
+                Stage::Halo => self.exchange(Exchange::Halo, &mut e)?,
+                Stage::Trim => self.domain.as_mut().expect("over ranks").record_trim(&mut e),
+                Stage::Control => {
+                    self.control.record(&mut e, 0);
+                    let submission = ctx.queue.submit([e.finish()]);
+                    let mapped = self.control.request(0);
+                    let c = self.control.read(ctx, 0, submission, mapped)?;
+                    return self.apply_control_over_ranks(c);
+                }
+                _ => self.record(stage, 0, &mut e),
+            }
+        }
+        unreachable!("every plan ends with `control`")
+    }
+
+    /// Stages `migrate` and `halo` over ranks: the pack recorded after what `e` holds and submitted
+    /// with it, its records read back and exchanged, and the unpack recorded into a fresh `e`.
+    fn exchange(&mut self, which: Exchange, e: &mut wgpu::CommandEncoder) -> Result<()> {
+        let ctx = self.ctx;
+        let ranks = crate::ranks::world();
+        let d = self.domain.as_mut().expect("over ranks");
+        if which == Exchange::Halo {
+            d.prepare_halo(ctx, 0);
+        }
+        d.record_pack(which, &self.counters_buffer, e);
+        let done = std::mem::replace(e, ctx.device.create_command_encoder(&Default::default()));
+        ctx.queue.submit([done.finish()]);
+        let packed = d.read_pack(ctx)?;
+        match which {
+            Exchange::Migrate => {
+                let live = packed.counters[counter::LIVE];
+                self.step_first_id = Some(packed.counters[counter::NEXT_ID]);
+                let arrived = d.exchange_migrants(&packed.records, ranks)?;
+                d.record_arrivals(ctx, live, arrived, e)?;
+                // The step's injections take the slots after the arrivals.
+                let live = live + arrived.1;
+                ctx.queue.write_buffer(&self.counters_buffer, 4 * counter::LIVE as u64, &live.to_le_bytes());
+                self.scatter.set_arrivals(ctx, d.arrivals);
+            }
+            Exchange::Halo => {
+                // The step's new ids (rank 0's injections, the last rank's outlet entries), numbered
+                // in rank order as one rank numbers them, and the next id every rank's.
+                let first_id = self.step_first_id.take().unwrap_or(packed.counters[counter::NEXT_ID]);
+                let taken = packed.counters[counter::NEXT_ID] - first_id;
+                let all = ranks.gather(&[taken as f64]);
+                let offset: f64 = all[..d.geometry.rank].iter().map(|t| t[0]).sum();
+                let total: f64 = all.iter().map(|t| t[0]).sum();
+                let received = d.exchange_halo(&packed.records, ranks)?;
+                let first_new = packed.counters[counter::LIVE];
+                d.record_copies(ctx, received, (first_new, taken, offset as u32), e)?;
+                let next = first_id + total as u32;
+                ctx.queue.write_buffer(&self.counters_buffer, 4 * counter::NEXT_ID as u64, &next.to_le_bytes());
+            }
+        }
+        Ok(())
+    }
+
+    /// The step guard over the ranks (`step::guard::check_over_ranks`) on this rank's reduction, and
+    /// the next time step chosen on the device from every rank's maxima, rank 0's taken by all.
+    fn apply_control_over_ranks(&mut self, c: ControlResult) -> Result<Result<(), BlowUp>> {
+        let ranks = crate::ranks::world();
+        let needed = c.counters[counter::NEEDED];
+        if needed == 0 {
+            self.counters = c.counters;
+        }
+        let reduction = self.reduction(&c);
+        let found = [c.non_finite, c.outside, c.deviation];
+        let mut lookup = |at| {
+            let hit = match at {
+                Locate::Slot(i) => found.iter().flatten().find(|f| f.slot as usize == i),
+                Locate::LargestDensityDeviation => c.deviation.as_ref(),
+            };
+            hit.map_or(Particle::default(), found_particle::<D>)
+        };
+        if let Err(b) = guard::check_over_ranks(&self.case, &reduction, &mut lookup, ranks) {
+            return Ok(Err(b));
+        }
+        let mut maxima = [c.max_speed_sq, c.max_accel_sq, c.max_density, c.max_density_deviation].map(|x| x as f64);
+        ranks.max(&mut maxima);
+        let clock = self.control.choose(self.ctx, maxima.map(|x| x as f32))?;
+        let agreed = ranks.gather(&[clock.dt as f64, clock.max_speed as f64]);
+        self.dt = agreed[0][0];
+        self.max_speed = agreed[0][1];
+        self.dt_limit = clock.limit;
+        Ok(Ok(()))
     }
 
     /// With the stage clock on: submits what `e` holds, waits for the device and ends the stage's lap.
@@ -794,23 +952,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         if needed == 0 {
             self.counters = c.counters;
         }
-        let reduction = Reduction {
-            max_speed_sq: c.max_speed_sq as f64,
-            max_accel_sq: c.max_accel_sq as f64,
-            max_density: c.max_density as f64,
-            max_density_deviation: c.max_density_deviation as f64,
-            deviation_slot: c.deviation.map(|f| f.slot as usize),
-            outside: c.outside.map(|f| f.slot as usize),
-            non_finite: c.non_finite.map(|f| (f.slot as usize, NonFinite::Unknown)),
-            slots_needed: needed as u64,
-            slots: self.slots as u64,
-        };
+        let reduction = self.reduction(&c);
         let found = [c.non_finite, c.outside, c.deviation];
-        let particle = |f: &control::Found| Particle {
-            id: f.id as u64,
-            position: f.position[..D].iter().map(|&x| x as f64).collect(),
-            density: f.density as f64,
-        };
+        let particle = found_particle::<D>;
         let verdict = guard::check(&self.case, &reduction, &mut |at| {
             let hit = match at {
                 Locate::Slot(i) => found.iter().flatten().find(|f| f.slot as usize == i),
@@ -823,6 +967,21 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             self.dt_limit = c.next.limit;
             self.max_speed = c.next.max_speed as f64;
         }))
+    }
+
+    /// The step guard's view of a read-back.
+    fn reduction(&self, c: &ControlResult) -> Reduction {
+        Reduction {
+            max_speed_sq: c.max_speed_sq as f64,
+            max_accel_sq: c.max_accel_sq as f64,
+            max_density: c.max_density as f64,
+            max_density_deviation: c.max_density_deviation as f64,
+            deviation_slot: c.deviation.map(|f| f.slot as usize),
+            outside: c.outside.map(|f| f.slot as usize),
+            non_finite: c.non_finite.map(|f| (f.slot as usize, NonFinite::Unknown)),
+            slots_needed: c.counters[counter::NEEDED] as u64,
+            slots: self.slots as u64,
+        }
     }
 
     /// The buffer of the ping-pong pair of `b` that holds the particles now.
@@ -961,7 +1120,11 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         if self.case.effects.outlet.is_none() {
             return Ok(Vec::new());
         }
-        let bytes = self.live_offset + 4;
+        // Over ranks, this rank's own cells: the window's first (common/grid.wgsl), and where they end.
+        let bytes = match &self.domain {
+            Some(d) => (d.own_cells() as u64 + 1) * 4,
+            None => self.live_offset + 4,
+        };
         Ok(bytemuck::cast_slice(&self.ctx.read_back(&self.work[2], bytes)?).to_vec())
     }
 
@@ -1013,6 +1176,55 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 }
 
+/// A particle the guard names, as the read-back found it.
+fn found_particle<const D: usize>(f: &control::Found) -> Particle {
+    Particle {
+        id: f.id as u64,
+        position: f.position[..D].iter().map(|&x| x as f64).collect(),
+        density: f.density as f64,
+    }
+}
+
+/// The particles in each layer of the whole grid along the last axis.
+fn layer_counts<const D: usize>(grid: &Grid<f32, D>, p: &Particles<f32, D>) -> Vec<u64> {
+    let mut counts = vec![0u64; grid.global_layers()];
+    for x in &p.pos {
+        counts[grid.layer_of(x)] += 1;
+    }
+    counts
+}
+
+/// A rank's slots: its particles, the whole run's inflow (the source is rank 0's, and what it injects
+/// rises through the others), the halo's copies twice over (the window's layers beyond the slab,
+/// from the whole state's counts) and a layer's worth for the migrations of a step.
+fn rank_slots(d: &Domain, layers: &[u64], own: usize, inflow: usize) -> usize {
+    let (w0, w1) = d.window(d.rank);
+    let n = layers.len() as isize;
+    let count = |l: isize| layers[l.rem_euclid(n) as usize] as usize;
+    let halo: usize = (w0..w1).filter(|&l| !d.owns(l.rem_euclid(n) as usize) || l < 0 || l >= n).map(count).sum();
+    let layer = layers.iter().copied().max().unwrap_or(0) as usize;
+    own + inflow + 2 * halo + layer + 64
+}
+
+/// Records an exchange holds: REACH layers of cells at each of two faces, 8 particles a cell (a
+/// cell is h wide: 2.2 particles at h/dx = 1.3 in 3-D, 4.1 at 1.6; the rest for compression and for
+/// the particles a rebalancing moves).
+fn exchange_capacity(d: &Domain) -> u32 {
+    (2 * REACH * d.layer_cells * 8 + 1024) as u32
+}
+
+/// The CPU's cell starts of a rank's window (cpu::domain::split_state: the window's cells in layer
+/// order) as the GPU stores them: the rank's own cells first, the halo's after them, empty.
+fn own_first(cpu: &[u32], d: &Domain) -> Vec<u32> {
+    let (w0, _) = d.window(d.rank);
+    let at = (d.first() as isize - w0) as usize * d.layer_cells;
+    let own_cells = (d.end() - d.first()) * d.layer_cells;
+    let own = cpu[at + own_cells];
+    let mut starts = cpu[at..at + own_cells].to_vec();
+    starts.resize(cpu.len(), own);
+    starts
+}
+
 /// The entries of a per-slot array whose slots hold a particle.
 fn in_use<V>(v: Vec<V>, kind: &[u32]) -> Vec<V> {
     v.into_iter().zip(kind).filter(|(_, k)| **k != FREE_SLOT as u32).map(|(x, _)| x).collect()
@@ -1029,7 +1241,15 @@ impl<const D: usize> Stepper for GpuSolver<'_, D> {
         (self.dt, self.dt_limit)
     }
     fn particles(&self) -> usize {
-        self.len()
+        match &self.domain {
+            Some(_) => crate::ranks::world().gather(&[self.len() as f64]).iter().map(|c| c[0] as usize).sum(),
+            None => self.len(),
+        }
+    }
+    fn exchange_report(&self) -> Option<String> {
+        let d = self.domain.as_ref()?;
+        let sent = crate::cpu::domain::traffic_report(&d.sent, 4 * super::domain::RECORD_WORDS, crate::ranks::world());
+        Some(format!("{sent}; the slabs are the first split's (the GPU path does not rebalance yet)"))
     }
     fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         GpuSolver::advance(self, dt)
@@ -1047,6 +1267,10 @@ impl<const D: usize> Stepper for GpuSolver<'_, D> {
         max_steps: u64,
         each: &mut dyn FnMut(StepDone),
     ) -> Result<Result<(), BlowUp>> {
+        if self.domain.is_some() {
+            // Over ranks every step waits for the exchanges and the reduction anyway.
+            return crate::step::advance::one_step_at_a_time(self, target, t_end, max_steps, each);
+        }
         let reach = self.case.longest_dt() * (1.0 + 1e-6);
         let before_target = target - end_slack(t_end);
         let mut in_flight: VecDeque<InFlight> = VecDeque::new();

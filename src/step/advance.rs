@@ -34,20 +34,32 @@ pub trait Stepper {
         max_steps: u64,
         each: &mut dyn FnMut(StepDone),
     ) -> Result<Result<(), BlowUp>> {
-        for _ in 0..max_steps {
-            let (stable, limit) = self.dt();
-            let dt = step_towards(self.time(), stable, target, t_end);
-            let verdict = self.advance(dt)?;
-            each(StepDone { time: self.time(), step: self.step(), dt, stable, limit, next: self.dt() });
-            if verdict.is_err() {
-                return Ok(verdict);
-            }
-            if reached(self.time(), stable, target, t_end) {
-                break;
-            }
-        }
-        Ok(Ok(()))
+        one_step_at_a_time(self, target, t_end, max_steps, each)
     }
+}
+
+/// `Stepper::advance_towards` for a solver the host waits for at every step: each step's dt is
+/// chosen from the stable step the one before left.
+pub fn one_step_at_a_time<S: Stepper + ?Sized>(
+    s: &mut S,
+    target: f64,
+    t_end: f64,
+    max_steps: u64,
+    each: &mut dyn FnMut(StepDone),
+) -> Result<Result<(), BlowUp>> {
+    for _ in 0..max_steps {
+        let (stable, limit) = s.dt();
+        let dt = step_towards(s.time(), stable, target, t_end);
+        let verdict = s.advance(dt)?;
+        each(StepDone { time: s.time(), step: s.step(), dt, stable, limit, next: s.dt() });
+        if verdict.is_err() {
+            return Ok(verdict);
+        }
+        if reached(s.time(), stable, target, t_end) {
+            break;
+        }
+    }
+    Ok(Ok(()))
 }
 
 /// A step as a time loop hears of it once it has run.

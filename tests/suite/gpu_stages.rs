@@ -101,7 +101,8 @@ fn check_bin<const D: usize>(g: &GpuContext, n: usize, periodic: [bool; D]) {
     // One more count for the free slots' sentinel cell (none here: every slot holds a fluid particle).
     let count_buf = g.storage_buffer("count", (cells as u64 + 1) * 4);
     let kind_buf = g.storage_buffer("kind", n as u64 * 4);
-    let stage = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
+    let stage =
+        GpuBin::new(g, GridUniform::new(&grid, n as u32, 0), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
     stage.record(&mut encoder);
     g.queue.submit([encoder.finish()]);
@@ -164,7 +165,7 @@ fn bin_scan_scatter_sort_like_the_cpu() {
     let kind_buf = g.storage_buffer("kind", n as u64 * 4);
     let start_buf = g.storage_buffer("start", (cells as u64 + 1) * 4);
     let order_buf = g.storage_buffer("order", n as u64 * 4);
-    let b = GpuBin::new(g, GridUniform::new(&grid, n as u32), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
+    let b = GpuBin::new(g, GridUniform::new(&grid, n as u32, 0), &pos_buf, &kind_buf, &cell_buf, &count_buf).unwrap();
     let s = GpuScan::new(g, &count_buf, &start_buf, cells as u32).unwrap();
     let sc = GpuScatter::new(g, n as u32, cells as u32, &cell_buf, &start_buf, &order_buf).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
@@ -345,7 +346,7 @@ fn check_rates_of<const D: usize>(
         shift_grad: None,
         scalars: None,
     };
-    let stage = GpuRates::new(g, case, GridUniform::new(&grid, n as u32), &b).unwrap();
+    let stage = GpuRates::new(g, case, GridUniform::new(&grid, n as u32, 0), &b).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
     eos.record(&mut encoder);
     stage.record(&mut encoder);

@@ -15,9 +15,20 @@ use std::process::Command;
 /// Runs `plumesph run` on `ranks` ranks (one without mpirun), one thread each, and returns its
 /// combined output.
 fn run_on(ranks: usize, scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    run_with(Backend::Cpu, ranks, scene, out, extra)
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Backend {
+    Cpu,
+    Gpu,
+}
+
+fn run_with(backend: Backend, ranks: usize, scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let exe = env!("CARGO_BIN_EXE_plumesph");
+    let backend = if backend == Backend::Gpu { "gpu" } else { "cpu" };
     let mut args: Vec<String> =
-        ["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1", "--backend", "cpu"]
+        ["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1", "--backend", backend]
             .iter()
             .map(|s| s.to_string())
             .collect();
@@ -90,14 +101,19 @@ fn counter(s: &Snapshot, name: &str) -> u64 {
 /// One rank, then each of `ranks`, `steps` steps of the scene at `path`: the same last snapshot.
 /// Returns it and the runs' reports of what the ranks sent.
 fn same_on_ranks(path: &Path, dir: &Path, steps: u64, ranks: &[usize]) -> (Snapshot, String) {
+    same_on_ranks_with(Backend::Cpu, path, dir, steps, ranks)
+}
+
+fn same_on_ranks_with(backend: Backend, path: &Path, dir: &Path, steps: u64, ranks: &[usize]) -> (Snapshot, String) {
     let steps = steps.to_string();
     let one_dir = dir.join("1");
-    ran(1, path, &one_dir, &["--steps", &steps]);
+    let o = run_with(backend, 1, path, &one_dir, &["--steps", &steps]);
+    assert!(o.status.success(), "1 rank: {}", String::from_utf8_lossy(&o.stderr));
     let one = last_snapshot(&one_dir);
     let mut sent = String::new();
     for &n in ranks {
         let d = dir.join(n.to_string());
-        let o = run_on(n, path, &d, &["--steps", &steps]);
+        let o = run_with(backend, n, path, &d, &["--steps", &steps]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(o.status.success(), "{n} ranks: {err}");
         sent.extend(err.lines().filter(|l| l.starts_with("sent per step")).map(|l| format!("{l}\n")));
@@ -132,6 +148,42 @@ fn the_2d_jet_on_two_and_three_ranks_is_one_ranks_to_the_bit() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Whether a GPU adapter (lavapipe in CI) opens here; the GPU tests say so and stop where none does.
+fn gpu_here() -> bool {
+    plumesph::gpu::GpuContext::new(None).map_err(|e| eprintln!("GPU TEST DID NOT RUN: {e:#}")).is_ok()
+}
+
+// The GPU path over ranks gives the GPU's one-rank bits for the same reasons as the CPU's
+// (src/gpu/domain.rs): the window's own cells first, the arrivals from below sorted first, the
+// halo packed in one rank's order, the time step chosen on the device from every rank's maxima.
+
+#[test]
+fn taylor_green_on_the_gpu_over_two_and_three_ranks_is_its_one_rank_run_to_the_bit() {
+    if !gpu_here() {
+        return;
+    }
+    // Periodic along the split axis: the window's image offsets and the halo across the ends.
+    let dir = temp_dir("ranks-gpu-taylor-green");
+    let (_, sent) = same_on_ranks_with(Backend::Gpu, &case_path("taylor_green_2d.toml"), &dir, 300, &[2, 3]);
+    assert!(migrated(&sent), "no particle crossed a face: {sent}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_2d_jet_on_the_gpu_over_two_and_three_ranks_is_its_one_rank_run_to_the_bit() {
+    if !gpu_here() {
+        return;
+    }
+    // The source on rank 0, the outlet on the last: injection, the outlet's entries numbered after
+    // the injections, removal through the top, and particles crossing the faces.
+    let dir = temp_dir("ranks-gpu-jet");
+    let (one, sent) = same_on_ranks_with(Backend::Gpu, &short_jet(&dir, 0.05), &dir, 2000, &[2, 3]);
+    assert!(counter(&one, "injected") > 0, "the source injected nothing in the steps compared");
+    assert!(counter(&one, "removed") > 0, "nothing left through the top in the steps compared");
+    assert!(migrated(&sent), "no particle crossed a face: {sent}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn the_3d_plume_on_two_ranks_is_one_ranks_to_the_bit() {
     let dir = temp_dir("ranks-plume-3d");
@@ -153,6 +205,28 @@ fn a_restart_on_another_number_of_ranks_continues_one_ranks_run() {
     let half: PathBuf = crate::common::snapshots(&two).pop().unwrap();
     ran(3, &path, &two, &["--steps", "800", "--restart", half.to_str().unwrap()]);
     assert_same(&one, &last_snapshot(&two), "the short jet, 2 ranks then 3 from a restart");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_gpu_restart_on_another_number_of_ranks_continues_its_one_rank_run() {
+    if !gpu_here() {
+        return;
+    }
+    let dir = temp_dir("ranks-gpu-restart");
+    let path = short_jet(&dir, 0.05);
+    let gpu = |ranks: usize, out: &Path, extra: &[&str]| {
+        let o = run_with(Backend::Gpu, ranks, &path, out, extra);
+        assert!(o.status.success(), "{ranks} ranks: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    let one_dir = dir.join("1");
+    gpu(1, &one_dir, &["--steps", "1600"]);
+    // 3 ranks to step 800, then 2 from there; the snapshot's rates and cell starts carry on.
+    let many = dir.join("many");
+    gpu(3, &many, &["--steps", "800"]);
+    let half: PathBuf = crate::common::snapshots(&many).pop().unwrap();
+    gpu(2, &many, &["--steps", "800", "--restart", half.to_str().unwrap()]);
+    assert_same(&last_snapshot(&one_dir), &last_snapshot(&many), "the short jet on the GPU, 3 ranks then 2");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -273,10 +347,11 @@ fn under_mpirun_the_commands_that_run_on_one_rank_refuse_with_the_way_out() {
     };
     let check = mpirun(&["check", scene.to_str().unwrap()]);
     assert!(check.contains("only `plumesph run` runs over several"), "{check}");
+    // The GPU path runs over ranks but keeps its first split (src/gpu/domain.rs).
     let out = dir.join("gpu");
-    let gpu =
-        mpirun(&["run", scene.to_str().unwrap(), "--backend", "gpu", "--steps", "1", "--out", out.to_str().unwrap()]);
-    assert!(gpu.contains("--backend gpu runs on one rank"), "{gpu}");
+    let args = ["run", scene.to_str().unwrap(), "--backend", "gpu", "--steps", "1", "--rebalance-above", "1.2"];
+    let gpu = mpirun(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+    assert!(gpu.contains("keeps the slabs of its first split"), "{gpu}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
