@@ -197,6 +197,8 @@ pub struct Summary {
     pub z_max: f64,
     pub z_top_window: f64,
     pub z_m: f64,
+    /// Where the mean buoyancy flux changes sign: MTT's z_n on the time-averaged plume.
+    pub z_f: f64,
     pub z_n: f64,
     pub alpha_theory: f64,
     pub z_max_theory: f64,
@@ -316,6 +318,7 @@ impl Summary {
                 row("z_max", self.z_max, length, "highest rise of the tracer over the run"),
                 row("z_top_window", self.z_top_window, length, "mean top of the tracer over the window"),
                 row("z_M", self.z_m, length, "rise height of the mean momentum flux (5 % of its peak)"),
+                row("z_F", self.z_f, length, "height where the mean buoyancy flux changes sign"),
                 row("z_n", self.z_n, length, "tracer centroid height of the intrusion over the window"),
                 row("z_n_over_z_max", self.z_n / self.z_max, "", "spreading over rise height"),
                 row(
@@ -567,12 +570,12 @@ fn summarise(
     let height = case.hi[d - 1] - case.lo[d - 1];
 
     let nan = f64::NAN;
-    let (z_max, z_top_window, z_m, z_n) = if kind == FlowKind::StratifiedPlume {
+    let (z_max, z_top_window, z_m, z_n, z_f) = if kind == FlowKind::StratifiedPlume {
         let z_max = stratified::z_max(frames);
         let z_top = stratified::mean_top(frames, window);
-        (z_max, z_top, stratified::z_m(profiles), stratified::z_n(bins, z_max))
+        (z_max, z_top, stratified::z_m(profiles), stratified::z_n(bins, z_max), stratified::z_f(profiles))
     } else {
-        (nan, nan, nan, nan)
+        (nan, nan, nan, nan, nan)
     };
     // The self-similar range: far enough from the source for its width to be forgotten (5 W), and
     // below the top (the open top removes fluid; the flow feels it within a few widths) or below the
@@ -686,6 +689,7 @@ fn summarise(
         z_max,
         z_top_window,
         z_m,
+        z_f,
         z_n,
         alpha_theory: nan,
         z_max_theory: nan,

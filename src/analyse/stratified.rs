@@ -104,3 +104,17 @@ pub(crate) fn z_m(p: &Profiles) -> f64 {
     };
     (peak..p.z.len()).find(|&j| p.m[j].is_nan() || p.m[j] < M_FRACTION * m_peak).map_or(f64::NAN, |j| p.z[j])
 }
+
+/// The neutral buoyancy height of the time-averaged plume, MTT's z_n: the lowest height where the
+/// mean buoyancy flux F(z), positive above the source, reaches zero (linear between the bands).
+pub(crate) fn z_f(p: &Profiles) -> f64 {
+    let rising = p.f.iter().position(|f| f.is_finite() && *f > 0.0);
+    let Some(first) = rising else { return f64::NAN };
+    for j in first..p.z.len().saturating_sub(1) {
+        let (a, b) = (p.f[j], p.f[j + 1]);
+        if a > 0.0 && b <= 0.0 {
+            return p.z[j] + (p.z[j + 1] - p.z[j]) * a / (a - b);
+        }
+    }
+    f64::NAN
+}

@@ -616,40 +616,39 @@ pub fn round_checks(scene: &'static str, s: &Summary) -> Vec<Check> {
         }
         FlowKind::StratifiedPlume => {
             // MTT from the source's own Q0, M0, F0 (the theory of this source, which for a pure source
-            // far below z_max is the point source's) with the model's alpha (above).
+            // far below z_max is the point source's) with the model's alpha (above). MTT's heights are
+            // those of the time-averaged plume, z_max where its M reaches zero and z_n where its F
+            // changes sign: they are measured so on the run's mean fluxes (z_M, z_F), which settle
+            // where the tracer's top and the intrusion's centroid keep rising as the box fills
+            // (docs/validation.md, "The stratified round plume in a wide box").
             let theory_alpha = format!("MTT from Q0, M0, F0 with alpha = {:.3}", s.alpha_theory);
+            c.push(check("overshoot: z_M - z_F", s.z_m - s.z_f, "> 0".into(), "> 0".into(), pass_if(s.z_m > s.z_f)));
             c.push(check(
-                "overshoot: z_max - z_n",
-                s.z_max - s.z_n,
-                "> 0".into(),
-                "> 0".into(),
-                pass_if(s.z_max > s.z_n),
-            ));
-            c.push(check(
-                "z_max (highest rise)",
-                s.z_max,
+                "z_max: z_M (mean momentum flux at 5 % of its peak)",
+                s.z_m,
                 format!("{:.3} ({theory_alpha})", s.z_max_source),
                 pct(ROUND_HEIGHT_TOLERANCE),
-                within(s.z_max, s.z_max_source, ROUND_HEIGHT_TOLERANCE),
+                within(s.z_m, s.z_max_source, ROUND_HEIGHT_TOLERANCE),
             ));
             c.push(check(
-                "z_n (intrusion centroid)",
-                s.z_n,
+                "z_n: z_F (mean buoyancy flux changes sign)",
+                s.z_f,
                 format!("{:.3} ({theory_alpha})", s.z_n_source),
                 pct(ROUND_HEIGHT_TOLERANCE),
-                within(s.z_n, s.z_n_source, ROUND_HEIGHT_TOLERANCE),
+                within(s.z_f, s.z_n_source, ROUND_HEIGHT_TOLERANCE),
             ));
             let ratio = s.z_n_source / s.z_max_source;
             c.push(check(
-                "z_n / z_max",
-                s.z_n / s.z_max,
+                "z_n / z_max: z_F / z_M",
+                s.z_f / s.z_m,
                 format!("{ratio:.3} (MTT from the source; point source {})", theory::stratified_zn_ratio(3)),
                 pct(ROUND_HEIGHT_TOLERANCE),
-                within(s.z_n / s.z_max, ratio, ROUND_HEIGHT_TOLERANCE),
+                within(s.z_f / s.z_m, ratio, ROUND_HEIGHT_TOLERANCE),
             ));
             c.push(info("z_max, point source of F0", s.z_max_theory, format!("alpha = {:.3}", s.alpha_theory)));
-            c.push(info("z_top (mean over the window)", s.z_top_window, format!("{:.3}", s.z_max_source)));
-            c.push(info("z_M (mean momentum flux at 5 % of its peak)", s.z_m, format!("{:.3}", s.z_max_source)));
+            c.push(info("the tracer's highest rise over the run", s.z_max, format!("{:.3}", s.z_max_source)));
+            c.push(info("the tracer's top (mean over the window)", s.z_top_window, format!("{:.3}", s.z_max_source)));
+            c.push(info("the intrusion's tracer centroid", s.z_n, format!("{:.3}", s.z_n_source)));
             c.push(info("alpha (top-hat, below z_max)", s.alpha, format!("{ROUND_PLUME_ALPHA}")));
             c.push(info(
                 "alpha of the MTT heights (the uniform plume's Gaussian core where validate ran it)",

@@ -521,6 +521,28 @@ fn stratified_rise_and_spreading_heights_of_a_synthetic_intrusion() {
 }
 
 #[test]
+fn the_mean_fluxes_give_mtt_s_rise_and_neutral_heights() {
+    // MTT's heights are those of the time-averaged plume: z_max where M reaches zero, z_n where F
+    // changes sign. A synthetic column rising at w = 0.1 to z = 0.6, buoyant (b = 0.2) below 0.4 and
+    // heavier than its surroundings (b = -0.1) above: z_M = 0.6 and z_F = 0.4, each to within a band.
+    let dx = 0.005;
+    let scene = case_text("stratified_plume_2d_quick.toml", &old_box(dx, 1.0));
+    let field = |x: f64, z: f64| {
+        let column = (x - 0.5).abs() < 0.03 && z < 0.6;
+        let b = if z < 0.4 { 0.2 } else { -0.1 };
+        if column { (0.1, b, 0.5) } else { (0.0, 0.0, 0.0) }
+    };
+    let dir = test_dir("flux-heights");
+    write(&dir, 1, 1.0, &scene, dx, &lattice_2d(1.0, 1.0, dx, field));
+    let s = analyse(&dir, &AnalyseOptions { plots: false, ..Default::default() }).unwrap();
+    let (_, rows) = read_profiles(&dir.join("analysis"));
+    let dz = rows[1][0] - rows[0][0];
+    assert!((s.z_m - 0.6).abs() <= dz, "z_M {} (bands of {dz})", s.z_m);
+    assert!((s.z_f - 0.4).abs() <= dz, "z_F {} (bands of {dz})", s.z_f);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_rise_height_below_the_fit_range_still_gives_the_heights() {
     // The quick 3-D stratified plume's case: its rise height is so low that 5 source widths (0.25 here)
     // lie above 80 % of it (0.8 x 0.3), so the default range is empty. The heights need no fit: the
