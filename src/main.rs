@@ -398,10 +398,6 @@ fn run_command(args: RunArgs) -> Result<()> {
     opts.rebalance_above = rebalance_above;
     let ranks = plumesph::ranks::world();
     let gpu_over_ranks = ranks.is_parallel() && matches!(backend, Backend::Gpu);
-    anyhow::ensure!(
-        !(gpu_over_ranks && rebalance_above.is_some()),
-        "--rebalance-above: the GPU path over ranks keeps the slabs of its first split for now; drop --rebalance-above, or run the CPU path (--backend cpu), which splits them again"
-    );
     opts.progress = ranks.is_root();
     opts.gpu = match (gpu_over_ranks, adapter.as_deref()) {
         // Each rank takes the GPU of its place on its node (Open MPI's local rank), unless told.

@@ -153,7 +153,7 @@ impl Domain {
     }
 
     /// Every rank's particles per layer (a collective), and a new split if the busiest rank holds
-    /// more than `rebalance_above` times the mean; None where the slabs stay.
+    /// more than `rebalance_above` times the mean; false where the slabs stay.
     pub fn rebalance<T: Real, const D: usize>(
         &mut self,
         case: &Case,
@@ -165,18 +165,30 @@ impl Domain {
         for x in positions {
             mine[grid.layer_of(x)] += 1.0;
         }
-        let all = ranks.gather(&mine);
+        self.rebalance_by_counts(case, grid, &mine, ranks).is_some()
+    }
+
+    /// The same from this rank's particles per whole-grid layer (the GPU path reads them off its
+    /// cell starts); the whole run's counts per layer where the slabs were split again.
+    pub fn rebalance_by_counts<T: Real, const D: usize>(
+        &mut self,
+        case: &Case,
+        grid: &Grid<T, D>,
+        mine: &[f64],
+        ranks: &Ranks,
+    ) -> Option<Vec<u64>> {
+        let all = ranks.gather(mine);
         let counts: Vec<u64> = (0..self.layers).map(|l| all.iter().map(|r| r[l] as u64).sum()).collect();
         if self.slabs.imbalance(&counts) <= self.rebalance_above {
-            return false;
+            return None;
         }
         match split_pinned(case, grid, &counts, self.slabs.ranks()) {
             Ok(slabs) if slabs != self.slabs => {
                 self.slabs = slabs;
                 self.rebalanced += 1;
-                true
+                Some(counts)
             }
-            _ => false,
+            _ => None,
         }
     }
 

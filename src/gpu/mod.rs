@@ -15,6 +15,7 @@ pub mod inject;
 pub mod integrate;
 pub mod outlet;
 pub mod rates;
+pub mod rebalance;
 pub mod scan;
 pub mod scatter;
 pub mod shader;

@@ -21,6 +21,7 @@ use super::inject::{self as tally, GpuInject, GpuRemove, InflowSpec, InjectBuffe
 use super::integrate::{GpuIntegrate, ParticleBuffers, StepUniform};
 use super::outlet::{GpuOutlet, OutletBuffers, OutletSpec};
 use super::rates::{GpuRates, RatesBuffers};
+use super::rebalance;
 use super::scan::GpuScan;
 use super::scatter::GpuScatter;
 use super::shift::{GpuShift, ShiftUniform};
@@ -34,7 +35,7 @@ use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
 use crate::step::layout::{FREE_SLOT, INFLOW, OUTLET, Scalars, counter};
 use crate::step::plan::planned;
-use crate::step::state::{Particles, State, initial_guard_message, restart_guard_message};
+use crate::step::state::{Particles, State, Tally, initial_guard_message, restart_guard_message};
 use crate::step::{Plan, Stage, StageClock, Stepper};
 use crate::step::{StepDone, end_slack, reached, step_towards};
 use anyhow::{Context, Result, ensure};
@@ -97,6 +98,8 @@ pub struct GpuSolver<'a, const D: usize> {
     domain: Option<GpuDomain>,
     /// Over ranks: the next id when this step began (the step's new ids are numbered over the ranks).
     step_first_id: Option<u32>,
+    /// The time the slots hold the inflow to (a rebalancing sizes the new slabs' slots for it).
+    t_end: f64,
 }
 
 /// One timestamp before the step's first stage and one after each stage (`bench --stages`).
@@ -144,14 +147,14 @@ struct InFlight {
 }
 
 /// Snapshot fields of the particles in slot order, free slots left out.
-struct Live {
-    pos: Vec<[f32; 4]>,
-    vel: Vec<[f32; 4]>,
-    acc: Vec<[f32; 4]>,
-    kind: Vec<u32>,
-    id: Vec<u32>,
-    scal: Vec<[f32; 4]>,
-    dscal: Vec<[f32; 2]>,
+pub(super) struct Live {
+    pub(super) pos: Vec<[f32; 4]>,
+    pub(super) vel: Vec<[f32; 4]>,
+    pub(super) acc: Vec<[f32; 4]>,
+    pub(super) kind: Vec<u32>,
+    pub(super) id: Vec<u32>,
+    pub(super) scal: Vec<[f32; 4]>,
+    pub(super) dscal: Vec<[f32; 2]>,
 }
 
 /// The particle buffers as uploaded (the first of each ping-pong pair), each of `slots` entries.
@@ -365,9 +368,25 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let whole = Grid::<f32, D>::new(&case.grid_lo(), &case.hi, &case.periodic, 2.0 * case.h);
         let layers: Vec<u64> = layer_counts(&whole, &state.particles);
         let (domain, state) = split_state(case, state)?;
+        Self::from_part(ctx, case, domain, state, &layers, capacity - n, t_end)
+    }
+
+    /// The solver of one rank's part of a state (the whole state on one rank: no `domain`), with
+    /// slots for the part, `inflow` more for what the run injects to `t_end`, and on ranks for the
+    /// halo and the migrations (`rank_slots`, from the whole run's particles per layer, `layers`).
+    fn from_part(
+        ctx: &'a GpuContext,
+        case: &Case,
+        domain: Option<Domain>,
+        state: State<f32, D>,
+        layers: &[u64],
+        inflow: usize,
+        t_end: f64,
+    ) -> Result<Self> {
+        let n = state.particles.len();
         let slots = match &domain {
-            None => capacity,
-            Some(d) => rank_slots(d, &layers, state.particles.len(), capacity - n),
+            None => n + inflow,
+            Some(d) => rank_slots(d, layers, n, inflow),
         };
         let what = format!(
             "{}: {slots} particle slots ({n} particles + inflow to t = {})",
@@ -379,6 +398,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         ctx.ensure_memory(&what, slots as u64 * per_slot as u64 + 12 * case.cell_count() as u64)?;
         let restart = state.rates.is_some();
         let mut solver = ctx.guarded(&what, || Self::build(ctx, case, &state, slots as u32, domain))?;
+        solver.t_end = t_end;
         if restart {
             let verdict = match solver.domain {
                 Some(_) => solver.run_over_ranks(&[Stage::Control])?,
@@ -656,11 +676,26 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             timestamps: None,
             domain,
             step_first_id: None,
+            // `from_part` sets it.
+            t_end: f64::INFINITY,
         };
         Ok(solver)
     }
 
     /// The stages of a step, in order.
+    /// A run over several ranks: the busiest rank's load over the mean above which the slabs are
+    /// split again (`cpu::domain::Domain::rebalance`; ignored on one rank).
+    pub fn set_rebalance_above(&mut self, ratio: f64) {
+        if let Some(d) = self.domain.as_mut() {
+            d.geometry.rebalance_above = ratio;
+        }
+    }
+
+    /// How often the slabs were split again (0 on one rank).
+    pub fn rebalanced(&self) -> u64 {
+        self.domain.as_ref().map_or(0, |d| d.geometry.rebalanced)
+    }
+
     pub fn plan(&self) -> &Plan {
         &self.plan
     }
@@ -670,6 +705,9 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     /// `advance_towards` runs ahead).
     pub fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         if self.domain.is_some() {
+            if self.step > 0 && self.step.is_multiple_of(crate::cpu::domain::REBALANCE_EVERY) {
+                self.rebalance()?;
+            }
             self.set_clock(dt);
             let stages = self.plan.stages().to_vec();
             let verdict = self.run_over_ranks(&stages)?;
@@ -859,6 +897,65 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
         }
         unreachable!("every plan ends with `control`")
+    }
+
+    /// Over ranks, at a step's start: the slabs split again where the load has drifted, and this
+    /// rank's solver built again for its new slab (src/gpu/rebalance.rs). The old solver's buffers
+    /// are freed before the new ones are made, so a rank never holds both.
+    fn rebalance(&mut self) -> Result<()> {
+        let ranks = crate::ranks::world();
+        let d = self.domain.as_ref().expect("over ranks");
+        let starts: Vec<u32> =
+            bytemuck::cast_slice(&self.ctx.read_back(&self.work[2], (d.own_cells() as u64 + 1) * 4)?).to_vec();
+        let mine = rebalance::own_layer_counts(&d.geometry, &starts);
+        let whole = Grid::<f32, D>::new(&self.case.grid_lo(), &self.case.hi, &self.case.periodic, 2.0 * self.case.h);
+        let mut geometry = d.geometry.clone();
+        let Some(layers) = geometry.rebalance_by_counts(&self.case, &whole, &mine, ranks) else {
+            return Ok(());
+        };
+        let live = self.read_live()?;
+        let tally = Tally {
+            next_id: self.next_id(),
+            injected: self.injected(),
+            removed: self.removed(),
+            entered: self.entered(),
+            injected_mass: self.injected_mass(),
+            removed_mass: self.removed_mass(),
+            entered_mass: self.entered_mass(),
+        };
+        let window_cells = geometry.grid(whole).cell_count();
+        let part = rebalance::exchange_part::<D>(
+            &self.case,
+            &d.geometry.slabs,
+            &geometry,
+            &live,
+            &starts,
+            (tally, self.time, self.step),
+            window_cells,
+            ranks,
+        );
+        let sent = d.sent;
+        drop(live);
+        let whole_count = layers.iter().sum::<u64>() as usize;
+        let inflow = self.case.capacity(whole_count, self.t_end - self.time) - whole_count;
+        self.release_buffers();
+        let case = self.case.clone();
+        let mut rebuilt = Self::from_part(self.ctx, &case, Some(geometry), part, &layers, inflow, self.t_end)
+            .with_context(|| format!("rank {}: the slabs split again at step {}", ranks.rank(), self.step))?;
+        rebuilt.domain.as_mut().expect("over ranks").sent = sent;
+        rebuilt.clock = std::mem::take(&mut self.clock);
+        *self = rebuilt;
+        Ok(())
+    }
+
+    /// Frees the particle and grid buffers now (the solver is rebuilt after it).
+    fn release_buffers(&self) {
+        let a = &self.arrays;
+        let particles = [&a.pos, &a.vel, &a.acc, &a.pred, &a.kind, &a.id];
+        let scalars = a.scalars.iter().flatten();
+        for b in particles.into_iter().chain(scalars).chain(&self.sorted).chain(&self.work) {
+            b.destroy();
+        }
     }
 
     /// Stages `migrate` and `halo` over ranks: the pack recorded after what `e` holds and submitted
@@ -1249,7 +1346,7 @@ impl<const D: usize> Stepper for GpuSolver<'_, D> {
     fn exchange_report(&self) -> Option<String> {
         let d = self.domain.as_ref()?;
         let sent = crate::cpu::domain::traffic_report(&d.sent, 4 * super::domain::RECORD_WORDS, crate::ranks::world());
-        Some(format!("{sent}; the slabs are the first split's (the GPU path does not rebalance yet)"))
+        Some(format!("{sent}; slabs split again {} times", d.geometry.rebalanced))
     }
     fn advance(&mut self, dt: f64) -> Result<Result<(), BlowUp>> {
         GpuSolver::advance(self, dt)

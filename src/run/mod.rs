@@ -260,6 +260,10 @@ fn run_gpu<const D: usize>(case: &Case, opts: &RunOptions, ctx: &GpuContext) -> 
         Some(path) => gpu.with_context(|| format!("cannot restart from {}", path.display()))?,
         None => gpu?,
     };
+    let mut gpu = gpu;
+    if let Some(ratio) = opts.rebalance_above {
+        gpu.set_rebalance_above(ratio);
+    }
     run_loop(case, opts, gpu)
 }
 

@@ -18,7 +18,7 @@ fn run_on(ranks: usize, scene: &Path, out: &Path, extra: &[&str]) -> std::proces
     run_with(Backend::Cpu, ranks, scene, out, extra)
 }
 
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Backend {
     Cpu,
     Gpu,
@@ -193,6 +193,19 @@ fn the_3d_plume_on_two_ranks_is_one_ranks_to_the_bit() {
 }
 
 #[test]
+fn the_3d_plume_on_the_gpu_over_two_ranks_is_its_one_rank_run_to_the_bit() {
+    // The 3-D window: a layer of cells is a plane, and the slab's rotation of the cell order
+    // (shaders/common/grid.wgsl) moves whole planes.
+    if !gpu_here() {
+        return;
+    }
+    let dir = temp_dir("ranks-gpu-plume-3d");
+    let (one, _) = same_on_ranks_with(Backend::Gpu, &case_path("plume_3d_quick.toml"), &dir, 150, &[2]);
+    assert!(counter(&one, "injected") > 0, "the source injected nothing in the steps compared");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_restart_on_another_number_of_ranks_continues_one_ranks_run() {
     let dir = temp_dir("ranks-restart");
     let path = short_jet(&dir, 0.05);
@@ -309,16 +322,29 @@ fn too_many_ranks_for_the_box_are_refused_with_the_most_it_takes() {
 
 #[test]
 fn slabs_split_again_during_the_run_keep_one_ranks_bits() {
-    // A threshold of 1 splits the slabs again at every check (every 100 steps) where the split by
-    // the particles now differs. A slot 0.4 wide in the box 1.0 wide injects at the bottom and the
-    // outlet removes at the top fast enough to move the faces within 1,500 steps: the particles
-    // between an old face and a new one move to their new ranks.
-    let dir = temp_dir("ranks-rebalance");
+    split_again_keeps_one_ranks_bits(Backend::Cpu);
+}
+
+#[test]
+fn slabs_split_again_on_the_gpu_keep_its_one_rank_bits() {
+    // The GPU path rebuilds each rank's solver from its new part (src/gpu/rebalance.rs).
+    if gpu_here() {
+        split_again_keeps_one_ranks_bits(Backend::Gpu);
+    }
+}
+
+/// A threshold of 1 splits the slabs again at every check (every 100 steps) where the split by the
+/// particles now differs. A slot 0.4 wide in the box 1.0 wide injects at the bottom and the outlet
+/// removes at the top fast enough to move the faces within 1,500 steps: the particles between an
+/// old face and a new one move to their new ranks.
+fn split_again_keeps_one_ranks_bits(backend: Backend) {
+    let dir = temp_dir(&format!("ranks-rebalance-{backend:?}"));
     let path = short_jet(&dir, 0.4);
     let one_dir = dir.join("1");
-    ran(1, &path, &one_dir, &["--steps", "1500"]);
+    let o = run_with(backend, 1, &path, &one_dir, &["--steps", "1500"]);
+    assert!(o.status.success(), "1 rank: {}", String::from_utf8_lossy(&o.stderr));
     let many = dir.join("3");
-    let o = run_on(3, &path, &many, &["--steps", "1500", "--rebalance-above", "1.0"]);
+    let o = run_with(backend, 3, &path, &many, &["--steps", "1500", "--rebalance-above", "1.0"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     let times: u64 = err
@@ -327,7 +353,11 @@ fn slabs_split_again_during_the_run_keep_one_ranks_bits() {
         .and_then(|t| t.split(' ').next()?.parse().ok())
         .unwrap_or_else(|| panic!("no rebalance count in {err}"));
     assert!(times > 0, "the slabs were never split again: {err}");
-    assert_same(&last_snapshot(&one_dir), &last_snapshot(&many), "the short jet, 3 ranks rebalanced");
+    assert_same(
+        &last_snapshot(&one_dir),
+        &last_snapshot(&many),
+        &format!("the short jet, 3 ranks rebalanced, {backend:?}"),
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -347,11 +377,6 @@ fn under_mpirun_the_commands_that_run_on_one_rank_refuse_with_the_way_out() {
     };
     let check = mpirun(&["check", scene.to_str().unwrap()]);
     assert!(check.contains("only `plumesph run` runs over several"), "{check}");
-    // The GPU path runs over ranks but keeps its first split (src/gpu/domain.rs).
-    let out = dir.join("gpu");
-    let args = ["run", scene.to_str().unwrap(), "--backend", "gpu", "--steps", "1", "--rebalance-above", "1.2"];
-    let gpu = mpirun(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
-    assert!(gpu.contains("keeps the slabs of its first split"), "{gpu}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
