@@ -31,6 +31,8 @@ struct RatesParams {
     axes: vec4<u32>,
     // x: delta h c0 of density diffusion
     diffusion: vec4<f32>,
+    // x: the eddy profile's largest phi (the potential core's far field; f32's largest uncapped)
+    eddy: vec4<f32>,
 }
 
 // Particle i's values that its pair terms use.

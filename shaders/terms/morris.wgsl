@@ -2,19 +2,22 @@
 // src/cpu/terms/morris.rs): x, m_j (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2); y, the eddy
 // profile's pair factor (phi_i + phi_j) / 2 (1 without a profile).
 // A height-dependent eddy viscosity nu0 phi(z) (`effects.viscosity.profile`), phi(z) =
-// (1 + (z - column.y)^+ column.z)^p, p = column.w: 1/2 (planar jet), 1 (line plume), 2/3 (round plume).
+// min((1 + (z - column.y)^+ column.z)^p, eddy.x), p = column.w: 1/2 (planar jet), 1 (line plume, the
+// round jet's potential core), 2/3 (round plume).
 override EDDY: bool = false;
 
 fn eddy_factor(z: f32) -> f32 {
     let x = 1.0 + max(z - params.column.y, 0.0) * params.column.z;
     let p = params.column.w;
+    var phi: f32;
     if (p == 1.0) {
-        return x;
+        phi = x;
+    } else if (p == 0.5) {
+        phi = sqrt(x);
+    } else {
+        phi = pow(x, p);
     }
-    if (p == 0.5) {
-        return sqrt(x);
-    }
-    return pow(x, p);
+    return min(phi, params.eddy.x);
 }
 
 fn morris(me: Pivot, q: Pair) -> vec2<f32> {

@@ -37,15 +37,17 @@ pub const LINE_PLUME_ALPHA_TOLERANCE: f64 = 0.15;
 pub const ROUND_PLUME_ALPHA: f64 = 0.12;
 
 /// The similarity solution of a scene's eddy viscosity where it has one (`scene::similarity`): nu_T
-/// derived from `entrainment` and self-similar (the round jet's constant nu_T; the "self_similar"
-/// profile of the others), the buoyancy's diffusivity nu_T / Pr.
+/// derived from `entrainment` and self-similar (the round jet's constant nu_T, above its potential
+/// core where it has one; the "self_similar" profile of the others), the buoyancy's diffusivity
+/// nu_T / Pr.
 pub fn model_similarity(case: &Case) -> Option<Similarity> {
     case.entrainment?;
     let source = case.source.as_ref()?;
     let d = case.dimension;
     let buoyant = source.buoyancy != 0.0;
     let self_similar = match (d, buoyant) {
-        (3, false) => case.effects.eddy_profile.is_none(),
+        // The potential core's profile reaches the constant far-field nu_T above the core.
+        (3, false) => case.effects.eddy_profile.is_none_or(|p| p.is_potential_core()),
         _ => case.effects.eddy_profile.is_some(),
     };
     if !self_similar {

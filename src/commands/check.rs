@@ -54,6 +54,15 @@ pub fn report(case: &Case) -> String {
                 None => {
                     let _ = writeln!(s, "eddy viscosity nu_T = {nu:.4e} from entrainment alpha = {alpha}");
                 }
+                Some(p) if p.is_potential_core() => {
+                    let core = p.z_virtual * (p.cap - 1.0);
+                    let _ = writeln!(
+                        s,
+                        "eddy viscosity nu_T(z) = {:.4e} from entrainment alpha = {alpha} above the potential core, growing linearly to it from {nu:.4e} at the source over the core's {} (z above the source)",
+                        nu * p.cap,
+                        Num(core)
+                    );
+                }
                 Some(p) => {
                     let top = case.hi[d - 1];
                     let _ = writeln!(

@@ -26,6 +26,8 @@ pub struct RatesUniform {
     pub axes: UVec4,
     /// delta h c0 of density diffusion.
     pub diffusion: Vec4,
+    /// The eddy profile's largest phi (f32::MAX uncapped).
+    pub eddy: Vec4,
 }
 
 impl RatesUniform {
@@ -75,6 +77,7 @@ impl RatesUniform {
                 0.0,
                 0.0,
             ),
+            eddy: Vec4::new(eddy.map_or(f32::MAX, |p| p.cap.min(f32::MAX as f64) as f32), 0.0, 0.0, 0.0),
         }
     }
 }

@@ -32,24 +32,59 @@ pub fn eddy_viscosity(dimension: usize, source: &Source, alpha: f64, z_ref: f64)
     c * alpha * bw
 }
 
-/// A height-dependent eddy viscosity nu_T(z) = nu0 phi(z), phi(z) = ((z - z_s)^+ + z_v)/z_v)^p: the
-/// self-similar planar jet (p = 1/2) or line plume (p = 1) whose virtual origin lies z_v below the
-/// source (at height z_s), so that nu0 = nu_T at the source. Below the source phi = 1.
+/// A height-dependent eddy viscosity nu_T(z) = nu0 phi(z), phi(z) = min(((z - z_s)^+ + z_v)/z_v)^p, cap):
+/// the self-similar planar jet (p = 1/2), line plume (p = 1) or round plume (p = 2/3) whose virtual
+/// origin lies z_v below the source (at height z_s), so that nu0 = nu_T at the source (no cap); or the
+/// round jet's potential core (p = 1 up to the cap, [`potential_core_eddy_viscosity`]). Below the
+/// source phi = 1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EddyProfile {
     /// Height of the source (the top of the base).
     pub z_source: f64,
     /// Distance of the virtual origin below the source.
     pub z_virtual: f64,
-    /// Exponent p: 1/2 (planar jet), 1 (line plume) or 2/3 (round plume).
+    /// Exponent p: 1/2 (planar jet), 1 (line plume, potential core) or 2/3 (round plume).
     pub exponent: f64,
+    /// The largest phi (infinite for the self-similar profiles).
+    pub cap: f64,
 }
 
 impl EddyProfile {
     /// phi(z) = nu_T(z) / nu_T(source).
     pub fn factor(&self, z: f64) -> f64 {
-        (((z - self.z_source).max(0.0) + self.z_virtual) / self.z_virtual).powf(self.exponent)
+        (((z - self.z_source).max(0.0) + self.z_virtual) / self.z_virtual).powf(self.exponent).min(self.cap)
     }
+
+    /// Whether this is the round jet's potential core under its constant far-field nu_T.
+    pub fn is_potential_core(&self) -> bool {
+        self.cap.is_finite()
+    }
+}
+
+/// nu_T at the source over its far-field value in the potential-core profile. A choice, not a
+/// measurement: the shear layer starts with no thickness at the disc's edge, and a tenth rather than
+/// nothing leaves the source some of the model's viscosity (w0 dx / nu_T there is about 160 at 4
+/// particles across the disc).
+pub const CORE_START: f64 = 0.1;
+
+/// The default length of the round jet's potential core, in source diameters: 4-6 d in experiments
+/// (Ball, Fellouah & Pollard 2012, Prog. Aerosp. Sci. 50, their review of round jets).
+pub const CORE_DIAMETERS: f64 = 5.0;
+
+/// The round jet's eddy viscosity with its potential core: the far field's constant nu_T =
+/// [`eddy_viscosity`] reached at `core_length` above the source, growing linearly to it from
+/// [`CORE_START`] of it at the source, as the annular shear layer around the core thickens
+/// linearly with height (its nu_T ~ Delta w delta(z)). Returns nu_T at the source and the profile.
+pub fn potential_core_eddy_viscosity(
+    source: &Source,
+    alpha: f64,
+    z_source: f64,
+    core_length: f64,
+) -> (f64, EddyProfile) {
+    let far = eddy_viscosity(3, source, alpha, 1.0);
+    let cap = 1.0 / CORE_START;
+    let profile = EddyProfile { z_source, z_virtual: core_length / (cap - 1.0), exponent: 1.0, cap };
+    (far * CORE_START, profile)
 }
 
 /// The self-similar eddy viscosity of a source (docs/physics.md, "Self-similar eddy viscosity"):
@@ -73,7 +108,8 @@ pub fn self_similar_eddy_viscosity(
     let area = source.area();
     let q0 = area * source.velocity;
     let f0 = (q0 * source.buoyancy).abs();
-    let profile = |z_virtual: f64, exponent: f64| Some(EddyProfile { z_source, z_virtual, exponent });
+    let profile =
+        |z_virtual: f64, exponent: f64| Some(EddyProfile { z_source, z_virtual, exponent, cap: f64::INFINITY });
     let buoyant = f0 > 0.0;
     // The coefficient c of each flow's similarity solution (`similarity`): one place for all four.
     let c = similarity(dimension, buoyant, prandtl).map(|s| s.coefficient).ok_or_else(|| {
@@ -363,6 +399,33 @@ mod tests {
         let jet = disc(1.0, 0.0);
         let (nu, none) = self_similar_eddy_viscosity(3, &jet, 0.127, 0.06, 1.0).unwrap();
         assert!(none.is_none() && nu == eddy_viscosity(3, &jet, 0.127, 1.0));
+    }
+
+    #[test]
+    fn the_potential_core_grows_linearly_to_the_round_jet_s_constant_nu_t() {
+        let jet = Source {
+            centre: vec![0.3, 0.3],
+            width: 0.12,
+            velocity: 1.0,
+            buoyancy: 0.0,
+            columns: 32,
+            resolved_area: 0.0036,
+        };
+        let (alpha, z_source, core) = (0.127, 0.06, 0.6);
+        let far = eddy_viscosity(3, &jet, alpha, 1.0);
+        let (nu0, p) = potential_core_eddy_viscosity(&jet, alpha, z_source, core);
+        assert!(p.is_potential_core());
+        let nu = |dz: f64| nu0 * p.factor(z_source + dz);
+        // A tenth of the far field at the source and below it, the far field from the core's end on,
+        // and a straight line between (equal steps of height, equal steps of nu_T).
+        for (dz, want) in [(-0.05, CORE_START * far), (0.0, CORE_START * far), (core, far), (2.0 * core, far)] {
+            assert!((nu(dz) / want - 1.0).abs() < 1e-12, "at {dz}: {} against {want}", nu(dz));
+        }
+        let steps: Vec<f64> = (0..4).map(|k| nu(0.25 * core * (k + 1) as f64) - nu(0.25 * core * k as f64)).collect();
+        assert!(steps.iter().all(|s| (s / steps[0] - 1.0).abs() < 1e-9), "{steps:?}");
+        // The self-similar profiles have no cap.
+        let (_, plume) = self_similar_eddy_viscosity(3, &Source { buoyancy: 1.0, ..jet }, 0.12, 0.06, 1.0).unwrap();
+        assert!(!plume.unwrap().is_potential_core());
     }
 
     #[test]

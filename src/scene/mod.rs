@@ -30,8 +30,9 @@ mod validate;
 pub use case::{Buoyancy, Case, DensityDiffusion, Effects, Eos, Outlet, Sponge, Tracer};
 pub use density::HydrostaticProfile;
 pub use eddy::{
-    EddyProfile, Similarity, eddy_viscosity, planar_plume_coefficient, planar_plume_similarity,
-    round_plume_coefficient, round_plume_similarity, self_similar_eddy_viscosity, similarity,
+    CORE_DIAMETERS, EddyProfile, Similarity, eddy_viscosity, planar_plume_coefficient, planar_plume_similarity,
+    potential_core_eddy_viscosity, round_plume_coefficient, round_plume_similarity, self_similar_eddy_viscosity,
+    similarity,
 };
 pub use error::{Num, SceneError};
 pub use file::{override_key, read_case_file, remove_key};

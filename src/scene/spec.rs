@@ -298,9 +298,14 @@ pub struct ViscositySpec {
     /// `reference_height`; or `self_similar`, nu_T(z) of the self-similar planar jet (Goertler 1942,
     /// growing as z^(1/2)), line plume (Schmidt 1941, growing as z) or round plume (growing as z^(2/3))
     /// at every height, with the virtual origin that gives the source's volume flux (the round jet's is
-    /// its constant nu_T; docs/physics.md).
+    /// its constant nu_T; docs/physics.md); or `potential_core` (round jets), the constant far-field
+    /// nu_T reached over the jet's potential core, growing linearly to it from a tenth of it at the
+    /// source (docs/physics.md, "The round jet's potential core").
     #[serde(default)]
     pub profile: EddyProfileKind,
+    /// With the `potential_core` profile: the height above the source where nu_T reaches its far-field
+    /// value [default: 5 source diameters].
+    pub core_length: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
@@ -309,6 +314,7 @@ pub enum EddyProfileKind {
     #[default]
     Constant,
     SelfSimilar,
+    PotentialCore,
 }
 
 #[derive(Debug, Deserialize)]

@@ -633,6 +633,33 @@ fn every_stage_of_a_step_matches_its_cpu_twin() {
     walk_stages::<2>(g, &vortex, 20, 2);
 }
 
+#[test]
+fn the_potential_core_s_capped_eddy_viscosity_matches_its_cpu_twin() {
+    let Some(g) = gpu() else { return };
+    // The round jet's nu_T grows over a core a third of the column tall and is constant above it.
+    // Random velocities everywhere make the viscous term a large part of every particle's
+    // acceleration, so that the pairs below, across and above the cap's height are all compared
+    // (without the cap the GPU's nu_T would be 2.7 times the CPU's at the top).
+    let case = crate::common::variant(
+        "jet_3d_quick.toml",
+        &[
+            ("particles.spacing", toml::Value::Float(0.04)),
+            ("source.width", toml::Value::Float(0.16)),
+            ("effects.viscosity.profile", toml::Value::String("potential_core".into())),
+            ("effects.viscosity.core_length", toml::Value::Float(0.3)),
+        ],
+    );
+    assert!(case.effects.eddy_profile.is_some_and(|p| p.is_potential_core()));
+    let mut p = plumesph::init::initial_particles::<f32, 3>(&case);
+    let mut rng = Rng(11);
+    for i in 0..p.len() {
+        if p.kind[i] == plumesph::step::FLUID {
+            p.vel[i] = std::array::from_fn(|_| 0.2 * (rng.unit() - 0.5));
+        }
+    }
+    check_rates_of::<3>(g, &case, p);
+}
+
 /// The GPU solver built from the scene's initial particles (`GpuSolver::new`: no CPU solver) runs the
 /// plan's start on the device, its own sort included. Its state, rates and first time step must be
 /// the CPU solver's start, and a few steps on (each with the CPU's dt, as `compare` does) every

@@ -48,13 +48,15 @@ impl<T: Real> Morris<T> {
     }
 }
 
-/// phi(z) = ((z - z_s)^+ / z_v + 1)^p with p = 1/2 (planar jet), 1 (line plume) or 2/3 (round plume)
-/// (`scene::EddyProfile`), in the working precision.
+/// phi(z) = min(((z - z_s)^+ / z_v + 1)^p, cap) with p = 1/2 (planar jet), 1 (line plume, the round
+/// jet's potential core) or 2/3 (round plume) (`scene::EddyProfile`), in the working precision.
 #[derive(Clone, Copy, Debug)]
 pub struct EddyFactor<T> {
     pub z_source: T,
     pub inv_z_virtual: T,
     pub power: Power<T>,
+    /// The largest phi (the working precision's largest value for the uncapped profiles).
+    pub cap: T,
 }
 
 /// The profile's exponent, decided once: the shader's branches (shaders/terms/morris.wgsl), exact
@@ -74,17 +76,23 @@ impl<T: Real> EddyFactor<T> {
             e if e == 0.5 => Power::Half,
             e => Power::Other(T::from_f64(e)),
         };
-        EddyFactor { z_source: T::from_f64(p.z_source), inv_z_virtual: T::from_f64(1.0 / p.z_virtual), power }
+        EddyFactor {
+            z_source: T::from_f64(p.z_source),
+            inv_z_virtual: T::from_f64(1.0 / p.z_virtual),
+            power,
+            cap: T::from_f64(p.cap.min(f32::MAX as f64)),
+        }
     }
 
     #[inline(always)]
     pub fn at(&self, z: T) -> T {
         let dz = z - self.z_source;
         let x = T::ONE + if dz > T::ZERO { dz * self.inv_z_virtual } else { T::ZERO };
-        match self.power {
+        let phi = match self.power {
             Power::One => x,
             Power::Half => x.sqrt(),
             Power::Other(e) => x.powf(e),
-        }
+        };
+        phi.min(self.cap)
     }
 }

@@ -3,7 +3,10 @@
 
 use super::Validator;
 use crate::scene::spec::{self, EddyProfileKind, EffectsSpec};
-use crate::scene::{EddyProfile, Num, SceneError, Source, eddy_viscosity, self_similar_eddy_viscosity};
+use crate::scene::{
+    CORE_DIAMETERS, EddyProfile, Num, SceneError, Source, eddy_viscosity, potential_core_eddy_viscosity,
+    self_similar_eddy_viscosity,
+};
 
 /// The largest entrainment coefficient a scene may give (see `nu`: the slender-flow limit).
 pub const MAX_ENTRAINMENT: f64 = 0.3;
@@ -64,6 +67,9 @@ impl Validator<'_> {
                         "derives nu_T from the source's scales, but the scene has no [source]; give `nu` instead",
                     ));
                 };
+                if v.profile == EddyProfileKind::PotentialCore {
+                    return self.potential_core(v, src, d, dom);
+                }
                 if v.profile == EddyProfileKind::SelfSimilar {
                     let prandtl = buoyancy.and_then(|b| b.prandtl).unwrap_or(1.0);
                     if !(prandtl.is_finite() && prandtl > 0.0) {
@@ -98,6 +104,44 @@ impl Validator<'_> {
         }
     }
 
+    /// The round jet's potential-core profile (`scene::potential_core_eddy_viscosity`): a round jet's,
+    /// with a core length within the domain.
+    fn potential_core(
+        &self,
+        v: &spec::ViscositySpec,
+        src: &Source,
+        d: usize,
+        dom: &spec::DomainSpec,
+    ) -> Result<(f64, Option<EddyProfile>), SceneError> {
+        const KEY: &str = "effects.viscosity.profile";
+        if d != 3 || src.buoyancy != 0.0 {
+            return Err(self.err(
+                KEY,
+                "\"potential_core\" is the round jet's (a 3-D source without buoyancy); use \"self_similar\" or \"constant\" here",
+            ));
+        }
+        if v.reference_height.is_some() {
+            return Err(self.err(
+                "effects.viscosity.reference_height",
+                "matches a constant nu_T at one height; the round jet's far-field nu_T is the same at every height: remove it",
+            ));
+        }
+        let height = dom.max[d - 1] - dom.min[d - 1];
+        let core = v.core_length.unwrap_or(CORE_DIAMETERS * src.width);
+        if !(core.is_finite() && core > 0.0 && core <= height) {
+            return Err(self.err(
+                "effects.viscosity.core_length",
+                format!(
+                    "is {}; give the potential core's length above the source within the domain (0 < length <= {height}; about 5 source diameters)",
+                    Num(core)
+                ),
+            ));
+        }
+        let (nu0, profile) =
+            potential_core_eddy_viscosity(src, v.entrainment.unwrap_or_default(), dom.min[d - 1], core);
+        Ok((nu0, Some(profile)))
+    }
+
     /// What the "self_similar" profile needs: an entrainment coefficient, no reference height, and a
     /// buoyancy diffusivity that follows nu_T.
     fn self_similar_needs(
@@ -106,6 +150,18 @@ impl Validator<'_> {
         source: Option<&Source>,
         buoyancy: Option<&spec::BuoyancySpec>,
     ) -> Result<(), SceneError> {
+        if v.core_length.is_some() && v.profile != EddyProfileKind::PotentialCore {
+            return Err(self.err(
+                "effects.viscosity.core_length",
+                "is the potential core's length: use it with profile = \"potential_core\", or remove it",
+            ));
+        }
+        if v.profile == EddyProfileKind::PotentialCore && v.entrainment.is_none() {
+            return Err(self.err(
+                "effects.viscosity.profile",
+                "\"potential_core\" derives nu_T from the entrainment coefficient: give `entrainment` (with a [source]) instead of `nu`",
+            ));
+        }
         if v.profile == EddyProfileKind::SelfSimilar {
             const KEY: &str = "effects.viscosity.profile";
             if v.entrainment.is_none() {
