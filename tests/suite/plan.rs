@@ -160,7 +160,8 @@ fn both_backends_run_exactly_the_plan() {
     // runs without the plan, fails here.
     let gpu = plumesph::gpu::GpuContext::new(None).map_err(|e| eprintln!("GPU TEST DID NOT RUN: {e:#}")).ok();
     let mut checked = 0;
-    for case in shipped_scenes().iter().filter(|c| c.particle_count() <= 60_000) {
+    // Up to the quick 3-D stratified plume's 101 k particles (the only shipped 3-D stratified scene).
+    for case in shipped_scenes().iter().filter(|c| c.particle_count() <= 110_000) {
         let name = case.path.display().to_string();
         let plan = Plan::of(case);
         macro_rules! check {
@@ -186,7 +187,7 @@ fn both_backends_run_exactly_the_plan() {
         }
         checked += 1;
     }
-    assert!(checked >= 8, "only {checked} scenes were small enough");
+    assert!(checked >= 11, "only {checked} scenes were small enough");
 }
 
 #[test]
