@@ -682,7 +682,6 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         Ok(solver)
     }
 
-    /// The stages of a step, in order.
     /// A run over several ranks: the busiest rank's load over the mean above which the slabs are
     /// split again (`cpu::domain::Domain::rebalance`; ignored on one rank).
     pub fn set_rebalance_above(&mut self, ratio: f64) {
@@ -696,6 +695,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         self.domain.as_ref().map_or(0, |d| d.geometry.rebalanced)
     }
 
+    /// The stages of a step, in order.
     pub fn plan(&self) -> &Plan {
         &self.plan
     }
