@@ -1,7 +1,9 @@
 //! The GPU path's slabs split again during a run over ranks (issue 26, docs/ranks.md). Every
 //! `cpu::domain::REBALANCE_EVERY` steps, at a step's start, the ranks count their particles per layer
 //! off their own cell starts (a few integers a layer read back); where the busiest holds more than
-//! `rebalance_above` times the mean, the slabs are split again as on the CPU path, each rank reads
+//! `rebalance_above` times the mean, the slabs are split again by the CPU path's rule (from the last
+//! sort's counts, where the CPU counts after the drift: the two may split at different steps; either
+//! keeps one rank's bits), each rank reads
 //! its particles back, sends each one whose layer another rank's new slab holds to that rank, and
 //! builds its solver again from what it then holds (`GpuSolver::from_part`). That is the state a
 //! restart from a snapshot of this step would start each rank from on the new split, in the same

@@ -900,8 +900,10 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
     }
 
     /// Over ranks, at a step's start: the slabs split again where the load has drifted, and this
-    /// rank's solver built again for its new slab (src/gpu/rebalance.rs). The old solver's buffers
-    /// are freed before the new ones are made, so a rank never holds both.
+    /// rank's solver built again for its new slab (src/gpu/rebalance.rs). The old solver's particle,
+    /// sorted, grid and shifting buffers (most of its memory) are freed before the new ones are made;
+    /// the smaller ones live until it is replaced. A rank that fails here stops every rank (main's
+    /// error path aborts the job, naming the rank).
     fn rebalance(&mut self) -> Result<()> {
         let ranks = crate::ranks::world();
         let d = self.domain.as_ref().expect("over ranks");
@@ -948,12 +950,13 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         Ok(())
     }
 
-    /// Frees the particle and grid buffers now (the solver is rebuilt after it).
+    /// Frees the particle, grid and shifting buffers now (the solver is rebuilt after it).
     fn release_buffers(&self) {
         let a = &self.arrays;
         let particles = [&a.pos, &a.vel, &a.acc, &a.pred, &a.kind, &a.id];
         let scalars = a.scalars.iter().flatten();
-        for b in particles.into_iter().chain(scalars).chain(&self.sorted).chain(&self.work) {
+        let shift = self.shift.iter().map(|(_, grad)| grad);
+        for b in particles.into_iter().chain(scalars).chain(&self.sorted).chain(&self.work).chain(shift) {
             b.destroy();
         }
     }
