@@ -11,7 +11,6 @@
 //#include common/counters.wgsl
 //#include common/record.wgsl
 
-override SCALARS: bool = false;
 
 struct HaloParams {
     // x: slots, y: the first layer of this rank's slab, z: the layer after it, w: the neighbours (0-2)
@@ -26,17 +25,6 @@ struct HaloParams {
 }
 
 @group(0) @binding(0) var<uniform> params: HaloParams;
-@group(0) @binding(1) var<uniform> grid: Grid;
-@group(0) @binding(2) var<storage, read_write> pos: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> vel: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> pred: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> kind: array<u32>;
-@group(0) @binding(6) var<storage, read_write> id: array<u32>;
-@group(0) @binding(7) var<storage, read_write> scal: array<vec4<f32>>;
-@group(0) @binding(8) var<storage, read_write> flags: array<u32>;
-@group(0) @binding(9) var<storage, read_write> dest: array<u32>;
-@group(0) @binding(10) var<storage, read> rank: array<u32>;
-@group(0) @binding(11) var<storage, read_write> records: array<u32>;
 @group(0) @binding(12) var<storage, read_write> counters: array<atomic<u32>>;
 
 // Whether the window [a, b) holds layer l or, on a periodic axis, an image of it.

@@ -9,8 +9,6 @@
 //#include common/particle.wgsl
 //#include common/record.wgsl
 
-// Whether the particles carry scalars (buoyancy, tracer); without, `scal` is a placeholder.
-override SCALARS: bool = false;
 
 struct MigrateParams {
     // x: slots, y: the first layer of this rank's slab, z: the layer after it, w: ranks
@@ -20,18 +18,6 @@ struct MigrateParams {
 }
 
 @group(0) @binding(0) var<uniform> params: MigrateParams;
-@group(0) @binding(1) var<uniform> grid: Grid;
-@group(0) @binding(2) var<storage, read_write> pos: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> vel: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> pred: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> kind: array<u32>;
-@group(0) @binding(6) var<storage, read_write> id: array<u32>;
-@group(0) @binding(7) var<storage, read_write> scal: array<vec4<f32>>;
-// Per slot: 1 if its particle leaves, and where to; the exclusive scan of the flags (slots + 1).
-@group(0) @binding(8) var<storage, read_write> flags: array<u32>;
-@group(0) @binding(9) var<storage, read_write> dest: array<u32>;
-@group(0) @binding(10) var<storage, read> rank: array<u32>;
-@group(0) @binding(11) var<storage, read_write> records: array<u32>;
 // The slabs' first layers, one per rank, then the whole grid's layers.
 @group(0) @binding(12) var<storage, read> starts: array<u32>;
 
@@ -61,7 +47,7 @@ fn mark(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     flags[i] = leaves;
 }
 
-// Records beyond the buffer's are not written: the host sees the total, grows the buffer and packs again.
+// Records beyond the buffer's are not written: the host sees the total and stops the run, naming the shortage.
 @compute @workgroup_size(64)
 fn pack(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
