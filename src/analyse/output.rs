@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 25] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 26] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -31,6 +31,7 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 25] {
         ("b_c", &p.b_c),
         ("c_c", &p.c_c),
         ("Q_net", &p.q_net),
+        ("M_pressure", &p.m_pressure),
         ("M_total", &p.m_total),
         ("budget", &p.budget),
         ("samples", &p.samples),

@@ -76,7 +76,8 @@ pub(crate) fn profile_plots(dir: &Path, p: &Profiles, s: &Summary) -> Result<Vec
     let mut files = Vec::new();
 
     let mut q = vec![measured("Q measured", z, &p.q, 0)];
-    let mut m = vec![measured("M measured", z, &p.m, 0)];
+    let flow_force: Vec<f64> = p.m.iter().zip(&p.m_pressure).map(|(m, pe)| m + pe).collect();
+    let mut m = vec![measured("M measured", z, &p.m, 0), measured("flow force M + pressure excess", z, &flow_force, 3)];
     let mut w = vec![measured("w_c measured", z, &p.w_c, 0), measured("top-hat M/Q measured", z, &p.w_top_hat, 2)];
     let mut b = vec![
         measured("b_1/2 measured", z, &p.b_half, 0),

@@ -211,6 +211,12 @@ pub struct Profiles {
     /// Centreline buoyancy and tracer.
     pub b_c: Vec<f64>,
     pub c_c: Vec<f64>,
+    /// The jet's pressure excess over its ambient: the integral over the jet (out to `edge`) of
+    /// (p - p_a)/rho dA, p_a/rho the band's ambient pressure head (the mean beyond twice the edge, or
+    /// beyond the edge where the band ends first). M + m_pressure is the jet's flow force, which is
+    /// what a steady jet carries where its pressure departs from the ambient's (near the source, or
+    /// where entrainment lowers it); far from the source the boundary-layer jet has m_pressure = 0.
+    pub m_pressure: Vec<f64>,
     /// Full width, return flow included: the net volume flux, the momentum flux and the vertical
     /// momentum budget integral of (w^2 + p/rho + g z) dA.
     pub q_net: Vec<f64>,
@@ -375,6 +381,7 @@ impl Bins {
             p.m_gauss.push(m_g);
             p.b_c.push(mean(0, 4));
             p.c_c.push(mean(0, 5));
+            p.m_pressure.push(if w_c > 0.0 { pressure_excess(row, edge) * per_area } else { f64::NAN });
             let total = |q: usize| row.iter().map(|s| s[q]).sum::<f64>() * per_area;
             p.q_net.push(total(1));
             p.m_total.push(total(2));
@@ -383,4 +390,17 @@ impl Bins {
         }
         p
     }
+}
+
+/// Sum of V (head - ambient head) over the bins inside `edge`, the ambient head the volume-weighted mean
+/// over the bins beyond twice the edge (beyond the edge where no fluid lies that far out); NaN where the
+/// band has no fluid beyond the edge to take the ambient from.
+fn pressure_excess(row: &[[f64; SUMS]], edge: usize) -> f64 {
+    let outer = |from: usize| {
+        let bins = row.get(from..).unwrap_or(&[]);
+        let volume: f64 = bins.iter().map(|b| b[0]).sum();
+        (volume > 0.0).then(|| bins.iter().map(|b| b[8]).sum::<f64>() / volume)
+    };
+    let Some(ambient) = outer(2 * edge).or_else(|| outer(edge)) else { return f64::NAN };
+    row[..edge.min(row.len())].iter().map(|b| b[8] - ambient * b[0]).sum()
 }

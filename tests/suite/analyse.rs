@@ -44,6 +44,10 @@ struct P {
 }
 
 fn write(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P]) {
+    write_with_pressure(dir, step, time, scene, dx, particles, &vec![0.0; particles.len()]);
+}
+
+fn write_with_pressure(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P], pressure: &[f64]) {
     let d = particles[0].x.len();
     let n = particles.len();
     let flat = |f: &dyn Fn(&P) -> Vec<f64>| particles.iter().flat_map(f).collect::<Vec<f64>>();
@@ -58,7 +62,7 @@ fn write(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P]
             field("position", d, flat(&|p| p.x.clone())),
             field("velocity", d, flat(&|p| p.u.clone())),
             field("density", 1, vec![1.0; n]),
-            field("pressure", 1, vec![0.0; n]),
+            field("pressure", 1, pressure.to_vec()),
             field("mass", 1, vec![dx.powi(d as i32); n]),
             field("buoyancy", 1, flat(&|p| vec![p.b])),
             field("tracer", 1, flat(&|p| vec![p.c])),
@@ -430,6 +434,42 @@ fn round_gaussian_jet_uses_the_no_pi_convention() {
         assert!(rel(r[iq], q) < 0.01, "Q({z}) = {} against {q}", r[iq]);
         assert!(rel(r[iw], w_c(z)) < 0.025, "w_c({z}) = {} against {}", r[iw], w_c(z));
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_jet_s_pressure_excess_completes_its_flow_force() {
+    // A Gaussian jet whose velocities are s(z) times a constant-M jet's and whose pressure is
+    // (1 - s^2) rho w_g^2 inside it (the ambient's 0 outside): M varies as s^2, but w^2 + p/rho is the
+    // constant-M jet's at every particle, so M + M_pressure must be that jet's M at every height (to
+    // the midpoint rule's 1e-3, with 1 % for the bins straddling the jet's cut-off radius).
+    let dx = ROUND_DX;
+    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, 0.19);
+    let b_g = |z: f64| 2f64.sqrt() * alpha * (z - z_v);
+    let w_g = |r: f64, z: f64| (2.0 * m0).sqrt() / b_g(z) * (-(r / b_g(z)).powi(2)).exp();
+    let s = |z: f64| 1.0 + 2.0 * z;
+    let mut pressure = Vec::new();
+    let particles = round_lattice(|r, z| (if r < r_cut { s(z) * w_g(r, z) } else { -0.002 }, 0.0));
+    for p in &particles {
+        let (x, y, z) = (p.x[0] - 0.2, p.x[1] - 0.2, p.x[2]);
+        let r = (x * x + y * y).sqrt();
+        pressure.push(if r < r_cut { (1.0 - s(z).powi(2)) * w_g(r, z).powi(2) } else { 0.0 });
+    }
+    let dir = test_dir("jet3d-pressure");
+    write_with_pressure(&dir, 5, 0.5, &round_scene("jet_3d_quick.toml"), dx, &particles, &pressure);
+    let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
+    analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, im, ip) = (column(&head, "z"), column(&head, "M"), column(&head, "M_pressure"));
+    let mut checked = 0;
+    for r in rows.iter().filter(|r| r[iz] >= 0.05 && r[iz] <= 0.3) {
+        let z = r[iz];
+        let m_constant = m0 * (1.0 - (-2.0 * (r_cut / b_g(z)).powi(2)).exp());
+        assert!(rel(r[im] + r[ip], m_constant) < 0.01, "M + M_pressure at {z}: {} against {m_constant}", r[im] + r[ip]);
+        assert!(rel(r[im], s(z).powi(2) * m_constant) < 0.01, "M at {z}: {}", r[im]);
+        checked += 1;
+    }
+    assert!(checked >= 5, "{checked} bands checked");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
