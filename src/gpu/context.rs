@@ -216,6 +216,12 @@ impl GpuContext {
 
     /// Maps a MAP_READ buffer once the submitted work is done and copies out its first `bytes`.
     pub fn map_read(&self, staging: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>> {
+        self.map_read_with(staging, bytes, <[u8]>::to_vec)
+    }
+
+    /// Waits for the GPU, maps the first `bytes` of `staging` and hands them to `read` (no copy of
+    /// the whole read-back where the caller only takes what it needs from it).
+    pub fn map_read_with<R>(&self, staging: &wgpu::Buffer, bytes: u64, read: impl FnOnce(&[u8]) -> R) -> Result<R> {
         let slice = staging.slice(..bytes);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -224,7 +230,7 @@ impl GpuContext {
         self.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
         self.check_device()?;
         rx.recv().context("the GPU read-back was dropped")?.context("cannot map the read-back buffer")?;
-        let data = slice.get_mapped_range().context("cannot read the mapped buffer")?.to_vec();
+        let data = read(&slice.get_mapped_range().context("cannot read the mapped buffer")?);
         staging.unmap();
         Ok(data)
     }

@@ -51,10 +51,10 @@ pub enum Exchange {
     Halo,
 }
 
-/// What a pack read back: the records (u32 words) and the run's counters as the pack left them.
+/// A pack's header: how many records it holds (still on the device) and the run's counters.
 pub struct Packed {
-    pub records: Vec<u32>,
-    pub counters: Vec<u32>,
+    pub total: u32,
+    pub counters: [u32; crate::step::layout::counter::COUNT],
 }
 
 pub struct GpuDomain {
@@ -90,6 +90,9 @@ pub struct GpuDomain {
     pub ghosts: u32,
     /// Records this rank sent, per exchange, and the steps.
     pub sent: Traffic,
+    /// The exchanges' host buffers, kept from step to step: the migrants' (destination, record) order,
+    /// the records to send and those received, as f64 words for MPI.
+    order: Vec<(u32, usize)>,
     send: Vec<f64>,
     send_counts: Vec<usize>,
     recv: Vec<f64>,
@@ -236,6 +239,7 @@ impl GpuDomain {
             arrivals: (0, 0),
             ghosts: 0,
             sent: Traffic::default(),
+            order: Vec::new(),
             send: Vec::new(),
             send_counts: vec![0; size],
             recv: Vec::new(),
@@ -269,65 +273,78 @@ impl GpuDomain {
         e.copy_buffer_to_buffer(counters, 0, &self.header, COUNTERS_AT, 4 * crate::step::layout::counter::COUNT as u64);
     }
 
-    /// The pack's read-back, once its submission is done: the header, then the records it counts.
+    /// The pack's header, once its submission is done: how many records it holds and the counters.
     pub fn read_pack(&self, ctx: &GpuContext) -> Result<Packed> {
-        let bytes = ctx.map_read(&self.header, RECORDS_AT)?;
-        let words: &[u32] = bytemuck::cast_slice(&bytes);
-        let total = words[0];
+        let mut counters = [0; crate::step::layout::counter::COUNT];
+        let total = ctx.map_read_with(&self.header, RECORDS_AT, |bytes| {
+            let words: &[u32] = bytemuck::cast_slice(bytes);
+            counters.copy_from_slice(&words[COUNTERS_AT as usize / 4..][..crate::step::layout::counter::COUNT]);
+            words[0]
+        })?;
         ensure!(
             total <= self.capacity,
             "rank {}: {total} particle records to send in one step, more than the {} the exchange buffer holds (a slab's faces crossed by far more particles than a step moves; run on fewer ranks)",
             self.geometry.rank,
             self.capacity
         );
-        let counters = words[COUNTERS_AT as usize / 4..][..crate::step::layout::counter::COUNT].to_vec();
+        Ok(Packed { total, counters })
+    }
+
+    /// Reads the pack's `total` records back (exactly those) and hands them, mapped, to `take`.
+    fn with_records(&mut self, ctx: &GpuContext, total: u32, take: impl FnOnce(&mut Self, &[u32])) -> Result<()> {
         let bytes = total as u64 * 4 * RECORD_WORDS as u64;
         if bytes == 0 {
-            return Ok(Packed { records: Vec::new(), counters });
+            take(self, &[]);
+            return Ok(());
         }
         let mut e = ctx.device.create_command_encoder(&Default::default());
         e.copy_buffer_to_buffer(&self.records, 0, &self.staging, 0, bytes);
         ctx.queue.submit([e.finish()]);
-        let records = bytemuck::cast_slice(&ctx.map_read(&self.staging, bytes)?).to_vec();
-        Ok(Packed { records, counters })
+        // A handle of its own, so that `take` may change the rest of `self` while the buffer is mapped.
+        let staging = self.staging.clone();
+        ctx.map_read_with(&staging, bytes, |b| take(self, bytemuck::cast_slice(b)))
     }
 
-    /// Sends the migrating particles to their ranks (records in slot order, grouped by rank in that
-    /// order) and receives this rank's arrivals; returns how many arrived from lower ranks and in all.
-    pub fn exchange_migrants(&mut self, records: &[u32], ranks: &Ranks) -> Result<(u32, u32)> {
+    /// Sends the pack's migrating particles to their ranks (records in slot order, grouped by rank in
+    /// that order) and receives this rank's arrivals; returns how many arrived from lower ranks and in all.
+    pub fn exchange_migrants(&mut self, ctx: &GpuContext, packed: &Packed, ranks: &Ranks) -> Result<(u32, u32)> {
         let size = self.geometry.slabs.ranks();
-        let mut order: Vec<(u32, usize)> =
-            records.chunks(RECORD_WORDS).enumerate().map(|(k, r)| (r[DEST_WORD], k)).collect();
-        order.sort_unstable();
         self.send.clear();
         self.send_counts.clear();
         self.send_counts.resize(size, 0);
-        for &(to, k) in &order {
-            push_record(&mut self.send, &records[k * RECORD_WORDS..(k + 1) * RECORD_WORDS]);
-            self.send_counts[to as usize] += RECORD_F64;
-        }
-        self.sent.migrated += order.len() as u64;
+        self.with_records(ctx, packed.total, |d, records| {
+            d.order.clear();
+            d.order.extend(records.chunks(RECORD_WORDS).enumerate().map(|(k, r)| (r[DEST_WORD], k)));
+            d.order.sort_unstable();
+            for &(to, k) in &d.order {
+                push_record(&mut d.send, &records[k * RECORD_WORDS..(k + 1) * RECORD_WORDS]);
+                d.send_counts[to as usize] += RECORD_F64;
+            }
+        })?;
+        self.sent.migrated += (self.send.len() / RECORD_F64) as u64;
         self.sent.steps += 1;
         ranks.exchange_into(&self.send, &self.send_counts, &mut self.recv, &mut self.recv_counts);
         let below = self.recv_counts[..self.geometry.rank].iter().sum::<usize>() / RECORD_F64;
         Ok((below as u32, (self.recv.len() / RECORD_F64) as u32))
     }
 
-    /// Sends the halo's copies to the neighbours that need them (records in one rank's order; the
-    /// first neighbour's, then the second's) and receives theirs; returns how many arrived.
-    pub fn exchange_halo(&mut self, records: &[u32], ranks: &Ranks) -> Result<u32> {
+    /// Sends the pack's halo copies to the neighbours that need them (records in one rank's order;
+    /// the first neighbour's, then the second's) and receives theirs; returns how many arrived.
+    pub fn exchange_halo(&mut self, ctx: &GpuContext, packed: &Packed, ranks: &Ranks) -> Result<u32> {
         let size = self.geometry.slabs.ranks();
-        let (near, count) = self.geometry.neighbours();
         self.send.clear();
         self.send_counts.clear();
         self.send_counts.resize(size, 0);
-        for (k, &r) in near[..count].iter().enumerate() {
-            let at = self.send.len();
-            for record in records.chunks(RECORD_WORDS).filter(|x| x[DEST_WORD] & (1 << k) != 0) {
-                push_record(&mut self.send, record);
+        self.with_records(ctx, packed.total, |d, records| {
+            let (near, count) = d.geometry.neighbours();
+            for (k, &r) in near[..count].iter().enumerate() {
+                let at = d.send.len();
+                for record in records.chunks(RECORD_WORDS).filter(|x| x[DEST_WORD] & (1 << k) != 0) {
+                    push_record(&mut d.send, record);
+                }
+                d.send_counts[r] = d.send.len() - at;
             }
-            self.send_counts[r] = self.send.len() - at;
-        }
+        })?;
         self.sent.halo += (self.send.len() / RECORD_F64) as u64;
         ranks.exchange_into(&self.send, &self.send_counts, &mut self.recv, &mut self.recv_counts);
         Ok((self.recv.len() / RECORD_F64) as u32)

@@ -978,7 +978,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             Exchange::Migrate => {
                 let live = packed.counters[counter::LIVE];
                 self.step_first_id = Some(packed.counters[counter::NEXT_ID]);
-                let arrived = d.exchange_migrants(&packed.records, ranks)?;
+                let arrived = d.exchange_migrants(ctx, &packed, ranks)?;
                 d.record_arrivals(ctx, live, arrived, e)?;
                 // The step's injections take the slots after the arrivals.
                 let live = live + arrived.1;
@@ -993,7 +993,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 let all = ranks.gather(&[taken as f64]);
                 let offset: f64 = all[..d.geometry.rank].iter().map(|t| t[0]).sum();
                 let total: f64 = all.iter().map(|t| t[0]).sum();
-                let received = d.exchange_halo(&packed.records, ranks)?;
+                let received = d.exchange_halo(ctx, &packed, ranks)?;
                 let first_new = packed.counters[counter::LIVE];
                 d.record_copies(ctx, received, (first_new, taken, offset as u32), e)?;
                 let next = first_id + total as u32;
