@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 26] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 27] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -30,8 +30,9 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 26] {
         ("M_gauss", &p.m_gauss),
         ("b_c", &p.b_c),
         ("c_c", &p.c_c),
-        ("Q_net", &p.q_net),
         ("M_pressure", &p.m_pressure),
+        ("buoyancy_force", &p.buoyancy_force),
+        ("Q_net", &p.q_net),
         ("M_total", &p.m_total),
         ("budget", &p.budget),
         ("samples", &p.samples),

@@ -217,6 +217,11 @@ pub struct Profiles {
     /// what a steady jet carries where its pressure departs from the ambient's (near the source, or
     /// where entrainment lowers it); far from the source the boundary-layer jet has m_pressure = 0.
     pub m_pressure: Vec<f64>,
+    /// The buoyancy force on the jet per unit height: the integral of b dA over the jet (out to
+    /// `edge`). A steady plume's flow force grows at this rate, d(M + m_pressure)/dz = buoyancy_force,
+    /// less the vertical momentum of the fluid it entrains (the return flow's, small): the momentum
+    /// equation's budget for the jet region.
+    pub buoyancy_force: Vec<f64>,
     /// Full width, return flow included: the net volume flux, the momentum flux and the vertical
     /// momentum budget integral of (w^2 + p/rho + g z) dA.
     pub q_net: Vec<f64>,
@@ -331,7 +336,7 @@ impl Bins {
             let row = &self.sums[j * self.nr..(j + 1) * self.nr];
             let mean = |k: usize, q: usize| if row[k][0] > 0.0 { row[k][q] / row[k][0] } else { f64::NAN };
             let w_c = mean(0, 1);
-            let (mut q, mut m, mut f, mut c) = (0.0, 0.0, 0.0, 0.0);
+            let (mut q, mut m, mut f, mut c, mut g) = (0.0, 0.0, 0.0, 0.0, 0.0);
             let mut edge = self.nr;
             let mut b_half = f64::NAN;
             if w_c > 0.0 {
@@ -354,10 +359,11 @@ impl Bins {
                     m += bin[2] * per_area;
                     f += bin[3] * per_area;
                     c += bin[6] * per_area;
+                    g += bin[4] * per_area;
                     previous = (self.r(k), w);
                 }
             } else {
-                (q, m, f, c) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+                (q, m, f, c, g) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN);
             }
             let b_top_hat = if self.dimension == 2 { q * q / m } else { q / m.sqrt() };
             p.z.push(self.z(j));
@@ -381,6 +387,7 @@ impl Bins {
             p.m_gauss.push(m_g);
             p.b_c.push(mean(0, 4));
             p.c_c.push(mean(0, 5));
+            p.buoyancy_force.push(g);
             p.m_pressure.push(if w_c > 0.0 { pressure_excess(row, edge) * per_area } else { f64::NAN });
             let total = |q: usize| row.iter().map(|s| s[q]).sum::<f64>() * per_area;
             p.q_net.push(total(1));

@@ -474,6 +474,37 @@ fn the_jet_s_pressure_excess_completes_its_flow_force() {
 }
 
 #[test]
+fn the_plume_s_buoyancy_force_is_the_integral_of_b_over_the_jet() {
+    // A Gaussian round plume, b = g_c(z) exp(-(r/b_g)^2) out to the cut-off radius (no buoyancy in the
+    // return flow beyond it): the integral of b dA over the jet, in the round no-pi convention, is
+    // g_c b_g^2 (1 - exp(-(r_cut/b_g)^2)) (to the midpoint rule's 1e-3, with 1 % for the bins straddling
+    // the cut-off).
+    let scene = round_scene("plume_3d_quick.toml");
+    let (z_v, r_cut): (f64, f64) = (-0.3, 0.19);
+    let b_g = |z: f64| 0.1 * (z - z_v);
+    let g_c = |z: f64| 0.02 / (z - z_v).powf(5.0 / 3.0);
+    let particles = round_lattice(|r, z| {
+        let shape = (-(r / b_g(z)).powi(2)).exp();
+        if r < r_cut { (0.5 * (z - z_v).powf(-1.0 / 3.0) * shape, g_c(z) * shape) } else { (-0.002, 0.0) }
+    });
+    let dir = test_dir("plume3d-buoyancy-force");
+    write(&dir, 5, 0.5, &scene, ROUND_DX, &particles);
+    let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
+    analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, ig) = (column(&head, "z"), column(&head, "buoyancy_force"));
+    let mut checked = 0;
+    for r in rows.iter().filter(|r| r[iz] >= 0.05 && r[iz] <= 0.3) {
+        let z = r[iz];
+        let expected = g_c(z) * b_g(z).powi(2) * (1.0 - (-(r_cut / b_g(z)).powi(2)).exp());
+        assert!(rel(r[ig], expected) < 0.01, "buoyancy force at {z}: {} against {expected}", r[ig]);
+        checked += 1;
+    }
+    assert!(checked >= 5, "{checked} bands checked");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_jet_still_settling_is_told_apart_from_a_steady_one() {
     // Four snapshots, two in each half of the window. Steady: the halves are the same jet. Settling:
     // the second half's velocities 5 % faster, so its M is 1.05^2 = 1.1025 times the first's, and the
