@@ -131,6 +131,10 @@ impl Ranks {
             use mpi::collective::CommunicatorCollectives;
             use mpi::datatype::PartitionMut;
             let counts: Vec<i32> = counts.iter().map(|&c| c as i32).collect();
+            if counts.iter().all(|&c| c == 0) {
+                // Most steps nothing crosses: the counts already say so, spare the second collective.
+                return vec![Vec::new(); self.size];
+            }
             let displs = offsets(&counts);
             let mut all = vec![0u64; counts.iter().sum::<i32>() as usize];
             {

@@ -9,6 +9,7 @@
 //! window's snapshots are read a second time for the jet-centred profiles (`meander`), whose centring
 //! region is the first pass's mean jet region.
 
+mod budget;
 mod fits;
 mod meander;
 mod output;
@@ -190,6 +191,17 @@ pub struct Summary {
     /// and second halves (by time) over the fit range, relative to the window's mean M there. NaN with
     /// fewer than two snapshots in either half.
     pub m_drift: f64,
+    /// The jet region's momentum budget over the fit range (analyse::budget), as shares of M_mean: the
+    /// momentum the eddy-viscous shear at the jet's edge takes from it (the box's return flow drags
+    /// it), the momentum the radial flow carries out through the edge (resolved u_r'w'), and the
+    /// change of M + M_pressure that the buoyancy force and these two leave unexplained.
+    pub m_edge_shear_loss: f64,
+    pub m_edge_advection_loss: f64,
+    pub m_budget_residual: f64,
+    /// The integral over the fit range of d/dt (integral of w dA over the jet), the vertical momentum
+    /// the jet region gains per unit time, from the window's halves, over M_mean: the budget's steady
+    /// residual is this where the flow still accelerates. NaN with under two snapshots in a half.
+    pub m_unsteady: f64,
     /// Stratified scenes: the highest rise of the tracer over the run (the 5th-highest marked particle
     /// of each snapshot), its mean over the window, the rise height of the time-averaged momentum flux
     /// (where M first falls below 5 % of its largest value, above it), the spreading height, and MTT
@@ -312,6 +324,30 @@ impl Summary {
             ),
             row("front_arrival", self.front_arrival, "s", "time the marked fluid first reached the fit range's top"),
             row("M_drift", self.m_drift, "", "max |M(second half) - M(first half)| / mean M over the fit range"),
+            row(
+                "M_edge_shear_loss",
+                self.m_edge_shear_loss,
+                "",
+                "momentum the shear at the jet's edge takes over the fit range, over M_mean",
+            ),
+            row(
+                "M_edge_advection_loss",
+                self.m_edge_advection_loss,
+                "",
+                "momentum the radial flow carries out through the jet's edge over the fit range, over M_mean",
+            ),
+            row(
+                "M_budget_residual",
+                self.m_budget_residual,
+                "",
+                "change of M + M_pressure over the fit range less the buoyancy force and both edge terms, over M_mean",
+            ),
+            row(
+                "M_unsteady",
+                self.m_unsteady,
+                "",
+                "minus the jet's momentum gain per time over the fit range (window halves), over M_mean",
+            ),
         ];
         if self.kind == FlowKind::StratifiedPlume {
             rows.extend([
@@ -407,6 +443,7 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let middle = 0.5 * (from + to.min(last));
     let mut halves = [Bins::new(&geometry), Bins::new(&geometry)];
     let mut half_snapshots = [0usize; 2];
+    let mut half_times = [0.0f64; 2];
     let picture_steps = pictures::choose(&run.entries, options.pictures.as_deref());
     let mut frames = Vec::with_capacity(run.entries.len());
     let mut window = (f64::INFINITY, f64::NEG_INFINITY);
@@ -422,6 +459,7 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
             let half = usize::from(t > middle + 1e-9);
             halves[half].add(&frame);
             half_snapshots[half] += 1;
+            half_times[half] += t;
             in_window.push(entry);
             window = (window.0.min(t), window.1.max(t));
             window_snapshots += 1;
@@ -465,11 +503,21 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     (profiles.q_mtt, profiles.m_mtt, profiles.f_mtt) =
         (mtt.iter().map(|r| r[0]).collect(), mtt.iter().map(|r| r[1]).collect(), mtt.iter().map(|r| r[2]).collect());
     (summary.q_mtt_deviation, summary.m_mtt_deviation) = mtt_deviations(&profiles, summary.fit_range);
-    summary.m_drift = if half_snapshots.iter().all(|&n| n >= 2) {
-        m_drift(&profiles, &halves[0].profiles(), &halves[1].profiles(), summary.fit_range)
-    } else {
-        f64::NAN
+    let nu = |z: f64| {
+        let profile = case.effects.eddy_profile.map_or(1.0, |p| p.factor(z + geometry.z_source));
+        case.effects.viscosity.map_or(0.0, |nu| nu * profile)
     };
+    (profiles.edge_shear, profiles.edge_advection) = budget::edge_terms(&bins, &profiles.edge, geometry.dimension, nu);
+    let budget = budget::over_range(&profiles, summary.fit_range, summary.m_mean);
+    summary.m_edge_shear_loss = budget.shear_loss;
+    summary.m_edge_advection_loss = budget.advection_loss;
+    summary.m_budget_residual = budget.residual;
+    if half_snapshots.iter().all(|&n| n >= 2) {
+        let (early, late) = (halves[0].profiles(), halves[1].profiles());
+        summary.m_drift = m_drift(&profiles, &early, &late, summary.fit_range);
+        let span = half_times[1] / half_snapshots[1] as f64 - half_times[0] / half_snapshots[0] as f64;
+        summary.m_unsteady = budget::unsteady(&profiles, &early, &late, span, summary.fit_range, summary.m_mean);
+    }
     if summary.m_drift > STEADY_DRIFT {
         eprintln!(
             "warning: {}: the momentum flux over the fit range changes by {:.1} % of its mean between the window's halves (t = {:.3}..{middle:.3} and after): the flow is still settling; run longer and pass a later --from",
@@ -684,6 +732,10 @@ fn summarise(
         },
         front_arrival,
         q_mtt_deviation: nan,
+        m_edge_shear_loss: nan,
+        m_edge_advection_loss: nan,
+        m_budget_residual: nan,
+        m_unsteady: nan,
         m_mtt_deviation: nan,
         m_drift: nan,
         z_max,

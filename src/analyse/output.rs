@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 27] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 29] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -32,6 +32,8 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 27] {
         ("c_c", &p.c_c),
         ("M_pressure", &p.m_pressure),
         ("buoyancy_force", &p.buoyancy_force),
+        ("edge_shear", &p.edge_shear),
+        ("edge_advection", &p.edge_advection),
         ("Q_net", &p.q_net),
         ("M_total", &p.m_total),
         ("budget", &p.budget),

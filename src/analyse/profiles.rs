@@ -57,6 +57,9 @@ pub(crate) struct Sample {
     /// Horizontal distance from the axis.
     pub r: f64,
     pub w: f64,
+    /// Horizontal velocity along x and y (v = 0 in 2-D): with x, y, the radial velocity.
+    pub u: f64,
+    pub v: f64,
     pub speed: f64,
     /// m/rho.
     pub volume: f64,
@@ -153,6 +156,8 @@ impl Geometry {
                 y,
                 r: (x * x + y * y).sqrt(),
                 w: u[d - 1],
+                u: u[0],
+                v: if d == 3 { u[1] } else { 0.0 },
                 speed: u.iter().map(|v| v * v).sum::<f64>().sqrt(),
                 volume: mass[i] / rho[i],
                 b: b.map_or(0.0, |b| b[i]),
@@ -164,8 +169,9 @@ impl Geometry {
     }
 }
 
-/// Volume-weighted sums per bin: V, V w, V w^2, V w b, V b, V c, V w c, particle count, V head.
-const SUMS: usize = 9;
+/// Volume-weighted sums per bin: V, V w, V w^2, V w b, V b, V c, V w c, particle count, V head,
+/// V u_r w (u_r the outward radial velocity), V r.
+const SUMS: usize = 11;
 
 pub(crate) struct Bins {
     pub nz: usize,
@@ -222,6 +228,13 @@ pub struct Profiles {
     /// less the vertical momentum of the fluid it entrains (the return flow's, small): the momentum
     /// equation's budget for the jet region.
     pub buoyancy_force: Vec<f64>,
+    /// The eddy-viscous shear force on the jet per unit height at its edge (analyse::budget; negative
+    /// where the return flow drags it down). Filled by `analyse`; empty from [`Bins::profiles`] alone.
+    pub edge_shear: Vec<f64>,
+    /// The vertical momentum carried out through the jet's edge per unit height by the radial flow,
+    /// minus perimeter x mean(u_r w) there: the resolved turbulence's u_r'w' (mean w is 0 at the edge).
+    /// Filled by `analyse`.
+    pub edge_advection: Vec<f64>,
     /// Full width, return flow included: the net volume flux, the momentum flux and the vertical
     /// momentum budget integral of (w^2 + p/rho + g z) dA.
     pub q_net: Vec<f64>,
@@ -298,8 +311,21 @@ impl Bins {
                 continue;
             }
             let v = s.volume;
+            let u_r = if s.r > 0.0 { (s.u * s.x + s.v * s.y) / s.r } else { 0.0 };
             let acc = &mut self.sums[j * self.nr + k];
-            let terms = [v, v * s.w, v * s.w * s.w, v * s.w * s.b, v * s.b, v * s.c, v * s.w * s.c, 1.0, v * s.head];
+            let terms = [
+                v,
+                v * s.w,
+                v * s.w * s.w,
+                v * s.w * s.b,
+                v * s.b,
+                v * s.c,
+                v * s.w * s.c,
+                1.0,
+                v * s.head,
+                v * u_r * s.w,
+                v * s.r,
+            ];
             for (a, x) in acc.iter_mut().zip(terms) {
                 *a += x;
             }
@@ -317,8 +343,24 @@ impl Bins {
 
     /// Mean w of each radial bin of band j (NaN where a bin is empty).
     pub fn radial_w(&self, j: usize) -> Vec<f64> {
+        self.radial_mean(j, 1)
+    }
+
+    /// Mean u_r w of each radial bin of band j (NaN where a bin is empty): the radial flux of vertical
+    /// momentum, the resolved fluctuations' correlation included.
+    pub fn radial_ur_w(&self, j: usize) -> Vec<f64> {
+        self.radial_mean(j, 9)
+    }
+
+    /// Mean radius of each radial bin's fluid (NaN where empty): where its means apply, which on a
+    /// lattice can lie a good part of a bin from its centre.
+    pub fn radial_r(&self, j: usize) -> Vec<f64> {
+        self.radial_mean(j, 10)
+    }
+
+    fn radial_mean(&self, j: usize, q: usize) -> Vec<f64> {
         let row = &self.sums[j * self.nr..(j + 1) * self.nr];
-        row.iter().map(|b| if b[0] > 0.0 { b[1] / b[0] } else { f64::NAN }).collect()
+        row.iter().map(|b| if b[0] > 0.0 { b[q] / b[0] } else { f64::NAN }).collect()
     }
 
     /// The tracer volume (sum of V c) of bin (j, k), summed over the snapshots averaged.

@@ -505,6 +505,115 @@ fn the_plume_s_buoyancy_force_is_the_integral_of_b_over_the_jet() {
 }
 
 #[test]
+fn the_return_flow_s_shear_and_fluctuations_at_the_edge_close_the_jet_s_momentum_budget() {
+    // A jet of fixed width whose mean profile crosses w = 0 at r_x into a return flow, w = A(z)
+    // (e^-(r/b)^2 - e0), and two snapshots fluctuating about it by w' = +-delta, u_r' = +-eps (so that
+    // mean(u_r w) = eps delta). Out to r_x its M is c_M A^2 + delta^2 r_x^2 (the second term constant
+    // with height), the shear at its edge 2 r_x nu dw/dr = c_S A and the advection out through it
+    // -2 r_x eps delta = a, with c_M = b^2 ((1 - e0^2)/2 - 2 e0 (1 - e0) + e0^2 ln(1/e0)) and
+    // c_S = -4 nu e0 ln(1/e0). A(z) solving 2 c_M A dA/dz = c_S A + a makes the edge's two terms take
+    // all the momentum the jet loses: the budget's residual is zero, to the bins' 1e-3 in M and the
+    // edge fit's O(dr^2) (a two-bin chord is 4-6 % off here: the profile's curvature at the edge).
+    let scene = round_scene("jet_3d_quick.toml");
+    let case = Case::from_text(Path::new("jet_3d_quick.toml"), &scene).unwrap();
+    assert!(case.effects.eddy_profile.is_none(), "the round jet's nu_T is one constant");
+    let nu = case.effects.viscosity.unwrap();
+    let (b, e0, delta, eps): (f64, f64, f64, f64) = (0.08, 0.1, 0.05, 0.1);
+    let x = (1.0 / e0).ln();
+    let r_x = b * x.sqrt();
+    let c_m = b * b * (0.5 * (1.0 - e0 * e0) - 2.0 * e0 * (1.0 - e0) + e0 * e0 * x);
+    let (c_s, a) = (-4.0 * nu * e0 * x, -2.0 * r_x * eps * delta);
+    let amplitude = |z: f64| {
+        let slope = |amp: f64| (c_s * amp + a) / (2.0 * c_m * amp);
+        let (steps, mut amp) = (400, 1.0);
+        let h = z / steps as f64;
+        for _ in 0..steps {
+            let k1 = slope(amp);
+            let k2 = slope(amp + 0.5 * h * k1);
+            let k3 = slope(amp + 0.5 * h * k2);
+            amp += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + slope(amp + h * k3));
+        }
+        amp
+    };
+    let layers: Vec<f64> =
+        (0..(0.4 / ROUND_DX).round() as usize).map(|k| amplitude((k as f64 + 0.5) * ROUND_DX)).collect();
+    let dir = test_dir("jet3d-edge-budget");
+    for (step, sign) in [(5u64, 1.0), (6, -1.0)] {
+        let mut particles = round_lattice(|r, z| {
+            let amp = layers[(z / ROUND_DX - 0.5).round() as usize];
+            (amp * ((-(r / b).powi(2)).exp() - e0) + sign * delta, 0.0)
+        });
+        for p in &mut particles {
+            let (dx, dy) = (p.x[0] - 0.2, p.x[1] - 0.2);
+            let r = (dx * dx + dy * dy).sqrt();
+            (p.u[0], p.u[1]) = (sign * eps * dx / r, sign * eps * dy / r);
+        }
+        write(&dir, step, 0.25 * step as f64 - 0.75, &scene, ROUND_DX, &particles);
+    }
+    let (z0, z1) = (0.05, 0.3);
+    let opts = AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), ..Default::default() };
+    let s = analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, is, ia) = (column(&head, "z"), column(&head, "edge_shear"), column(&head, "edge_advection"));
+    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
+    for r in &bands {
+        let expected = c_s * amplitude(r[iz]);
+        assert!(rel(r[is], expected) < 0.03, "edge shear at {}: {} against {expected}", r[iz], r[is]);
+        assert!(rel(r[ia], a) < 0.03, "edge advection at {}: {} against {a}", r[iz], r[ia]);
+    }
+    assert!(bands.len() >= 5, "{} bands checked", bands.len());
+    // The terms' integrals over the bands' span, over M_mean: each about a tenth of M here.
+    let (za, zb) = (bands[0][iz], bands[bands.len() - 1][iz]);
+    let shear = -c_s * (zb - za) * (amplitude(za) + amplitude(zb)) / 2.0 / s.m_mean;
+    let advection = -a * (zb - za) / s.m_mean;
+    assert!(rel(s.m_edge_shear_loss, shear) < 0.03, "shear loss {} against {shear}", s.m_edge_shear_loss);
+    assert!(
+        rel(s.m_edge_advection_loss, advection) < 0.03,
+        "advection loss {} against {advection}",
+        s.m_edge_advection_loss
+    );
+    let lost = s.m_edge_shear_loss + s.m_edge_advection_loss;
+    assert!(
+        s.m_budget_residual.abs() < 0.05 * lost,
+        "the budget leaves {} of M_mean against {lost}",
+        s.m_budget_residual
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_jet_still_accelerating_shows_its_momentum_gain_in_the_budget() {
+    // w = (1 + k t) w_g(r, z) over four snapshots, two in each half of the window: the jet region's
+    // vertical momentum per unit height, Q, grows at k Q / (1 + k t_mean) with Q the window's mean, so
+    // M_unsteady = -k / (1 + k t_mean) x integral of Q dz over the fit range / M_mean (trapezoidal over
+    // the bands, as the analysis; to rounding).
+    let scene = round_scene("jet_3d_quick.toml");
+    let (z_v, r_cut, k): (f64, f64, f64) = (-0.3, 0.19, 0.2);
+    let b_g = |z: f64| 0.1 * (z - z_v);
+    let dir = test_dir("jet3d-unsteady");
+    let times = [1.0, 1.25, 1.5, 1.75];
+    for (step, &t) in times.iter().enumerate() {
+        let particles = round_lattice(|r, z| {
+            let w = if r < r_cut { 0.06 / (z - z_v) * (-(r / b_g(z)).powi(2)).exp() } else { -0.002 };
+            ((1.0 + k * t) * w, 0.0)
+        });
+        write(&dir, step as u64, t, &scene, ROUND_DX, &particles);
+    }
+    let (z0, z1) = (0.05, 0.3);
+    let opts = AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(1.0), ..Default::default() };
+    let s = analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, iq) = (column(&head, "z"), column(&head, "Q"));
+    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
+    assert!(bands.len() >= 5, "{} bands", bands.len());
+    let integral: f64 = bands.windows(2).map(|p| 0.5 * (p[0][iq] + p[1][iq]) * (p[1][iz] - p[0][iz])).sum();
+    let t_mean = times.iter().sum::<f64>() / times.len() as f64;
+    let expected = -k / (1.0 + k * t_mean) * integral / s.m_mean;
+    assert!(rel(s.m_unsteady, expected) < 0.01, "M_unsteady {} against {expected}", s.m_unsteady);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_jet_still_settling_is_told_apart_from_a_steady_one() {
     // Four snapshots, two in each half of the window. Steady: the halves are the same jet. Settling:
     // the second half's velocities 5 % faster, so its M is 1.05^2 = 1.1025 times the first's, and the

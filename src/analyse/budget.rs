@@ -1,0 +1,152 @@
+//! The jet region's vertical momentum budget (docs/validation.md, "The jet region's momentum budget").
+//! Integrated over the jet, out to its edge (where the mean w crosses zero), the steady momentum
+//! equation reads
+//!   d(M + M_pressure)/dz = buoyancy_force + edge_shear + edge_advection,
+//! edge_shear the eddy-viscous stress nu dw/dr on the edge's perimeter and edge_advection the radial
+//! flux of vertical momentum through it, -mean(u_r w): the mean w is zero there, so this is the
+//! resolved turbulence's u_r'w'. An unbounded jet has both -> 0 far out and MTT neither; in a
+//! periodic box the return flow crosses w = 0 with a finite slope and fluctuates, so both can take
+//! momentum MTT's M keeps.
+
+use super::profiles::{Bins, Profiles};
+
+/// The mean w about band j's edge (where it first crosses zero): a quadratic fitted by least squares
+/// to the sampled bins, two either side of the crossing, at their mean radii (on a lattice a bin's
+/// fluid can sit a good part of a bin from its centre). The edge's curvature makes a two-bin chord's
+/// slope wrong by up to f'' dr / 2 (10 % for a Gaussian jet at dr = b/8); the fit's error is O(dr^2).
+struct Edge {
+    /// The crossing radius and dw/dr there.
+    radius: f64,
+    slope: f64,
+    /// The sampled bins either side of it.
+    inner: usize,
+    outer: usize,
+}
+
+fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
+    let outer = (edge / bins.dr).round();
+    if !(outer.is_finite() && outer >= 1.0 && (outer as usize) < bins.nr) {
+        return None;
+    }
+    let outer = outer as usize;
+    let (w, radius) = (bins.radial_w(j), bins.radial_r(j));
+    let sampled = |i: &usize| w[*i].is_finite();
+    let inner = (0..outer).rev().find(sampled)?;
+    let chord = (w[outer] - w[inner]) / (radius[outer] - radius[inner]);
+    let linear = radius[inner] - w[inner] / chord;
+    let mut points: Vec<usize> = (0..inner).rev().filter(sampled).take(1).collect();
+    points.extend([inner, outer]);
+    points.extend((outer + 1..bins.nr).filter(sampled).take(1));
+    let Some([c0, c1, c2]) = quadratic(points.iter().map(|&i| (radius[i] - linear, w[i]))) else {
+        return Some(Edge { radius: linear, slope: chord, inner, outer });
+    };
+    // The fitted curve's root nearest the linear estimate (Newton from it, in the offset x = r - linear).
+    let mut x = 0.0;
+    for _ in 0..4 {
+        x -= (c0 + x * (c1 + x * c2)) / (c1 + 2.0 * c2 * x);
+    }
+    let root_is_near = x.is_finite() && x.abs() <= radius[outer] - radius[inner];
+    let x = if root_is_near { x } else { 0.0 };
+    Some(Edge { radius: linear + x, slope: c1 + 2.0 * c2 * x, inner, outer })
+}
+
+/// Least-squares c0 + c1 x + c2 x^2 through the points; None with fewer than 3 or a singular system.
+fn quadratic(points: impl Iterator<Item = (f64, f64)>) -> Option<[f64; 3]> {
+    let (mut a, mut y, mut n) = ([[0.0f64; 3]; 3], [0.0f64; 3], 0);
+    for (x, v) in points {
+        let p = [1.0, x, x * x];
+        for r in 0..3 {
+            for c in 0..3 {
+                a[r][c] += p[r] * p[c];
+            }
+            y[r] += p[r] * v;
+        }
+        n += 1;
+    }
+    if n < 3 {
+        return None;
+    }
+    // Cramer's rule on the 3x3 normal equations.
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(&a);
+    if d.abs() < 1e-300 {
+        return None;
+    }
+    let mut c = [0.0; 3];
+    for (k, ck) in c.iter_mut().enumerate() {
+        let mut m = a;
+        for r in 0..3 {
+            m[r][k] = y[r];
+        }
+        *ck = det(&m) / d;
+    }
+    Some(c)
+}
+
+/// Per band: the shear force on the jet region per unit height at its edge, perimeter x nu(z) x dw/dr
+/// (negative where the return flow drags the jet down), and the radial advection of vertical momentum
+/// out through it, -perimeter x mean(u_r w) interpolated to the crossing, the perimeter in the fluxes'
+/// convention (2 r round without pi, 2 planar for both edges). NaN where a band has no jet or no edge
+/// inside the box. `nu(z)` at height z above the source.
+pub(crate) fn edge_terms(bins: &Bins, edge: &[f64], dimension: usize, nu: impl Fn(f64) -> f64) -> (Vec<f64>, Vec<f64>) {
+    (0..bins.nz)
+        .map(|j| {
+            let Some(e) = edge_of(bins, j, edge[j]) else { return (f64::NAN, f64::NAN) };
+            let perimeter = if dimension == 2 { 2.0 } else { 2.0 * e.radius };
+            let (flux, radius) = (bins.radial_ur_w(j), bins.radial_r(j));
+            let (r0, r1) = (radius[e.inner], radius[e.outer]);
+            let flux_at_edge = flux[e.inner] + (flux[e.outer] - flux[e.inner]) * (e.radius - r0) / (r1 - r0);
+            (perimeter * nu(bins.z(j)) * e.slope, -perimeter * flux_at_edge)
+        })
+        .unzip()
+}
+
+/// The budget over the fit range [z0, z1], as shares of `m_mean`: the momentum the edge's shear and
+/// its advection take from the jet (minus their integrals over height), and what the budget leaves
+/// unexplained, the change of M + M_pressure less the integrals of buoyancy_force, edge_shear and
+/// edge_advection (trapezoidal over the bands). NaN where a band in the range lacks a term.
+pub(crate) struct RangeBudget {
+    pub shear_loss: f64,
+    pub advection_loss: f64,
+    pub residual: f64,
+}
+
+/// The jet region's budget over the fit range.
+pub(crate) fn over_range(p: &Profiles, (z0, z1): (f64, f64), m_mean: f64) -> RangeBudget {
+    let bands: Vec<usize> = (0..p.z.len()).filter(|&j| p.z[j] >= z0 && p.z[j] <= z1).collect();
+    let nan = RangeBudget { shear_loss: f64::NAN, advection_loss: f64::NAN, residual: f64::NAN };
+    let (Some(&first), Some(&last)) = (bands.first(), bands.last()) else { return nan };
+    if last == first {
+        return nan;
+    }
+    let integral = |q: &[f64]| -> f64 { (first..last).map(|j| 0.5 * (q[j] + q[j + 1]) * (p.z[j + 1] - p.z[j])).sum() };
+    let (shear, advection) = (integral(&p.edge_shear), integral(&p.edge_advection));
+    let flow_force = |j: usize| p.m[j] + p.m_pressure[j];
+    let residual = flow_force(last) - flow_force(first) - integral(&p.buoyancy_force) - shear - advection;
+    RangeBudget { shear_loss: -shear / m_mean, advection_loss: -advection / m_mean, residual: residual / m_mean }
+}
+
+/// Minus the integral over [z0, z1] of d/dt (integral of w dA over the jet) between the window's
+/// halves, whose mean times lie `span` apart, over `m_mean`: the unsteady term of the budget, on the
+/// same side as its residual (a flow still accelerating has a negative one). Each half's jet region
+/// is its own (out to its own edge).
+pub(crate) fn unsteady(
+    all: &Profiles,
+    early: &Profiles,
+    late: &Profiles,
+    span: f64,
+    (z0, z1): (f64, f64),
+    m_mean: f64,
+) -> f64 {
+    let bands: Vec<usize> = (0..all.z.len()).filter(|&j| all.z[j] >= z0 && all.z[j] <= z1).collect();
+    let (Some(&first), Some(&last)) = (bands.first(), bands.last()) else { return f64::NAN };
+    if last == first || span <= 0.0 {
+        return f64::NAN;
+    }
+    let rate = |j: usize| (late.q[j] - early.q[j]) / span;
+    let gain: f64 = (first..last).map(|j| 0.5 * (rate(j) + rate(j + 1)) * (all.z[j + 1] - all.z[j])).sum();
+    -gain / m_mean
+}
