@@ -57,6 +57,8 @@ pub fn snapshots(dir: &Path) -> Vec<PathBuf> {
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "h5"))
+        // A write under way is a hidden ".name.tmp.h5" beside the snapshots: not one of them yet.
+        .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with('.'))
         .filter(|p| plumesph::output::snapshot::part_of(&p.file_name().unwrap().to_string_lossy()).is_none())
         .collect();
     snaps.sort();

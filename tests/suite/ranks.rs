@@ -436,11 +436,8 @@ fn a_rank_killed_from_outside_stops_every_rank_and_its_snapshots_read_back() {
         text.contains("rank 1") && text.contains("signal 9"),
         "the launcher's message names rank 1 and the signal: {text}"
     );
-    // Named snapshots only: a write the kill cut short is a hidden temporary file beside them.
-    let snaps: Vec<PathBuf> = crate::common::snapshots(&out)
-        .into_iter()
-        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("snap_"))
-        .collect();
+    // Named snapshots only (`snapshots` skips the hidden temporary a write the kill cut short leaves).
+    let snaps: Vec<PathBuf> = crate::common::snapshots(&out);
     assert!(snaps.len() >= 2, "{snaps:?}");
     for snap in &snaps {
         read_snapshot(snap).unwrap_or_else(|e| panic!("{} does not read back: {e:#}", snap.display()));
