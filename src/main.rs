@@ -223,6 +223,10 @@ struct AnalyseArgs {
     /// Write the CSV and HDF5 files only, no PNGs.
     #[arg(long)]
     no_plots: bool,
+    /// Also evaluate the solver's own forces on the jet region, term by term (the CPU rates of each
+    /// snapshot in the window, two or three times over: minutes for a large 3-D run).
+    #[arg(long)]
+    forces: bool,
 }
 
 #[derive(clap::Args)]
@@ -619,7 +623,7 @@ fn check_command(args: CheckArgs) -> Result<()> {
 }
 
 fn analyse_command(args: AnalyseArgs) -> Result<()> {
-    let AnalyseArgs { run_dir, from, to, out, pictures, fit_range, mtt_alpha, no_plots } = args;
+    let AnalyseArgs { run_dir, from, to, out, pictures, fit_range, mtt_alpha, no_plots, forces } = args;
     let fit_range = match fit_range.as_deref() {
         None => None,
         Some([z0, z1]) => Some((*z0, *z1)),
@@ -633,6 +637,7 @@ fn analyse_command(args: AnalyseArgs) -> Result<()> {
         fit_range,
         mtt_alpha,
         plots: !no_plots,
+        forces,
         ..Default::default()
     };
     let summary = plumesph::analyse::analyse(&run_dir, &opts)?;

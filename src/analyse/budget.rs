@@ -1,8 +1,10 @@
 //! The jet region's vertical momentum budget (docs/validation.md, "The jet region's momentum budget").
 //! Integrated over the jet, out to its edge (where the mean w crosses zero), the steady momentum
 //! equation reads
-//!   d(M + M_pressure)/dz = buoyancy_force + edge_shear + edge_advection,
-//! edge_shear the eddy-viscous stress nu dw/dr on the edge's perimeter and edge_advection the radial
+//!   dM/dz = buoyancy_force + pressure_force + edge_shear + edge_advection,
+//! pressure_force minus the integral of dh/dz over the jet (h = p/rho + g z: the change of
+//! M_pressure, the ambient's gradient and the pressure on the flanks where the region widens; the
+//! flow-force form d(M + M_pressure)/dz keeps only the first, session 31's), edge_shear the eddy-viscous stress nu dw/dr on the edge's perimeter and edge_advection the radial
 //! flux of vertical momentum through it, -mean(u_r w): the mean w is zero there, so this is the
 //! resolved turbulence's u_r'w'. An unbounded jet has both -> 0 far out and MTT neither; in a
 //! periodic box the return flow crosses w = 0 with a finite slope and fluctuates, so both can take
@@ -18,9 +20,11 @@ struct Edge {
     /// The crossing radius and dw/dr there.
     radius: f64,
     slope: f64,
-    /// The sampled bins either side of it.
+    /// The sampled bins either side of it and their mean radii.
     inner: usize,
     outer: usize,
+    inner_radius: f64,
+    outer_radius: f64,
 }
 
 fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
@@ -34,11 +38,13 @@ fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
     let inner = (0..outer).rev().find(sampled)?;
     let chord = (w[outer] - w[inner]) / (radius[outer] - radius[inner]);
     let linear = radius[inner] - w[inner] / chord;
+    let bracket =
+        Edge { radius: linear, slope: chord, inner, outer, inner_radius: radius[inner], outer_radius: radius[outer] };
     let mut points: Vec<usize> = (0..inner).rev().filter(sampled).take(1).collect();
     points.extend([inner, outer]);
     points.extend((outer + 1..bins.nr).filter(sampled).take(1));
     let Some([c0, c1, c2]) = quadratic(points.iter().map(|&i| (radius[i] - linear, w[i]))) else {
-        return Some(Edge { radius: linear, slope: chord, inner, outer });
+        return Some(Edge { radius: linear, slope: chord, ..bracket });
     };
     // The fitted curve's root nearest the linear estimate (Newton from it, in the offset x = r - linear).
     let mut x = 0.0;
@@ -47,7 +53,7 @@ fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
     }
     let root_is_near = x.is_finite() && x.abs() <= radius[outer] - radius[inner];
     let x = if root_is_near { x } else { 0.0 };
-    Some(Edge { radius: linear + x, slope: c1 + 2.0 * c2 * x, inner, outer })
+    Some(Edge { radius: linear + x, slope: c1 + 2.0 * c2 * x, ..bracket })
 }
 
 /// Least-squares c0 + c1 x + c2 x^2 through the points; None with fewer than 3 or a singular system.
@@ -96,8 +102,8 @@ pub(crate) fn edge_terms(bins: &Bins, edge: &[f64], dimension: usize, nu: impl F
         .map(|j| {
             let Some(e) = edge_of(bins, j, edge[j]) else { return (f64::NAN, f64::NAN) };
             let perimeter = if dimension == 2 { 2.0 } else { 2.0 * e.radius };
-            let (flux, radius) = (bins.radial_ur_w(j), bins.radial_r(j));
-            let (r0, r1) = (radius[e.inner], radius[e.outer]);
+            let flux = bins.radial_ur_w(j);
+            let (r0, r1) = (e.inner_radius, e.outer_radius);
             let flux_at_edge = flux[e.inner] + (flux[e.outer] - flux[e.inner]) * (e.radius - r0) / (r1 - r0);
             (perimeter * nu(bins.z(j)) * e.slope, -perimeter * flux_at_edge)
         })
@@ -106,27 +112,91 @@ pub(crate) fn edge_terms(bins: &Bins, edge: &[f64], dimension: usize, nu: impl F
 
 /// The budget over the fit range [z0, z1], as shares of `m_mean`: the momentum the edge's shear and
 /// its advection take from the jet (minus their integrals over height), and what the budget leaves
-/// unexplained, the change of M + M_pressure less the integrals of buoyancy_force, edge_shear and
+/// unexplained, the change of M less the integrals of buoyancy_force, pressure_force, edge_shear and
 /// edge_advection (trapezoidal over the bands). NaN where a band in the range lacks a term.
 pub(crate) struct RangeBudget {
     pub shear_loss: f64,
     pub advection_loss: f64,
     pub residual: f64,
+    /// What the ambient's pressure gradient takes: the integral of A dh_a/dz, A the jet region's area
+    /// (round R^2 without pi, planar 2 R) and h_a the ambient head. A periodic box's return flow is
+    /// driven down by a head rising with height, and the same gradient acts on the jet. A part of
+    /// the pressure force.
+    pub ambient_gradient_loss: f64,
+    /// What the whole pressure force takes (minus the integral of `pressure_force`).
+    pub pressure_force_loss: f64,
+}
+
+/// The bands of the fit range [z0, z1] as their first and last index; None where it holds fewer than two.
+fn span_of(z: &[f64], (z0, z1): (f64, f64)) -> Option<(usize, usize)> {
+    let first = z.iter().position(|&zj| zj >= z0 && zj <= z1)?;
+    let last = z.iter().rposition(|&zj| zj >= z0 && zj <= z1)?;
+    (last > first).then_some((first, last))
+}
+
+/// The trapezoidal integral of q(j) over the heights z from band `first` to band `last`.
+fn trapezoid(z: &[f64], (first, last): (usize, usize), q: impl Fn(usize) -> f64) -> f64 {
+    (first..last).map(|j| 0.5 * (q(j) + q(j + 1)) * (z[j + 1] - z[j])).sum()
 }
 
 /// The jet region's budget over the fit range.
-pub(crate) fn over_range(p: &Profiles, (z0, z1): (f64, f64), m_mean: f64) -> RangeBudget {
-    let bands: Vec<usize> = (0..p.z.len()).filter(|&j| p.z[j] >= z0 && p.z[j] <= z1).collect();
-    let nan = RangeBudget { shear_loss: f64::NAN, advection_loss: f64::NAN, residual: f64::NAN };
-    let (Some(&first), Some(&last)) = (bands.first(), bands.last()) else { return nan };
-    if last == first {
+pub(crate) fn over_range(p: &Profiles, range: (f64, f64), m_mean: f64, dimension: usize) -> RangeBudget {
+    let Some(span) = span_of(&p.z, range) else {
+        let nan = f64::NAN;
+        return RangeBudget {
+            shear_loss: nan,
+            advection_loss: nan,
+            residual: nan,
+            ambient_gradient_loss: nan,
+            pressure_force_loss: nan,
+        };
+    };
+    let area = |j: usize| if dimension == 2 { 2.0 * p.edge[j] } else { p.edge[j] * p.edge[j] };
+    let ambient_gradient: f64 =
+        (span.0..span.1).map(|j| 0.5 * (area(j) + area(j + 1)) * (p.ambient_head[j + 1] - p.ambient_head[j])).sum();
+    let integral = |q: &[f64]| trapezoid(&p.z, span, |j| q[j]);
+    let (shear, advection) = (integral(&p.edge_shear), integral(&p.edge_advection));
+    let pressure = integral(&p.pressure_force);
+    let residual = p.m[span.1] - p.m[span.0] - integral(&p.buoyancy_force) - pressure - shear - advection;
+    RangeBudget {
+        shear_loss: -shear / m_mean,
+        advection_loss: -advection / m_mean,
+        residual: residual / m_mean,
+        ambient_gradient_loss: ambient_gradient / m_mean,
+        pressure_force_loss: -pressure / m_mean,
+    }
+}
+
+/// The solver's own forces on the jet region over the fit range (analyse::forces), as shares of
+/// `m_mean` taken from the jet: the eddy viscosity's and the artificial viscosity's (minus their
+/// integrals), and what the other terms (pressure, body force, buoyancy) take beyond the continuum's
+/// share of them, buoyancy_force + pressure_force from the mean fields; and the gap the solver's forces
+/// leave, the change of M less their integral and the edge's advection (a steady flow's is zero, a
+/// flow still accelerating has `unsteady`'s). NaN without `--forces`.
+pub(crate) struct ForceLosses {
+    pub viscous: f64,
+    pub artificial: f64,
+    pub other: f64,
+    pub residual: f64,
+}
+
+pub(crate) fn forces_over_range(p: &Profiles, range: (f64, f64), m_mean: f64) -> ForceLosses {
+    let nan = ForceLosses { viscous: f64::NAN, artificial: f64::NAN, other: f64::NAN, residual: f64::NAN };
+    let Some(span) = span_of(&p.z, range) else { return nan };
+    if p.viscous_force.len() != p.z.len() {
         return nan;
     }
-    let integral = |q: &[f64]| -> f64 { (first..last).map(|j| 0.5 * (q[j] + q[j + 1]) * (p.z[j + 1] - p.z[j])).sum() };
-    let (shear, advection) = (integral(&p.edge_shear), integral(&p.edge_advection));
-    let flow_force = |j: usize| p.m[j] + p.m_pressure[j];
-    let residual = flow_force(last) - flow_force(first) - integral(&p.buoyancy_force) - shear - advection;
-    RangeBudget { shear_loss: -shear / m_mean, advection_loss: -advection / m_mean, residual: residual / m_mean }
+    let integral = |q: &[f64]| trapezoid(&p.z, span, |j| q[j]);
+    let continuum = integral(&p.buoyancy_force) + integral(&p.pressure_force);
+    let (viscous, artificial, other) =
+        (integral(&p.viscous_force), integral(&p.artificial_force), integral(&p.other_force));
+    let gain = p.m[span.1] - p.m[span.0] - viscous - artificial - other - integral(&p.edge_advection);
+    ForceLosses {
+        viscous: -viscous / m_mean,
+        artificial: -artificial / m_mean,
+        other: -(other - continuum) / m_mean,
+        residual: gain / m_mean,
+    }
 }
 
 /// Minus the integral over [z0, z1] of d/dt (integral of w dA over the jet) between the window's
@@ -138,15 +208,12 @@ pub(crate) fn unsteady(
     early: &Profiles,
     late: &Profiles,
     span: f64,
-    (z0, z1): (f64, f64),
+    range: (f64, f64),
     m_mean: f64,
 ) -> f64 {
-    let bands: Vec<usize> = (0..all.z.len()).filter(|&j| all.z[j] >= z0 && all.z[j] <= z1).collect();
-    let (Some(&first), Some(&last)) = (bands.first(), bands.last()) else { return f64::NAN };
-    if last == first || span <= 0.0 {
+    let Some(bands) = span_of(&all.z, range) else { return f64::NAN };
+    if span <= 0.0 {
         return f64::NAN;
     }
-    let rate = |j: usize| (late.q[j] - early.q[j]) / span;
-    let gain: f64 = (first..last).map(|j| 0.5 * (rate(j) + rate(j + 1)) * (all.z[j + 1] - all.z[j])).sum();
-    -gain / m_mean
+    -trapezoid(&all.z, bands, |j| (late.q[j] - early.q[j]) / span) / m_mean
 }

@@ -11,6 +11,7 @@
 
 mod budget;
 mod fits;
+mod forces;
 mod meander;
 mod output;
 mod pictures;
@@ -53,6 +54,9 @@ pub struct AnalyseOptions {
     pub band: f64,
     /// Width of the radial bins, in particle spacings.
     pub radial_bin: f64,
+    /// Evaluate the solver's own forces on the jet region, term by term (`analyse::forces`: the CPU
+    /// rates of every snapshot in the window, two or three times over).
+    pub forces: bool,
 }
 
 impl Default for AnalyseOptions {
@@ -70,6 +74,7 @@ impl Default for AnalyseOptions {
             plots: true,
             band: 2.0,
             radial_bin: 1.0,
+            forces: false,
         }
     }
 }
@@ -194,14 +199,34 @@ pub struct Summary {
     /// The jet region's momentum budget over the fit range (analyse::budget), as shares of M_mean: the
     /// momentum the eddy-viscous shear at the jet's edge takes from it (the box's return flow drags
     /// it), the momentum the radial flow carries out through the edge (resolved u_r'w'), and the
-    /// change of M + M_pressure that the buoyancy force and these two leave unexplained.
+    /// change of M that the buoyancy force, the pressure force and these two leave unexplained.
     pub m_edge_shear_loss: f64,
     pub m_edge_advection_loss: f64,
     pub m_budget_residual: f64,
+    /// What the ambient's pressure gradient takes from the jet region (analyse::budget): the
+    /// integral of A dh_a/dz over the fit range over M_mean, h_a the ambient head (a part of the
+    /// pressure force's).
+    pub m_ambient_gradient_loss: f64,
+    /// What the whole pressure force on the jet region takes from it over the fit range, over M_mean
+    /// (minus the integral of `pressure_force`: the change of M_pressure, the ambient gradient and
+    /// the flanks' pressure together).
+    pub m_pressure_force_loss: f64,
     /// The integral over the fit range of d/dt (integral of w dA over the jet), the vertical momentum
     /// the jet region gains per unit time, from the window's halves, over M_mean: the budget's steady
     /// residual is this where the flow still accelerates. NaN with under two snapshots in a half.
     pub m_unsteady: f64,
+    /// The solver's own forces on the jet region over the fit range (`--forces`, analyse::forces), as
+    /// shares of M_mean: what the eddy viscosity and the artificial viscosity take from it, and what
+    /// the other terms (pressure, body force, buoyancy) take beyond the continuum's buoyancy force and
+    /// pressure force (from the mean fields). Against M_edge_shear_loss: how far Morris's operator on the run's
+    /// particles is from nu dw/dr on the mean profile. NaN without `--forces`.
+    pub m_viscous_force_loss: f64,
+    pub m_artificial_force_loss: f64,
+    pub m_other_force_loss: f64,
+    /// The change of M over the fit range less the solver's forces and the edge's advection, over
+    /// M_mean: zero for a steady flow whose momentum flux the bins measure, M_unsteady for one still
+    /// accelerating. NaN without `--forces`.
+    pub m_force_residual: f64,
     /// Stratified scenes: the highest rise of the tracer over the run (the 5th-highest marked particle
     /// of each snapshot), its mean over the window, the rise height of the time-averaged momentum flux
     /// (where M first falls below 5 % of its largest value, above it), the spreading height, and MTT
@@ -340,13 +365,49 @@ impl Summary {
                 "M_budget_residual",
                 self.m_budget_residual,
                 "",
-                "change of M + M_pressure over the fit range less the buoyancy force and both edge terms, over M_mean",
+                "change of M over the fit range less the buoyancy force, the pressure force and both edge terms, over M_mean",
+            ),
+            row(
+                "M_ambient_gradient_loss",
+                self.m_ambient_gradient_loss,
+                "",
+                "momentum the ambient's rising pressure head takes from the jet region over the fit range, over M_mean",
+            ),
+            row(
+                "M_pressure_force_loss",
+                self.m_pressure_force_loss,
+                "",
+                "momentum the pressure force (minus the integral of dh/dz over the jet) takes over the fit range, over M_mean",
             ),
             row(
                 "M_unsteady",
                 self.m_unsteady,
                 "",
                 "minus the jet's momentum gain per time over the fit range (window halves), over M_mean",
+            ),
+            row(
+                "M_viscous_force_loss",
+                self.m_viscous_force_loss,
+                "",
+                "momentum the solver's eddy-viscous forces take from the jet region over the fit range, over M_mean (--forces)",
+            ),
+            row(
+                "M_artificial_force_loss",
+                self.m_artificial_force_loss,
+                "",
+                "the same for the artificial viscosity (--forces)",
+            ),
+            row(
+                "M_other_force_loss",
+                self.m_other_force_loss,
+                "",
+                "what pressure, body force and buoyancy take beyond buoyancy_force + pressure_force, over M_mean (--forces)",
+            ),
+            row(
+                "M_force_residual",
+                self.m_force_residual,
+                "",
+                "change of M over the fit range less the solver's forces and the edge's advection, over M_mean (--forces; M_unsteady if unsteady)",
             ),
         ];
         if self.kind == FlowKind::StratifiedPlume {
@@ -479,11 +540,22 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     let mut profiles = bins.profiles();
     // Second pass over the window: the profiles about each snapshot's own centre (analyse::meander).
     let mut meander = meander::Meander::new(&geometry);
-    for entry in in_window {
+    for &entry in &in_window {
         let snap = run.read(entry)?;
         let frame = geometry.frame(&snap).with_context(|| format!("{}", run.path(entry).display()))?;
         meander.add(&frame, &profiles.edge);
     }
+    // Third pass, on request: the solver's own forces on the jet region (analyse::forces).
+    let mut forces = forces::ForceSums::new(&geometry);
+    if options.forces {
+        let edge: Vec<usize> =
+            profiles.edge.iter().map(|e| if e.is_finite() { (e / geometry.dr).round() as usize } else { 0 }).collect();
+        for &entry in &in_window {
+            let snap = run.read(entry)?;
+            forces.add(case, &snap, &geometry, &edge).with_context(|| format!("{}", run.path(entry).display()))?;
+        }
+    }
+    forces.into_profiles(&geometry, &mut profiles);
     let radial = Radial::new(&bins, &meander.centred);
     let centred = meander.centred.profiles();
     profiles.b_half_centred = centred.b_half;
@@ -508,10 +580,17 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
         case.effects.viscosity.map_or(0.0, |nu| nu * profile)
     };
     (profiles.edge_shear, profiles.edge_advection) = budget::edge_terms(&bins, &profiles.edge, geometry.dimension, nu);
-    let budget = budget::over_range(&profiles, summary.fit_range, summary.m_mean);
+    let budget = budget::over_range(&profiles, summary.fit_range, summary.m_mean, geometry.dimension);
     summary.m_edge_shear_loss = budget.shear_loss;
     summary.m_edge_advection_loss = budget.advection_loss;
     summary.m_budget_residual = budget.residual;
+    summary.m_ambient_gradient_loss = budget.ambient_gradient_loss;
+    summary.m_pressure_force_loss = budget.pressure_force_loss;
+    let force_losses = budget::forces_over_range(&profiles, summary.fit_range, summary.m_mean);
+    summary.m_viscous_force_loss = force_losses.viscous;
+    summary.m_artificial_force_loss = force_losses.artificial;
+    summary.m_other_force_loss = force_losses.other;
+    summary.m_force_residual = force_losses.residual;
     if half_snapshots.iter().all(|&n| n >= 2) {
         let (early, late) = (halves[0].profiles(), halves[1].profiles());
         summary.m_drift = m_drift(&profiles, &early, &late, summary.fit_range);
@@ -736,6 +815,12 @@ fn summarise(
         m_edge_advection_loss: nan,
         m_budget_residual: nan,
         m_unsteady: nan,
+        m_viscous_force_loss: nan,
+        m_artificial_force_loss: nan,
+        m_other_force_loss: nan,
+        m_force_residual: nan,
+        m_ambient_gradient_loss: nan,
+        m_pressure_force_loss: nan,
         m_mtt_deviation: nan,
         m_drift: nan,
         z_max,

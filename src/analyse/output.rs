@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 29] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 34] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -31,9 +31,14 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 29] {
         ("b_c", &p.b_c),
         ("c_c", &p.c_c),
         ("M_pressure", &p.m_pressure),
+        ("ambient_head", &p.ambient_head),
         ("buoyancy_force", &p.buoyancy_force),
+        ("pressure_force", &p.pressure_force),
         ("edge_shear", &p.edge_shear),
         ("edge_advection", &p.edge_advection),
+        ("viscous_force", &p.viscous_force),
+        ("artificial_force", &p.artificial_force),
+        ("other_force", &p.other_force),
         ("Q_net", &p.q_net),
         ("M_total", &p.m_total),
         ("budget", &p.budget),

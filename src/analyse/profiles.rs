@@ -117,6 +117,20 @@ impl Geometry {
     }
 
     /// Offset from the axis along horizontal axis k, to the nearest periodic image.
+    /// A position's height above the source and its horizontal offsets (x, y) from the axis (y = 0
+    /// planar), across the periodic seam where the box is periodic.
+    pub fn offsets(&self, p: &[f64]) -> (f64, f64, f64) {
+        let d = self.dimension;
+        let x = self.offset(0, p[0]);
+        let y = if d == 3 { self.offset(1, p[1]) } else { 0.0 };
+        (p[d - 1] - self.z_source, x, y)
+    }
+
+    /// The (band, radial bin) of a sample at height z above the source and distance r from the axis.
+    pub fn bin_of(&self, z: f64, r: f64) -> Option<(usize, usize)> {
+        bin_index(z, r, self.dz, self.dr, self.nz, self.nr)
+    }
+
     fn offset(&self, k: usize, x: f64) -> f64 {
         let d = x - self.centre[k];
         match self.period[k] {
@@ -148,10 +162,9 @@ impl Geometry {
         for i in (0..snap.len()).filter(|&i| snap.kind[i] == FLUID) {
             let p = &pos[i * d..(i + 1) * d];
             let u = &vel[i * d..(i + 1) * d];
-            let x = self.offset(0, p[0]);
-            let y = if d == 3 { self.offset(1, p[1]) } else { 0.0 };
+            let (z, x, y) = self.offsets(p);
             samples.push(Sample {
-                z: p[d - 1] - self.z_source,
+                z,
                 x,
                 y,
                 r: (x * x + y * y).sqrt(),
@@ -172,6 +185,15 @@ impl Geometry {
 /// Volume-weighted sums per bin: V, V w, V w^2, V w b, V b, V c, V w c, particle count, V head,
 /// V u_r w (u_r the outward radial velocity), V r.
 const SUMS: usize = 11;
+
+/// The (band, radial bin) of height z and radius r in bins dz by dr, nz by nr; None outside (or NaN).
+fn bin_index(z: f64, r: f64, dz: f64, dr: f64, nz: usize, nr: usize) -> Option<(usize, usize)> {
+    if z.is_nan() || z < 0.0 {
+        return None;
+    }
+    let (j, k) = ((z / dz) as usize, (r / dr) as usize);
+    (j < nz && k < nr).then_some((j, k))
+}
 
 pub(crate) struct Bins {
     pub nz: usize,
@@ -223,10 +245,14 @@ pub struct Profiles {
     /// what a steady jet carries where its pressure departs from the ambient's (near the source, or
     /// where entrainment lowers it); far from the source the boundary-layer jet has m_pressure = 0.
     pub m_pressure: Vec<f64>,
+    /// That ambient head, p_a/rho + g z per band: where it changes with height the box's return flow
+    /// is driven by a pressure gradient, which acts on the jet region too.
+    pub ambient_head: Vec<f64>,
+    /// The pressure force on the jet region per unit height ([`Bins::profiles`]): minus the integral
+    /// of dh/dz over it, the ambient's gradient and the flanks' pressure included.
+    pub pressure_force: Vec<f64>,
     /// The buoyancy force on the jet per unit height: the integral of b dA over the jet (out to
-    /// `edge`). A steady plume's flow force grows at this rate, d(M + m_pressure)/dz = buoyancy_force,
-    /// less the vertical momentum of the fluid it entrains (the return flow's, small): the momentum
-    /// equation's budget for the jet region.
+    /// `edge`), the source of the jet region's momentum budget (analyse::budget).
     pub buoyancy_force: Vec<f64>,
     /// The eddy-viscous shear force on the jet per unit height at its edge (analyse::budget; negative
     /// where the return flow drags it down). Filled by `analyse`; empty from [`Bins::profiles`] alone.
@@ -235,6 +261,12 @@ pub struct Profiles {
     /// minus perimeter x mean(u_r w) there: the resolved turbulence's u_r'w' (mean w is 0 at the edge).
     /// Filled by `analyse`.
     pub edge_advection: Vec<f64>,
+    /// The solver's own forces on the jet region per unit height (analyse::forces, `--forces`; NaN
+    /// without): the eddy viscosity's, the artificial viscosity's and all the others' (pressure, body
+    /// force, buoyancy).
+    pub viscous_force: Vec<f64>,
+    pub artificial_force: Vec<f64>,
+    pub other_force: Vec<f64>,
     /// Full width, return flow included: the net volume flux, the momentum flux and the vertical
     /// momentum budget integral of (w^2 + p/rho + g z) dA.
     pub q_net: Vec<f64>,
@@ -303,13 +335,7 @@ impl Bins {
     pub fn add_samples(&mut self, samples: &[Sample]) {
         self.frames += 1;
         for s in samples {
-            if s.z.is_nan() || s.z < 0.0 {
-                continue;
-            }
-            let (j, k) = ((s.z / self.dz) as usize, (s.r / self.dr) as usize);
-            if j >= self.nz || k >= self.nr {
-                continue;
-            }
+            let Some((j, k)) = bin_index(s.z, s.r, self.dz, self.dr, self.nz, self.nr) else { continue };
             let v = s.volume;
             let u_r = if s.r > 0.0 { (s.u * s.x + s.v * s.y) / s.r } else { 0.0 };
             let acc = &mut self.sums[j * self.nr + k];
@@ -430,26 +456,62 @@ impl Bins {
             p.b_c.push(mean(0, 4));
             p.c_c.push(mean(0, 5));
             p.buoyancy_force.push(g);
-            p.m_pressure.push(if w_c > 0.0 { pressure_excess(row, edge) * per_area } else { f64::NAN });
+            let (excess, ambient) = if w_c > 0.0 { pressure_excess(row, edge) } else { (f64::NAN, f64::NAN) };
+            p.m_pressure.push(excess * per_area);
+            p.ambient_head.push(ambient);
             let total = |q: usize| row.iter().map(|s| s[q]).sum::<f64>() * per_area;
             p.q_net.push(total(1));
             p.m_total.push(total(2));
             p.budget.push(total(2) + total(8));
             p.samples.push(total(7) / per_area);
         }
+        p.pressure_force = self.pressure_force(&p.edge, per_area);
         p
+    }
+
+    /// Per band, the pressure force on the jet region per unit height, minus the integral over it of
+    /// dh/dz dA, h = p/rho + g z the head (so the reference gravity is in it): each bin inside the
+    /// edge weighs the change of its mean head between the bands either side (one side at the ends)
+    /// by its own area. This is the whole of it: the ambient's gradient and the pressure on the
+    /// flanks where the region widens as well as the change of M_pressure. NaN where a band has no jet;
+    /// a bin whose neighbour holds no fluid differences one-sided (and none either side: left out, a
+    /// sliver on a round axis).
+    fn pressure_force(&self, edge: &[f64], per_area: f64) -> Vec<f64> {
+        let head = |j: usize, k: usize| {
+            let bin = &self.sums[j * self.nr + k];
+            if bin[0] > 0.0 { bin[8] / bin[0] } else { f64::NAN }
+        };
+        (0..self.nz)
+            .map(|j| {
+                if !edge[j].is_finite() {
+                    return f64::NAN;
+                }
+                let inside = ((edge[j] / self.dr).round() as usize).min(self.nr);
+                let gradient = |k: usize| {
+                    let side = |at: Option<usize>| at.map(|a| (a, head(a, k))).filter(|(_, h)| h.is_finite());
+                    let below = side(j.checked_sub(1)).unwrap_or((j, head(j, k)));
+                    let above = side((j + 1 < self.nz).then_some(j + 1)).unwrap_or((j, head(j, k)));
+                    let span = (above.0 - below.0) as f64 * self.dz;
+                    if span > 0.0 { (above.1 - below.1) / span } else { 0.0 }
+                };
+                -(0..inside)
+                    .filter(|&k| self.sums[j * self.nr + k][0] > 0.0)
+                    .map(|k| self.sums[j * self.nr + k][0] * per_area * gradient(k))
+                    .sum::<f64>()
+            })
+            .collect()
     }
 }
 
-/// Sum of V (head - ambient head) over the bins inside `edge`, the ambient head the volume-weighted mean
-/// over the bins beyond twice the edge (beyond the edge where no fluid lies that far out); NaN where the
-/// band has no fluid beyond the edge to take the ambient from.
-fn pressure_excess(row: &[[f64; SUMS]], edge: usize) -> f64 {
+/// Sum of V (head - ambient head) over the bins inside `edge`, and the ambient head, the volume-weighted
+/// mean over the bins beyond twice the edge (beyond the edge where no fluid lies that far out); NaN
+/// where the band has no fluid beyond the edge to take the ambient from.
+fn pressure_excess(row: &[[f64; SUMS]], edge: usize) -> (f64, f64) {
     let outer = |from: usize| {
         let bins = row.get(from..).unwrap_or(&[]);
         let volume: f64 = bins.iter().map(|b| b[0]).sum();
         (volume > 0.0).then(|| bins.iter().map(|b| b[8]).sum::<f64>() / volume)
     };
-    let Some(ambient) = outer(2 * edge).or_else(|| outer(edge)) else { return f64::NAN };
-    row[..edge.min(row.len())].iter().map(|b| b[8] - ambient * b[0]).sum()
+    let Some(ambient) = outer(2 * edge).or_else(|| outer(edge)) else { return (f64::NAN, f64::NAN) };
+    (row[..edge.min(row.len())].iter().map(|b| b[8] - ambient * b[0]).sum(), ambient)
 }

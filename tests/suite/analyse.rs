@@ -43,16 +43,34 @@ struct P {
     kind: u8,
 }
 
+/// A synthetic snapshot at rest pressure: the scene's reference gravity's hydrostatic pressure, so that
+/// the head p/rho + g z is the same everywhere.
 fn write(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P]) {
-    write_with_pressure(dir, step, time, scene, dx, particles, &vec![0.0; particles.len()]);
+    let rest = hydrostatic(scene);
+    let pressure: Vec<f64> = particles.iter().map(|p| rest(p.x[p.x.len() - 1])).collect();
+    write_with_pressure(dir, step, time, scene, dx, particles, &pressure);
+}
+
+/// The reference gravity's hydrostatic pressure at height z, up to a constant (density 1).
+fn hydrostatic(scene: &str) -> impl Fn(f64) -> f64 {
+    let case = Case::from_text(Path::new("synthetic.toml"), scene).unwrap();
+    let g = case.effects.body_force.as_ref().map_or(0.0, |g| g[case.dimension - 1]);
+    move |z| g * z
 }
 
 fn write_with_pressure(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P], pressure: &[f64]) {
+    let snap = synthetic_snapshot(step, time, scene, dx, particles, pressure);
+    write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
+}
+
+/// The fields the analysis reads (at density 1, mass dx^d): a snapshot `analyse` takes but a restart
+/// does not (no rates, no counters).
+fn synthetic_snapshot(step: u64, time: f64, scene: &str, dx: f64, particles: &[P], pressure: &[f64]) -> Snapshot {
     let d = particles[0].x.len();
     let n = particles.len();
     let flat = |f: &dyn Fn(&P) -> Vec<f64>| particles.iter().flat_map(f).collect::<Vec<f64>>();
     let field = |name: &str, components: usize, data: Vec<f64>| Field { name: name.into(), components, data };
-    let snap = Snapshot {
+    Snapshot {
         dimension: d,
         time,
         step,
@@ -71,8 +89,7 @@ fn write_with_pressure(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, p
         id: (0..n as u64).collect(),
         counters: Vec::new(),
         cell_starts: Vec::new(),
-    };
-    write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
+    }
 }
 
 /// A 2-D lattice over [0, width] x [0, height] at spacing dx, sites at half-integer multiples, with a
@@ -348,7 +365,7 @@ fn a_co_flow_inflates_the_integral_alpha_but_not_the_gaussian_one() {
 /// A round Gaussian top-hat MTT jet (REFERENCE.md): Q = 2 alpha M^(1/2) (z - z_v), b = Q/M^(1/2) = 2 alpha
 /// (z - z_v). A Gaussian w = w_c exp(-r^2/b_g^2) has, without pi, Q = w_c b_g^2, M = w_c^2 b_g^2/2,
 /// so b = 2^(1/2) b_g. The virtual origin z_v = -0.3 keeps b_g >= 5 dx on a small box; the alpha
-/// fit (an integral of dQ/dz) does not depend on the origin. Cut off at r = 0.19 (a weak return flow
+/// fit (an integral of dQ/dz) does not depend on the origin. Cut off at r = ROUND_CUT = 0.19 (a weak return flow
 /// beyond): that truncates Q by exp(-0.19^2/b_g^2), below 0.7 %. One snapshot per entry of `scales`
 /// (its velocities times that factor, at t = 0.5, 1.0, ...), all in the window. Returns the analysis,
 /// w_c(z), b_g(z).
@@ -385,6 +402,18 @@ fn round_lattice(flow: impl Fn(f64, f64) -> (f64, f64)) -> Vec<P> {
     particles
 }
 
+/// The synthetic round flows' cut-off radius and the uniform return flow (no buoyancy) beyond it.
+const ROUND_CUT: f64 = 0.19;
+const ROUND_RETURN: f64 = -0.002;
+
+/// A Gaussian round flow, (w, b) = (w_c(z), g_c(z)) exp(-(r/b_g(z))^2) inside the cut-off radius.
+fn gaussian_round_flow(b_g: impl Fn(f64) -> f64, w_c: impl Fn(f64) -> f64, g_c: impl Fn(f64) -> f64) -> Vec<P> {
+    round_lattice(|r, z| {
+        let shape = (-(r / b_g(z)).powi(2)).exp();
+        if r < ROUND_CUT { (w_c(z) * shape, g_c(z) * shape) } else { (ROUND_RETURN, 0.0) }
+    })
+}
+
 fn synthetic_round_jet(
     tag: &str,
     alpha: f64,
@@ -392,11 +421,10 @@ fn synthetic_round_jet(
 ) -> (Summary, PathBuf, impl Fn(f64) -> f64, impl Fn(f64) -> f64) {
     let dx = ROUND_DX;
     let scene = round_scene("jet_3d_quick.toml");
-    let (m0, z_v, r_cut): (f64, f64, f64) = (0.0036, -0.3, 0.19);
+    let (m0, z_v): (f64, f64) = (0.0036, -0.3);
     let b_g = move |z: f64| 2f64.sqrt() * alpha * (z - z_v);
     let w_c = move |z: f64| (2.0 * m0).sqrt() / b_g(z);
-    let particles =
-        round_lattice(|r, z| (if r < r_cut { w_c(z) * (-(r / b_g(z)).powi(2)).exp() } else { -0.002 }, 0.0));
+    let particles = gaussian_round_flow(b_g, w_c, |_| 0.0);
     let dir = test_dir(tag);
     for (i, scale) in scales.iter().enumerate() {
         let scaled: Vec<P> =
@@ -409,7 +437,7 @@ fn synthetic_round_jet(
 
 #[test]
 fn round_gaussian_jet_uses_the_no_pi_convention() {
-    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, 0.19);
+    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, ROUND_CUT);
     let (s, dir, w_c, b_g) = synthetic_round_jet("jet3d", alpha, &[1.0]);
     assert_eq!(s.dimension, 3);
     assert!(rel(s.alpha, alpha) < 0.02, "alpha {}", s.alpha);
@@ -442,31 +470,45 @@ fn the_jet_s_pressure_excess_completes_its_flow_force() {
     // A Gaussian jet whose velocities are s(z) times a constant-M jet's and whose pressure is
     // (1 - s^2) rho w_g^2 inside it (the ambient's 0 outside): M varies as s^2, but w^2 + p/rho is the
     // constant-M jet's at every particle, so M + M_pressure must be that jet's M at every height (to
-    // the midpoint rule's 1e-3, with 1 % for the bins straddling the jet's cut-off radius).
+    // the midpoint rule's 1e-3, with 1 % for the bins straddling the jet's cut-off radius). Over the
+    // reference gravity's hydrostatic pressure, so the head's change with height is the jet's own: the
+    // pressure force on the jet region is then -d/dz of the integral of (1 - s^2) w_g^2 dA, what
+    // M gains (to the bands' central differences, O(dz^2)).
     let dx = ROUND_DX;
-    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, 0.19);
+    let scene = round_scene("jet_3d_quick.toml");
+    let rest = hydrostatic(&scene);
+    let (alpha, m0, z_v, r_cut): (f64, f64, f64, f64) = (0.1, 0.0036, -0.3, ROUND_CUT);
     let b_g = |z: f64| 2f64.sqrt() * alpha * (z - z_v);
     let w_g = |r: f64, z: f64| (2.0 * m0).sqrt() / b_g(z) * (-(r / b_g(z)).powi(2)).exp();
     let s = |z: f64| 1.0 + 2.0 * z;
     let mut pressure = Vec::new();
-    let particles = round_lattice(|r, z| (if r < r_cut { s(z) * w_g(r, z) } else { -0.002 }, 0.0));
+    let particles = gaussian_round_flow(b_g, |z| s(z) * (2.0 * m0).sqrt() / b_g(z), |_| 0.0);
     for p in &particles {
         let (x, y, z) = (p.x[0] - 0.2, p.x[1] - 0.2, p.x[2]);
         let r = (x * x + y * y).sqrt();
-        pressure.push(if r < r_cut { (1.0 - s(z).powi(2)) * w_g(r, z).powi(2) } else { 0.0 });
+        pressure.push(rest(z) + if r < r_cut { (1.0 - s(z).powi(2)) * w_g(r, z).powi(2) } else { 0.0 });
     }
     let dir = test_dir("jet3d-pressure");
-    write_with_pressure(&dir, 5, 0.5, &round_scene("jet_3d_quick.toml"), dx, &particles, &pressure);
+    write_with_pressure(&dir, 5, 0.5, &scene, dx, &particles, &pressure);
     let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
     analyse(&dir, &opts).unwrap();
     let (head, rows) = read_profiles(&dir.join("analysis"));
     let (iz, im, ip) = (column(&head, "z"), column(&head, "M"), column(&head, "M_pressure"));
+    let ipf = column(&head, "pressure_force");
+    let m_constant = |z: f64| m0 * (1.0 - (-2.0 * (r_cut / b_g(z)).powi(2)).exp());
+    let excess = |z: f64| (1.0 - s(z).powi(2)) * m_constant(z);
     let mut checked = 0;
     for r in rows.iter().filter(|r| r[iz] >= 0.05 && r[iz] <= 0.3) {
         let z = r[iz];
-        let m_constant = m0 * (1.0 - (-2.0 * (r_cut / b_g(z)).powi(2)).exp());
-        assert!(rel(r[im] + r[ip], m_constant) < 0.01, "M + M_pressure at {z}: {} against {m_constant}", r[im] + r[ip]);
-        assert!(rel(r[im], s(z).powi(2) * m_constant) < 0.01, "M at {z}: {}", r[im]);
+        assert!(
+            rel(r[im] + r[ip], m_constant(z)) < 0.01,
+            "M + M_pressure at {z}: {} against {}",
+            r[im] + r[ip],
+            m_constant(z)
+        );
+        assert!(rel(r[im], s(z).powi(2) * m_constant(z)) < 0.01, "M at {z}: {}", r[im]);
+        let force = -(excess(z + 1e-4) - excess(z - 1e-4)) / 2e-4;
+        assert!(rel(r[ipf], force) < 0.02, "pressure force at {z}: {} against {force}", r[ipf]);
         checked += 1;
     }
     assert!(checked >= 5, "{checked} bands checked");
@@ -480,13 +522,10 @@ fn the_plume_s_buoyancy_force_is_the_integral_of_b_over_the_jet() {
     // g_c b_g^2 (1 - exp(-(r_cut/b_g)^2)) (to the midpoint rule's 1e-3, with 1 % for the bins straddling
     // the cut-off).
     let scene = round_scene("plume_3d_quick.toml");
-    let (z_v, r_cut): (f64, f64) = (-0.3, 0.19);
+    let (z_v, r_cut): (f64, f64) = (-0.3, ROUND_CUT);
     let b_g = |z: f64| 0.1 * (z - z_v);
     let g_c = |z: f64| 0.02 / (z - z_v).powf(5.0 / 3.0);
-    let particles = round_lattice(|r, z| {
-        let shape = (-(r / b_g(z)).powi(2)).exp();
-        if r < r_cut { (0.5 * (z - z_v).powf(-1.0 / 3.0) * shape, g_c(z) * shape) } else { (-0.002, 0.0) }
-    });
+    let particles = gaussian_round_flow(b_g, |z| 0.5 * (z - z_v).powf(-1.0 / 3.0), g_c);
     let dir = test_dir("plume3d-buoyancy-force");
     write(&dir, 5, 0.5, &scene, ROUND_DX, &particles);
     let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
@@ -588,15 +627,16 @@ fn a_jet_still_accelerating_shows_its_momentum_gain_in_the_budget() {
     // M_unsteady = -k / (1 + k t_mean) x integral of Q dz over the fit range / M_mean (trapezoidal over
     // the bands, as the analysis; to rounding).
     let scene = round_scene("jet_3d_quick.toml");
-    let (z_v, r_cut, k): (f64, f64, f64) = (-0.3, 0.19, 0.2);
+    let (z_v, k): (f64, f64) = (-0.3, 0.2);
     let b_g = |z: f64| 0.1 * (z - z_v);
     let dir = test_dir("jet3d-unsteady");
     let times = [1.0, 1.25, 1.5, 1.75];
     for (step, &t) in times.iter().enumerate() {
-        let particles = round_lattice(|r, z| {
-            let w = if r < r_cut { 0.06 / (z - z_v) * (-(r / b_g(z)).powi(2)).exp() } else { -0.002 };
-            ((1.0 + k * t) * w, 0.0)
-        });
+        // The whole flow, return flow included, speeding up.
+        let particles: Vec<P> = gaussian_round_flow(b_g, |z| 0.06 / (z - z_v), |_| 0.0)
+            .into_iter()
+            .map(|p| P { u: p.u.iter().map(|u| (1.0 + k * t) * u).collect(), ..p })
+            .collect();
         write(&dir, step as u64, t, &scene, ROUND_DX, &particles);
     }
     let (z0, z1) = (0.05, 0.3);
@@ -854,16 +894,13 @@ fn a_plume_from_a_finite_source_follows_mtt_integrated_from_that_source() {
 fn validate_round_checks_judge_a_plume_s_centreline_about_the_half_width_s_origin() {
     use plumesph::commands::validate::{Outcome, round_checks};
     let scene = round_scene("plume_3d_quick.toml");
-    let (z_v, r_cut, f0): (f64, f64, f64) = (-0.3, 0.19, 1e-3);
+    let (z_v, f0): (f64, f64) = (-0.3, 1e-3);
     let b_g = move |z: f64| 0.1 * (z - z_v);
     for (exponent, expect) in [(-1.0 / 3.0, Outcome::Pass), (0.0, Outcome::Fail)] {
         let w_c = move |z: f64| 0.5 * (z - z_v).powf(exponent);
         // F = w_c g'_c b_g^2 / 2 (no pi) for the same Gaussian width in w and b.
         let g_c = move |z: f64| 2.0 * f0 / (w_c(z) * b_g(z).powi(2));
-        let particles = round_lattice(|r, z| {
-            let shape = (-(r / b_g(z)).powi(2)).exp();
-            if r < r_cut { (w_c(z) * shape, g_c(z) * shape) } else { (-0.002, 0.0) }
-        });
+        let particles = gaussian_round_flow(b_g, w_c, g_c);
         let dir = test_dir(&format!("plume3d-checks-{exponent:.2}"));
         write(&dir, 5, 0.5, &scene, ROUND_DX, &particles);
         let opts = AnalyseOptions { plots: false, fit_range: Some((0.05, 0.3)), from: Some(0.5), ..Default::default() };
@@ -877,4 +914,87 @@ fn validate_round_checks_judge_a_plume_s_centreline_about_the_half_width_s_origi
         assert_eq!(outcome("F(z) constant"), Outcome::Pass, "F deviation {}", s.f_deviation);
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+/// `analyse --forces` on a jet whose shear is known: w = A (e^-(r/b)^2 - e0), the same at every height,
+/// on the cube's lattice at the scene's density (no pressure, no buoyancy). The eddy viscosity's force
+/// on the jet region, summed over its particles by the solver's own rates pass, is the shear on the
+/// region's surface r = R (the outer face of its last bin): per unit height, in the round no-pi
+/// convention, 2 R nu dw/dr(R), with no axial stress. Morris's operator on a lattice gives it to
+/// O((h/b)^2) = 4 % here: within 5 %, in every band clear of the cube's top and bottom (no neighbours
+/// beyond them). The continuum edge shear (at the crossing, between bins) is within the same.
+#[test]
+fn the_solver_s_eddy_viscous_force_on_the_jet_region_is_the_shear_at_its_edge() {
+    let scene = round_scene("jet_3d_quick.toml");
+    let case = Case::from_text(Path::new("jet_3d_quick.toml"), &scene).unwrap();
+    let nu = case.effects.viscosity.unwrap();
+    let (amplitude, b, e0): (f64, f64, f64) = (0.5, 0.08, 0.1);
+    let particles = round_lattice(|r, _| (amplitude * ((-(r / b).powi(2)).exp() - e0), 0.0));
+    let dir = test_dir("jet3d-forces");
+    let n = particles.len();
+    let mut snap = synthetic_snapshot(5, 0.5, &scene, ROUND_DX, &particles, &vec![0.0; n]);
+    for (name, components) in [("acceleration", 3), ("density_rate", 1), ("tracer_rate", 1)] {
+        snap.fields.push(Field { name: name.into(), components, data: vec![0.0; n * components] });
+    }
+    snap.counters = vec![("injected".into(), 0), ("removed".into(), 0), ("next_id".into(), n as u64)];
+    write_snapshot(&dir.join("snap_00000005.h5"), &snap).unwrap();
+    let (z0, z1) = (0.1, 0.3);
+    let opts =
+        AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
+    let s = analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, iedge, iv, is) =
+        (column(&head, "z"), column(&head, "edge"), column(&head, "viscous_force"), column(&head, "edge_shear"));
+    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
+    assert!(bands.len() >= 5, "{} bands", bands.len());
+    for r in &bands {
+        let radius = r[iedge];
+        let slope = -2.0 * radius / (b * b) * amplitude * (-(radius / b).powi(2)).exp();
+        let expected = 2.0 * radius * nu * slope;
+        assert!(rel(r[iv], expected) < 0.05, "viscous force at {}: {} against {expected} (R = {radius})", r[iz], r[iv]);
+        assert!(rel(r[iv], r[is]) < 0.05, "viscous force at {}: {} against the edge shear {}", r[iz], r[iv], r[is]);
+    }
+    assert!(
+        rel(s.m_viscous_force_loss, s.m_edge_shear_loss) < 0.05,
+        "{} against {}",
+        s.m_viscous_force_loss,
+        s.m_edge_shear_loss
+    );
+    // No artificial viscosity in the scene: none of the force is its.
+    assert!(s.m_artificial_force_loss == 0.0, "artificial {}", s.m_artificial_force_loss);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A pressure head rising with height everywhere, h = p/rho + g z = kappa z (the push a periodic box's
+/// return flow feels): no excess inside the jet (M_pressure 0), and the ambient gradient takes
+/// kappa x the integral of the jet region's area (R^2 round without pi, R the region's edge) over the
+/// fit range from the jet, to rounding.
+#[test]
+fn a_head_rising_with_height_pushes_the_jet_region_down() {
+    let scene = round_scene("jet_3d_quick.toml");
+    let case = Case::from_text(Path::new("jet_3d_quick.toml"), &scene).unwrap();
+    let g = -case.effects.body_force.as_ref().unwrap()[2];
+    let (z_v, kappa): (f64, f64) = (-0.3, 0.01);
+    let b_g = |z: f64| 0.1 * (z - z_v);
+    let particles = gaussian_round_flow(b_g, |z| 0.06 / (z - z_v), |_| 0.0);
+    let pressure: Vec<f64> = particles.iter().map(|p| (kappa - g) * p.x[2]).collect();
+    let dir = test_dir("jet3d-ambient-gradient");
+    write_with_pressure(&dir, 5, 0.5, &scene, ROUND_DX, &particles, &pressure);
+    let (z0, z1) = (0.05, 0.3);
+    let opts = AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), ..Default::default() };
+    let s = analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, iedge, ip) = (column(&head, "z"), column(&head, "edge"), column(&head, "M_pressure"));
+    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
+    assert!(bands.len() >= 5, "{} bands", bands.len());
+    for r in &bands {
+        assert!(r[ip].abs() < 1e-9 * s.m_mean, "M_pressure at {}: {}", r[iz], r[ip]);
+    }
+    let expected: f64 = bands
+        .windows(2)
+        .map(|p| 0.5 * (p[0][iedge].powi(2) + p[1][iedge].powi(2)) * kappa * (p[1][iz] - p[0][iz]))
+        .sum::<f64>()
+        / s.m_mean;
+    assert!(rel(s.m_ambient_gradient_loss, expected) < 1e-6, "{} against {expected}", s.m_ambient_gradient_loss);
+    let _ = std::fs::remove_dir_all(&dir);
 }
