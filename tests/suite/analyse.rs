@@ -916,6 +916,18 @@ fn validate_round_checks_judge_a_plume_s_centreline_about_the_half_width_s_origi
     }
 }
 
+/// A synthetic snapshot the solver can start from (`analyse --forces`): zero pressure and rates, a
+/// tracer, and the counters of a run that injected nothing.
+fn write_restartable(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, particles: &[P]) {
+    let (n, d) = (particles.len(), particles[0].x.len());
+    let mut snap = synthetic_snapshot(step, time, scene, dx, particles, &vec![0.0; n]);
+    for (name, components) in [("acceleration", d), ("density_rate", 1), ("tracer_rate", 1)] {
+        snap.fields.push(Field { name: name.into(), components, data: vec![0.0; n * components] });
+    }
+    snap.counters = vec![("injected".into(), 0), ("removed".into(), 0), ("next_id".into(), n as u64)];
+    write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
+}
+
 /// `analyse --forces` on a jet whose shear is known: w = A (e^-(r/b)^2 - e0), the same at every height,
 /// on the cube's lattice at the scene's density (no pressure, no buoyancy). The eddy viscosity's force
 /// on the jet region, summed over its particles by the solver's own rates pass, is the shear on the
@@ -931,13 +943,7 @@ fn the_solver_s_eddy_viscous_force_on_the_jet_region_is_the_shear_at_its_edge() 
     let (amplitude, b, e0): (f64, f64, f64) = (0.5, 0.08, 0.1);
     let particles = round_lattice(|r, _| (amplitude * ((-(r / b).powi(2)).exp() - e0), 0.0));
     let dir = test_dir("jet3d-forces");
-    let n = particles.len();
-    let mut snap = synthetic_snapshot(5, 0.5, &scene, ROUND_DX, &particles, &vec![0.0; n]);
-    for (name, components) in [("acceleration", 3), ("density_rate", 1), ("tracer_rate", 1)] {
-        snap.fields.push(Field { name: name.into(), components, data: vec![0.0; n * components] });
-    }
-    snap.counters = vec![("injected".into(), 0), ("removed".into(), 0), ("next_id".into(), n as u64)];
-    write_snapshot(&dir.join("snap_00000005.h5"), &snap).unwrap();
+    write_restartable(&dir, 5, 0.5, &scene, ROUND_DX, &particles);
     let (z0, z1) = (0.1, 0.3);
     let opts =
         AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
@@ -996,5 +1002,51 @@ fn a_head_rising_with_height_pushes_the_jet_region_down() {
         .sum::<f64>()
         / s.m_mean;
     assert!(rel(s.m_ambient_gradient_loss, expected) < 1e-6, "{} against {expected}", s.m_ambient_gradient_loss);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The planar twin of the test above: w = A (e^-(x/b)^2 - e0) about the source's axis, the same at
+/// every height, on a 2-D lattice (no base, no inflow). The eddy viscosity's force on the jet region
+/// |x| < R per unit height and depth is the shear on both its faces, 2 nu(z) dw/dx(R), within
+/// Morris's O((h/b)^2) = 3 % here (5 % allowed).
+#[test]
+fn the_solver_s_eddy_viscous_force_on_a_planar_jet_region_is_the_shear_at_both_its_edges() {
+    let dx = 0.01;
+    let scene = case_text("jet_2d.toml", &old_box(dx, 0.5));
+    let (amplitude, b, e0): (f64, f64, f64) = (0.5, 0.08, 0.1);
+    let (nx, nz) = ((1.0 / dx).round() as usize, (0.5 / dx).round() as usize);
+    let mut particles = Vec::with_capacity(nx * nz);
+    for i in 0..nx {
+        let x = (i as f64 + 0.5) * dx;
+        let w = amplitude * ((-((x - 0.5) / b).powi(2)).exp() - e0);
+        for j in 0..nz {
+            particles.push(P { x: vec![x, (j as f64 + 0.5) * dx], u: vec![0.0, w], b: 0.0, c: 0.0, kind: 0 });
+        }
+    }
+    let case = Case::from_text(Path::new("jet_2d.toml"), &scene).unwrap();
+    let nu =
+        |z: f64| case.effects.viscosity.unwrap() * case.effects.eddy_profile.map_or(1.0, |p| p.factor(z + case.lo[1]));
+    let dir = test_dir("jet2d-forces");
+    write_restartable(&dir, 5, 0.5, &scene, dx, &particles);
+    let (z0, z1) = (0.1, 0.35);
+    let opts =
+        AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
+    let s = analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (iz, iedge, iv) = (column(&head, "z"), column(&head, "edge"), column(&head, "viscous_force"));
+    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
+    assert!(bands.len() >= 5, "{} bands", bands.len());
+    for r in &bands {
+        let (z, radius) = (r[iz], r[iedge]);
+        let slope = -2.0 * radius / (b * b) * amplitude * (-(radius / b).powi(2)).exp();
+        let expected = 2.0 * nu(z) * slope;
+        assert!(rel(r[iv], expected) < 0.05, "viscous force at {}: {} against {expected} (R = {radius})", r[iz], r[iv]);
+    }
+    assert!(
+        rel(s.m_viscous_force_loss, s.m_edge_shear_loss) < 0.05,
+        "{} against {}",
+        s.m_viscous_force_loss,
+        s.m_edge_shear_loss
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
