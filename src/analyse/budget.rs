@@ -4,7 +4,7 @@
 //!   dM/dz = buoyancy_force + pressure_force + edge_shear + edge_advection,
 //! pressure_force minus the integral of dh/dz over the jet (h = p/rho + g z: the change of
 //! M_pressure, the ambient's gradient and the pressure on the flanks where the region widens; the
-//! flow-force form d(M + M_pressure)/dz keeps only the first, session 31's), edge_shear the eddy-viscous stress nu dw/dr on the edge's perimeter and edge_advection the radial
+//! flow-force form d(M + M_pressure)/dz keeps only the first), edge_shear the eddy-viscous stress nu dw/dr on the edge's perimeter and edge_advection the radial
 //! flux of vertical momentum through it, -mean(u_r w): the mean w is zero there, so this is the
 //! resolved turbulence's u_r'w'. An unbounded jet has both -> 0 far out and MTT neither; in a
 //! periodic box the return flow crosses w = 0 with a finite slope and fluctuates, so both can take

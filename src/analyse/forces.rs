@@ -5,9 +5,12 @@
 //! from the snapshot's state), once with every term the scene calls for and once without each of the
 //! viscous ones: the difference is that term's acceleration. Summed over the particles inside the jet
 //! region of a band (the profiles' bins short of the band's edge), the pairs within the region cancel
-//! (each pair term is antisymmetric), so what is left is the force the rest of the flow exerts on it
-//! through the region's surface: for the eddy viscosity, the shear at the edge and the axial stress
-//! through the band's faces, whatever the particles' disorder makes of Morris's operator.
+//! (each pair term conserves momentum, m_i a_ij = -m_j a_ji; the sums are of V a = m a / rho, the
+//! bins' weighting, which differs by the density's variation, below 1 % in these low-Mach runs), so
+//! what is left is the force the rest of the flow exerts on it through the region's surface: for the
+//! eddy viscosity, the shear at the region's outer face (the bin face R, up to dr/2 from the mean
+//! profile's crossing where `edge_shear` is taken) and the axial stress through the band's faces,
+//! whatever the particles' disorder makes of Morris's operator.
 
 use super::profiles::{Geometry, Profiles};
 use crate::cpu::solver::Solver;
@@ -24,7 +27,7 @@ pub(crate) struct ForceSums {
     viscous: Vec<f64>,
     /// Monaghan's artificial viscosity.
     artificial: Vec<f64>,
-    /// Everything else: pressure, body force, buoyancy.
+    /// Everything else: pressure, body force, buoyancy (and a sponge's damping where the scene has one).
     other: Vec<f64>,
     frames: usize,
 }

@@ -116,7 +116,6 @@ impl Geometry {
         }
     }
 
-    /// Offset from the axis along horizontal axis k, to the nearest periodic image.
     /// A position's height above the source and its horizontal offsets (x, y) from the axis (y = 0
     /// planar), across the periodic seam where the box is periodic.
     pub fn offsets(&self, p: &[f64]) -> (f64, f64, f64) {
@@ -131,6 +130,7 @@ impl Geometry {
         bin_index(z, r, self.dz, self.dr, self.nz, self.nr)
     }
 
+    /// Offset from the axis along horizontal axis k, to the nearest periodic image.
     fn offset(&self, k: usize, x: f64) -> f64 {
         let d = x - self.centre[k];
         match self.period[k] {

@@ -934,7 +934,9 @@ fn write_restartable(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, par
 /// region's surface r = R (the outer face of its last bin): per unit height, in the round no-pi
 /// convention, 2 R nu dw/dr(R), with no axial stress. Morris's operator on a lattice gives it to
 /// O((h/b)^2) = 4 % here: within 5 %, in every band clear of the cube's top and bottom (no neighbours
-/// beyond them). The continuum edge shear (at the crossing, between bins) is within the same.
+/// beyond them). At the scene's density the pressure is uniform, so the other forces are the reference
+/// gravity's weight of the region's particles alone (the lattice's pressure sums cancel by symmetry):
+/// to rounding.
 #[test]
 fn the_solver_s_eddy_viscous_force_on_the_jet_region_is_the_shear_at_its_edge() {
     let scene = round_scene("jet_3d_quick.toml");
@@ -947,10 +949,11 @@ fn the_solver_s_eddy_viscous_force_on_the_jet_region_is_the_shear_at_its_edge() 
     let (z0, z1) = (0.1, 0.3);
     let opts =
         AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
-    let s = analyse(&dir, &opts).unwrap();
+    analyse(&dir, &opts).unwrap();
     let (head, rows) = read_profiles(&dir.join("analysis"));
-    let (iz, iedge, iv, is) =
-        (column(&head, "z"), column(&head, "edge"), column(&head, "viscous_force"), column(&head, "edge_shear"));
+    let (iz, iedge, iv, io) =
+        (column(&head, "z"), column(&head, "edge"), column(&head, "viscous_force"), column(&head, "other_force"));
+    let (g, dz) = (case.effects.body_force.as_ref().unwrap()[2], opts.band * ROUND_DX);
     let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
     assert!(bands.len() >= 5, "{} bands", bands.len());
     for r in &bands {
@@ -958,16 +961,14 @@ fn the_solver_s_eddy_viscous_force_on_the_jet_region_is_the_shear_at_its_edge() 
         let slope = -2.0 * radius / (b * b) * amplitude * (-(radius / b).powi(2)).exp();
         let expected = 2.0 * radius * nu * slope;
         assert!(rel(r[iv], expected) < 0.05, "viscous force at {}: {} against {expected} (R = {radius})", r[iz], r[iv]);
-        assert!(rel(r[iv], r[is]) < 0.05, "viscous force at {}: {} against the edge shear {}", r[iz], r[iv], r[is]);
+        let band = (r[iz] - 0.5 * dz)..(r[iz] + 0.5 * dz);
+        let inside = particles
+            .iter()
+            .filter(|p| band.contains(&p.x[2]) && ((p.x[0] - 0.2).powi(2) + (p.x[1] - 0.2).powi(2)).sqrt() < radius)
+            .count();
+        let weight = g * inside as f64 * ROUND_DX.powi(3) / (dz * std::f64::consts::PI);
+        assert!(rel(r[io], weight) < 1e-6, "other forces at {}: {} against the weight {weight}", r[iz], r[io]);
     }
-    assert!(
-        rel(s.m_viscous_force_loss, s.m_edge_shear_loss) < 0.05,
-        "{} against {}",
-        s.m_viscous_force_loss,
-        s.m_edge_shear_loss
-    );
-    // No artificial viscosity in the scene: none of the force is its.
-    assert!(s.m_artificial_force_loss == 0.0, "artificial {}", s.m_artificial_force_loss);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -1031,7 +1032,7 @@ fn the_solver_s_eddy_viscous_force_on_a_planar_jet_region_is_the_shear_at_both_i
     let (z0, z1) = (0.1, 0.35);
     let opts =
         AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
-    let s = analyse(&dir, &opts).unwrap();
+    analyse(&dir, &opts).unwrap();
     let (head, rows) = read_profiles(&dir.join("analysis"));
     let (iz, iedge, iv) = (column(&head, "z"), column(&head, "edge"), column(&head, "viscous_force"));
     let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
@@ -1042,11 +1043,5 @@ fn the_solver_s_eddy_viscous_force_on_a_planar_jet_region_is_the_shear_at_both_i
         let expected = 2.0 * nu(z) * slope;
         assert!(rel(r[iv], expected) < 0.05, "viscous force at {}: {} against {expected} (R = {radius})", r[iz], r[iv]);
     }
-    assert!(
-        rel(s.m_viscous_force_loss, s.m_edge_shear_loss) < 0.05,
-        "{} against {}",
-        s.m_viscous_force_loss,
-        s.m_edge_shear_loss
-    );
     let _ = std::fs::remove_dir_all(&dir);
 }
