@@ -928,6 +928,33 @@ fn write_restartable(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, par
     write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
 }
 
+/// `analyse --forces` over `(z0, z1)` on one restartable lattice snapshot: profiles.csv's column names
+/// and its rows in that range (at least 5).
+fn forces_in_range(
+    tag: &str,
+    scene: &str,
+    dx: f64,
+    particles: &[P],
+    (z0, z1): (f64, f64),
+) -> (Vec<String>, Vec<Vec<f64>>) {
+    let dir = test_dir(tag);
+    write_restartable(&dir, 5, 0.5, scene, dx, particles);
+    let opts =
+        AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
+    analyse(&dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let iz = column(&head, "z");
+    let bands: Vec<Vec<f64>> = rows.into_iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
+    assert!(bands.len() >= 5, "{} bands", bands.len());
+    let _ = std::fs::remove_dir_all(&dir);
+    (head, bands)
+}
+
+/// dw/dr at r of w = amplitude (e^-(r/b)^2 - e0).
+fn gaussian_slope(amplitude: f64, b: f64, r: f64) -> f64 {
+    -2.0 * r / (b * b) * amplitude * (-(r / b).powi(2)).exp()
+}
+
 /// `analyse --forces` on a jet whose shear is known: w = A (e^-(r/b)^2 - e0), the same at every height,
 /// on the cube's lattice at the scene's density (no pressure, no buoyancy). The eddy viscosity's force
 /// on the jet region, summed over its particles by the solver's own rates pass, is the shear on the
@@ -944,22 +971,13 @@ fn the_solver_s_eddy_viscous_force_on_the_jet_region_is_the_shear_at_its_edge() 
     let nu = case.effects.viscosity.unwrap();
     let (amplitude, b, e0): (f64, f64, f64) = (0.5, 0.08, 0.1);
     let particles = round_lattice(|r, _| (amplitude * ((-(r / b).powi(2)).exp() - e0), 0.0));
-    let dir = test_dir("jet3d-forces");
-    write_restartable(&dir, 5, 0.5, &scene, ROUND_DX, &particles);
-    let (z0, z1) = (0.1, 0.3);
-    let opts =
-        AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
-    analyse(&dir, &opts).unwrap();
-    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (head, bands) = forces_in_range("jet3d-forces", &scene, ROUND_DX, &particles, (0.1, 0.3));
     let (iz, iedge, iv, io) =
         (column(&head, "z"), column(&head, "edge"), column(&head, "viscous_force"), column(&head, "other_force"));
-    let (g, dz) = (case.effects.body_force.as_ref().unwrap()[2], opts.band * ROUND_DX);
-    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
-    assert!(bands.len() >= 5, "{} bands", bands.len());
+    let (g, dz) = (case.effects.body_force.as_ref().unwrap()[2], AnalyseOptions::default().band * ROUND_DX);
     for r in &bands {
         let radius = r[iedge];
-        let slope = -2.0 * radius / (b * b) * amplitude * (-(radius / b).powi(2)).exp();
-        let expected = 2.0 * radius * nu * slope;
+        let expected = 2.0 * radius * nu * gaussian_slope(amplitude, b, radius);
         assert!(rel(r[iv], expected) < 0.05, "viscous force at {}: {} against {expected} (R = {radius})", r[iz], r[iv]);
         let band = (r[iz] - 0.5 * dz)..(r[iz] + 0.5 * dz);
         let inside = particles
@@ -969,7 +987,6 @@ fn the_solver_s_eddy_viscous_force_on_the_jet_region_is_the_shear_at_its_edge() 
         let weight = g * inside as f64 * ROUND_DX.powi(3) / (dz * std::f64::consts::PI);
         assert!(rel(r[io], weight) < 1e-6, "other forces at {}: {} against the weight {weight}", r[iz], r[io]);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A pressure head rising with height everywhere, h = p/rho + g z = kappa z (the push a periodic box's
@@ -1027,21 +1044,11 @@ fn the_solver_s_eddy_viscous_force_on_a_planar_jet_region_is_the_shear_at_both_i
     let case = Case::from_text(Path::new("jet_2d.toml"), &scene).unwrap();
     let nu =
         |z: f64| case.effects.viscosity.unwrap() * case.effects.eddy_profile.map_or(1.0, |p| p.factor(z + case.lo[1]));
-    let dir = test_dir("jet2d-forces");
-    write_restartable(&dir, 5, 0.5, &scene, dx, &particles);
-    let (z0, z1) = (0.1, 0.35);
-    let opts =
-        AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
-    analyse(&dir, &opts).unwrap();
-    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (head, bands) = forces_in_range("jet2d-forces", &scene, dx, &particles, (0.1, 0.35));
     let (iz, iedge, iv) = (column(&head, "z"), column(&head, "edge"), column(&head, "viscous_force"));
-    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
-    assert!(bands.len() >= 5, "{} bands", bands.len());
     for r in &bands {
         let (z, radius) = (r[iz], r[iedge]);
-        let slope = -2.0 * radius / (b * b) * amplitude * (-(radius / b).powi(2)).exp();
-        let expected = 2.0 * nu(z) * slope;
+        let expected = 2.0 * nu(z) * gaussian_slope(amplitude, b, radius);
         assert!(rel(r[iv], expected) < 0.05, "viscous force at {}: {} against {expected} (R = {radius})", r[iz], r[iv]);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
