@@ -1,14 +1,15 @@
 //! The jet region's vertical momentum budget (docs/validation.md, "The jet region's momentum budget").
-//! Integrated over the jet, out to its edge (where the mean w crosses zero), the steady momentum
-//! equation reads
+//! Integrated over the jet region, out to its outer face R (the face of the last bin before the
+//! mean w crosses zero, within dr/2 of the crossing), the steady momentum equation reads
 //!   dM/dz = buoyancy_force + pressure_force + edge_shear + edge_advection,
-//! pressure_force minus the integral of dh/dz over the jet (h = p/rho + g z: the change of
+//! pressure_force minus the integral of dh/dz over the region (h = p/rho + g z: the change of
 //! M_pressure, the ambient's gradient and the pressure on the flanks where the region widens; the
-//! flow-force form d(M + M_pressure)/dz keeps only the first), edge_shear the eddy-viscous stress nu dw/dr on the edge's perimeter and edge_advection the radial
-//! flux of vertical momentum through it, -mean(u_r w): the mean w is zero there, so this is the
-//! resolved turbulence's u_r'w'. An unbounded jet has both -> 0 far out and MTT neither; in a
-//! periodic box the return flow crosses w = 0 with a finite slope and fluctuates, so both can take
-//! momentum MTT's M keeps.
+//! flow-force form d(M + M_pressure)/dz keeps only the first), edge_shear the eddy-viscous stress
+//! nu dw/dr on the face's perimeter and edge_advection the radial flux of vertical momentum through
+//! it, -mean(u_r w): mostly the resolved turbulence's u_r'w', the mean w being near zero there. Every
+//! term is taken on the same surface, so the budget is one control volume's. An unbounded jet has
+//! both edge terms -> 0 far out and MTT neither; in a periodic box the return flow crosses w = 0 with
+//! a finite slope and fluctuates, so both can take momentum MTT's M keeps.
 
 use super::profiles::{Bins, Profiles};
 
@@ -17,16 +18,26 @@ use super::profiles::{Bins, Profiles};
 /// fluid can sit a good part of a bin from its centre). The edge's curvature makes a two-bin chord's
 /// slope wrong by up to f'' dr / 2 (10 % for a Gaussian jet at dr = b/8); the fit's error is O(dr^2).
 struct Edge {
-    /// The crossing radius and dw/dr there.
-    radius: f64,
-    slope: f64,
-    /// The sampled bins either side of it and their mean radii.
+    /// The two-bin chord's root (the fit's origin) and slope, and the fit about it, None with too
+    /// few sampled bins.
+    origin: f64,
+    chord: f64,
+    fit: Option<[f64; 3]>,
+    /// The sampled bins either side of the crossing and their mean radii.
     inner: usize,
     outer: usize,
     inner_radius: f64,
     outer_radius: f64,
 }
 
+impl Edge {
+    /// dw/dr at radius r (the chord's where the fit failed).
+    fn slope_at(&self, r: f64) -> f64 {
+        self.fit.map_or(self.chord, |[_, c1, c2]| c1 + 2.0 * c2 * (r - self.origin))
+    }
+}
+
+/// Band j's edge about the bins either side of `edge` (the region's outer face, on a bin boundary).
 fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
     let outer = (edge / bins.dr).round();
     if !(outer.is_finite() && outer >= 1.0 && (outer as usize) < bins.nr) {
@@ -37,23 +48,12 @@ fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
     let sampled = |i: &usize| w[*i].is_finite();
     let inner = (0..outer).rev().find(sampled)?;
     let chord = (w[outer] - w[inner]) / (radius[outer] - radius[inner]);
-    let linear = radius[inner] - w[inner] / chord;
-    let bracket =
-        Edge { radius: linear, slope: chord, inner, outer, inner_radius: radius[inner], outer_radius: radius[outer] };
+    let origin = radius[inner] - w[inner] / chord;
     let mut points: Vec<usize> = (0..inner).rev().filter(sampled).take(1).collect();
     points.extend([inner, outer]);
     points.extend((outer + 1..bins.nr).filter(sampled).take(1));
-    let Some([c0, c1, c2]) = quadratic(points.iter().map(|&i| (radius[i] - linear, w[i]))) else {
-        return Some(Edge { radius: linear, slope: chord, ..bracket });
-    };
-    // The fitted curve's root nearest the linear estimate (Newton from it, in the offset x = r - linear).
-    let mut x = 0.0;
-    for _ in 0..4 {
-        x -= (c0 + x * (c1 + x * c2)) / (c1 + 2.0 * c2 * x);
-    }
-    let root_is_near = x.is_finite() && x.abs() <= radius[outer] - radius[inner];
-    let x = if root_is_near { x } else { 0.0 };
-    Some(Edge { radius: linear + x, slope: c1 + 2.0 * c2 * x, ..bracket })
+    let fit = quadratic(points.iter().map(|&i| (radius[i] - origin, w[i])));
+    Some(Edge { origin, chord, fit, inner, outer, inner_radius: radius[inner], outer_radius: radius[outer] })
 }
 
 /// Least-squares c0 + c1 x + c2 x^2 through the points; None with fewer than 3 or a singular system.
@@ -92,20 +92,24 @@ fn quadratic(points: impl Iterator<Item = (f64, f64)>) -> Option<[f64; 3]> {
     Some(c)
 }
 
-/// Per band: the shear force on the jet region per unit height at its edge, perimeter x nu(z) x dw/dr
-/// (negative where the return flow drags the jet down), and the radial advection of vertical momentum
-/// out through it, -perimeter x mean(u_r w) interpolated to the crossing, the perimeter in the fluxes'
-/// convention (2 r round without pi, 2 planar for both edges). NaN where a band has no jet or no edge
-/// inside the box. `nu(z)` at height z above the source.
+/// Per band: the shear force on the jet region per unit height at its outer face r = R (the face of
+/// its last bin, within dr/2 of the mean w's zero crossing; the region M, pressure_force and the
+/// solver's forces are summed over), perimeter x nu(z) x dw/dr (negative where the return flow drags
+/// the jet down), and the vertical momentum the radial flow carries out through that face, -perimeter x
+/// mean(u_r w) interpolated to R: the resolved turbulence's u_r'w', and the mean inflow's u_r w where
+/// the face is not exactly at the crossing. The perimeter in the fluxes' convention (2 R round without
+/// pi, 2 planar for both edges). NaN where a band has no jet or no edge inside the box. `nu(z)` at
+/// height z above the source.
 pub(crate) fn edge_terms(bins: &Bins, edge: &[f64], dimension: usize, nu: impl Fn(f64) -> f64) -> (Vec<f64>, Vec<f64>) {
     (0..bins.nz)
         .map(|j| {
             let Some(e) = edge_of(bins, j, edge[j]) else { return (f64::NAN, f64::NAN) };
-            let perimeter = if dimension == 2 { 2.0 } else { 2.0 * e.radius };
+            let face = edge[j];
+            let perimeter = if dimension == 2 { 2.0 } else { 2.0 * face };
             let flux = bins.radial_ur_w(j);
             let (r0, r1) = (e.inner_radius, e.outer_radius);
-            let flux_at_edge = flux[e.inner] + (flux[e.outer] - flux[e.inner]) * (e.radius - r0) / (r1 - r0);
-            (perimeter * nu(bins.z(j)) * e.slope, -perimeter * flux_at_edge)
+            let flux_at_face = flux[e.inner] + (flux[e.outer] - flux[e.inner]) * (face - r0) / (r1 - r0);
+            (perimeter * nu(bins.z(j)) * e.slope_at(face), -perimeter * flux_at_face)
         })
         .unzip()
 }
@@ -172,16 +176,20 @@ pub(crate) fn over_range(p: &Profiles, range: (f64, f64), m_mean: f64, dimension
 /// integrals), and what the other terms (pressure, body force, buoyancy) take beyond the continuum's
 /// share of them, buoyancy_force + pressure_force from the mean fields; and the gap the solver's forces
 /// leave, the change of M less their integral and the edge's advection (a steady flow's is zero, a
-/// flow still accelerating has `unsteady`'s). NaN without `--forces`.
+/// flow still accelerating has `unsteady`'s), and its standard error: the spread of the same residual
+/// taken in each snapshot alone, over the square root of their number (NaN with fewer than two; the
+/// snapshots' forces are treated as independent samples). NaN without `--forces`.
 pub(crate) struct ForceLosses {
     pub viscous: f64,
     pub artificial: f64,
     pub other: f64,
     pub residual: f64,
+    pub residual_error: f64,
 }
 
 pub(crate) fn forces_over_range(p: &Profiles, range: (f64, f64), m_mean: f64) -> ForceLosses {
-    let nan = ForceLosses { viscous: f64::NAN, artificial: f64::NAN, other: f64::NAN, residual: f64::NAN };
+    let nan = f64::NAN;
+    let nan = ForceLosses { viscous: nan, artificial: nan, other: nan, residual: nan, residual_error: nan };
     let Some(span) = span_of(&p.z, range) else { return nan };
     if p.viscous_force.len() != p.z.len() {
         return nan;
@@ -190,13 +198,32 @@ pub(crate) fn forces_over_range(p: &Profiles, range: (f64, f64), m_mean: f64) ->
     let continuum = integral(&p.buoyancy_force) + integral(&p.pressure_force);
     let (viscous, artificial, other) =
         (integral(&p.viscous_force), integral(&p.artificial_force), integral(&p.other_force));
-    let gain = p.m[span.1] - p.m[span.0] - viscous - artificial - other - integral(&p.edge_advection);
+    let advection = integral(&p.edge_advection);
+    let gain = p.m[span.1] - p.m[span.0] - viscous - artificial - other - advection;
+    let each: Vec<f64> = p
+        .force_frames
+        .iter()
+        .map(|f| (f.m[span.1] - f.m[span.0] - trapezoid(&p.z, span, |j| f.force[j]) - advection) / m_mean)
+        .collect();
     ForceLosses {
         viscous: -viscous / m_mean,
         artificial: -artificial / m_mean,
         other: -(other - continuum) / m_mean,
         residual: gain / m_mean,
+        residual_error: standard_error(&each),
     }
+}
+
+/// The standard error of the mean of `samples` (their sample standard deviation over sqrt(n)); NaN
+/// with fewer than two.
+fn standard_error(samples: &[f64]) -> f64 {
+    let n = samples.len() as f64;
+    if samples.len() < 2 {
+        return f64::NAN;
+    }
+    let mean = samples.iter().sum::<f64>() / n;
+    let variance = samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (variance / n).sqrt()
 }
 
 /// Minus the integral over [z0, z1] of d/dt (integral of w dA over the jet) between the window's

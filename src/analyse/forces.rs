@@ -8,11 +8,14 @@
 //! (each pair term conserves momentum, m_i a_ij = -m_j a_ji; the sums are of V a = m a / rho, the
 //! bins' weighting, which differs by the density's variation, below 1 % in these low-Mach runs), so
 //! what is left is the force the rest of the flow exerts on it through the region's surface: for the
-//! eddy viscosity, the shear at the region's outer face (the bin face R, up to dr/2 from the mean
-//! profile's crossing where `edge_shear` is taken) and the axial stress through the band's faces,
-//! whatever the particles' disorder makes of Morris's operator.
+//! eddy viscosity, the shear at the region's outer face (the bin face R, where `edge_shear` is taken
+//! from the mean profile) and the axial stress through the band's faces, whatever the particles'
+//! disorder makes of Morris's operator. The forces are each snapshot's instantaneous ones: the
+//! column's sound and the turbulence make them scatter from snapshot to snapshot by several times the
+//! mean budget's gaps, so each snapshot's residual is kept too and the summary gives the mean's
+//! standard error.
 
-use super::profiles::{Geometry, Profiles};
+use super::profiles::{FrameForces, Geometry, Profiles};
 use crate::cpu::solver::Solver;
 use crate::output::Snapshot;
 use crate::scene::Case;
@@ -30,10 +33,13 @@ pub(crate) struct ForceSums {
     /// Everything else: pressure, body force, buoyancy (and a sponge's damping where the scene has one).
     other: Vec<f64>,
     frames: usize,
+    /// Each snapshot's whole force on the region and its M, per band (raw sums).
+    per_frame: Vec<FrameForces>,
 }
 
-/// One evaluation of the rates: each fluid particle's band, radial bin, volume and vertical acceleration.
-type Accelerations = Vec<(usize, usize, f64, f64)>;
+/// One evaluation of the rates: each fluid particle's band, radial bin, volume, vertical acceleration
+/// and vertical velocity.
+type Accelerations = Vec<(usize, usize, f64, f64, f64)>;
 
 fn accelerations<const D: usize>(case: &Case, snap: &Snapshot, geometry: &Geometry) -> Result<Accelerations> {
     let mut state = State::<f64, D>::from_snapshot(case, snap)?;
@@ -46,7 +52,7 @@ fn accelerations<const D: usize>(case: &Case, snap: &Snapshot, geometry: &Geomet
         .filter_map(|i| {
             let (z, x, y) = geometry.offsets(&p.pos[i]);
             let (j, k) = geometry.bin_of(z, (x * x + y * y).sqrt())?;
-            Some((j, k, p.mass[i] / p.rho[i], acc[i][D - 1]))
+            Some((j, k, p.mass[i] / p.rho[i], acc[i][D - 1], p.vel[i][D - 1]))
         })
         .collect())
 }
@@ -54,7 +60,7 @@ fn accelerations<const D: usize>(case: &Case, snap: &Snapshot, geometry: &Geomet
 impl ForceSums {
     pub fn new(geometry: &Geometry) -> ForceSums {
         let zero = vec![0.0; geometry.nz];
-        ForceSums { viscous: zero.clone(), artificial: zero.clone(), other: zero, frames: 0 }
+        ForceSums { viscous: zero.clone(), artificial: zero.clone(), other: zero, frames: 0, per_frame: Vec::new() }
     }
 
     /// Adds one snapshot's forces on the jet region, out to each band's edge (`edge`, in radial bins).
@@ -63,14 +69,21 @@ impl ForceSums {
             2 => accelerations::<2>(c, snap, geometry),
             _ => accelerations::<3>(c, snap, geometry),
         };
+        let in_region = |&&(j, k, ..): &&(usize, usize, f64, f64, f64)| k < edge[j];
         let on_region = |a: &Accelerations| {
             let mut sums = vec![0.0; geometry.nz];
-            for &(j, _, volume, az) in a.iter().filter(|&&(j, k, ..)| k < edge[j]) {
+            for &(j, _, volume, az, _) in a.iter().filter(in_region) {
                 sums[j] += volume * az;
             }
             sums
         };
-        let all = on_region(&eval(case)?);
+        let full = eval(case)?;
+        let all = on_region(&full);
+        let mut m = vec![0.0; geometry.nz];
+        for &(j, _, volume, _, w) in full.iter().filter(in_region) {
+            m[j] += volume * w * w;
+        }
+        self.per_frame.push(FrameForces { force: all.clone(), m });
         let without = |drop: fn(&mut Case)| -> Result<Vec<f64>> {
             let mut c = case.clone();
             drop(&mut c);
@@ -99,6 +112,15 @@ impl ForceSums {
         let pi = if geometry.dimension == 2 { 1.0 } else { std::f64::consts::PI };
         let per_area = 1.0 / (geometry.dz * self.frames.max(1) as f64 * pi);
         let (frames, edge) = (self.frames, &p.edge);
+        let per_snapshot = 1.0 / (geometry.dz * pi);
+        p.force_frames = self
+            .per_frame
+            .iter()
+            .map(|f| FrameForces {
+                force: f.force.iter().map(|x| x * per_snapshot).collect(),
+                m: f.m.iter().map(|x| x * per_snapshot).collect(),
+            })
+            .collect();
         let scaled = |v: Vec<f64>| -> Vec<f64> {
             v.into_iter()
                 .zip(edge)

@@ -227,6 +227,9 @@ pub struct Summary {
     /// M_mean: zero for a steady flow whose momentum flux the bins measure, M_unsteady for one still
     /// accelerating. NaN without `--forces`.
     pub m_force_residual: f64,
+    /// Its standard error over the window's snapshots (each snapshot's residual alone; their spread is
+    /// the instantaneous forces' sound and turbulence). NaN without `--forces` or with one snapshot.
+    pub m_force_residual_error: f64,
     /// Stratified scenes: the highest rise of the tracer over the run (the 5th-highest marked particle
     /// of each snapshot), its mean over the window, the rise height of the time-averaged momentum flux
     /// (where M first falls below 5 % of its largest value, above it), the spreading height, and MTT
@@ -408,6 +411,12 @@ impl Summary {
                 self.m_force_residual,
                 "",
                 "change of M over the fit range less the solver's forces and the edge's advection, over M_mean (--forces; M_unsteady if unsteady)",
+            ),
+            row(
+                "M_force_residual_error",
+                self.m_force_residual_error,
+                "",
+                "standard error of M_force_residual: each snapshot's own residual, their spread over sqrt(n) (--forces)",
             ),
         ];
         if self.kind == FlowKind::StratifiedPlume {
@@ -591,6 +600,7 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     summary.m_artificial_force_loss = force_losses.artificial;
     summary.m_other_force_loss = force_losses.other;
     summary.m_force_residual = force_losses.residual;
+    summary.m_force_residual_error = force_losses.residual_error;
     if half_snapshots.iter().all(|&n| n >= 2) {
         let (early, late) = (halves[0].profiles(), halves[1].profiles());
         summary.m_drift = m_drift(&profiles, &early, &late, summary.fit_range);
@@ -819,6 +829,7 @@ fn summarise(
         m_artificial_force_loss: nan,
         m_other_force_loss: nan,
         m_force_residual: nan,
+        m_force_residual_error: nan,
         m_ambient_gradient_loss: nan,
         m_pressure_force_loss: nan,
         m_mtt_deviation: nan,

@@ -206,6 +206,14 @@ pub(crate) struct Bins {
     sums: Vec<[f64; SUMS]>,
 }
 
+/// One snapshot's forces on the jet region and its momentum flux, per band (per unit height, the
+/// fluxes' convention).
+#[derive(Clone, Debug, Default)]
+pub struct FrameForces {
+    pub force: Vec<f64>,
+    pub m: Vec<f64>,
+}
+
 /// Horizontally integrated profiles against height above the source (band centres). NaN where a band
 /// has no jet (no fluid on the axis, or the mean w on the axis is not upward).
 #[derive(Clone, Debug, Default)]
@@ -267,6 +275,9 @@ pub struct Profiles {
     pub viscous_force: Vec<f64>,
     pub artificial_force: Vec<f64>,
     pub other_force: Vec<f64>,
+    /// Per snapshot (`--forces`), per band: the solver's whole force on the jet region and the region's
+    /// M in that snapshot alone, for the force residual's spread over the snapshots (`budget`).
+    pub force_frames: Vec<FrameForces>,
     /// Full width, return flow included: the net volume flux, the momentum flux and the vertical
     /// momentum budget integral of (w^2 + p/rho + g z) dA.
     pub q_net: Vec<f64>,

@@ -547,21 +547,22 @@ fn the_plume_s_buoyancy_force_is_the_integral_of_b_over_the_jet() {
 fn the_return_flow_s_shear_and_fluctuations_at_the_edge_close_the_jet_s_momentum_budget() {
     // A jet of fixed width whose mean profile crosses w = 0 at r_x into a return flow, w = A(z)
     // (e^-(r/b)^2 - e0), and two snapshots fluctuating about it by w' = +-delta, u_r' = +-eps (so that
-    // mean(u_r w) = eps delta). Out to r_x its M is c_M A^2 + delta^2 r_x^2 (the second term constant
-    // with height), the shear at its edge 2 r_x nu dw/dr = c_S A and the advection out through it
-    // -2 r_x eps delta = a, with c_M = b^2 ((1 - e0^2)/2 - 2 e0 (1 - e0) + e0^2 ln(1/e0)) and
-    // c_S = -4 nu e0 ln(1/e0). A(z) solving 2 c_M A dA/dz = c_S A + a makes the edge's two terms take
-    // all the momentum the jet loses: the budget's residual is zero, to the bins' 1e-3 in M and the
-    // edge fit's O(dr^2) (a two-bin chord is 4-6 % off here: the profile's curvature at the edge).
+    // mean(u_r w) = eps delta). The jet region ends at the face R of the bin holding the crossing
+    // (r_x = 0.1214 lies a seventh of a 0.01 bin past R = 0.12, so that bin's mean w is negative).
+    // Out to R its M is c_M A^2 + delta^2 R^2 (the second term constant with height), the shear on
+    // its face 2 R nu dw/dr(R) = c_S A and the advection out through it -2 R eps delta = a, with
+    // s = (R/b)^2, c_M = b^2 ((1 - e^-2s)/2 - 2 e0 (1 - e^-s) + e0^2 s) and c_S = -4 nu s e^-s.
+    // A(z) solving 2 c_M A dA/dz = c_S A + a makes the face's two terms take all the momentum the jet
+    // loses: the budget's residual is zero, to the bins' 1e-3 in M and the edge fit's O(dr^2) (a
+    // two-bin chord is 4-6 % off here: the profile's curvature at the edge).
     let scene = round_scene("jet_3d_quick.toml");
     let case = Case::from_text(Path::new("jet_3d_quick.toml"), &scene).unwrap();
     assert!(case.effects.eddy_profile.is_none(), "the round jet's nu_T is one constant");
     let nu = case.effects.viscosity.unwrap();
-    let (b, e0, delta, eps): (f64, f64, f64, f64) = (0.08, 0.1, 0.05, 0.1);
-    let x = (1.0 / e0).ln();
-    let r_x = b * x.sqrt();
-    let c_m = b * b * (0.5 * (1.0 - e0 * e0) - 2.0 * e0 * (1.0 - e0) + e0 * e0 * x);
-    let (c_s, a) = (-4.0 * nu * e0 * x, -2.0 * r_x * eps * delta);
+    let (b, e0, delta, eps, face): (f64, f64, f64, f64, f64) = (0.08, 0.1, 0.05, 0.1, 0.12);
+    let s_face = (face / b).powi(2);
+    let c_m = b * b * (0.5 * (1.0 - (-2.0 * s_face).exp()) - 2.0 * e0 * (1.0 - (-s_face).exp()) + e0 * e0 * s_face);
+    let (c_s, a) = (-4.0 * nu * s_face * (-s_face).exp(), -2.0 * face * eps * delta);
     let amplitude = |z: f64| {
         let slope = |amp: f64| (c_s * amp + a) / (2.0 * c_m * amp);
         let (steps, mut amp) = (400, 1.0);
@@ -596,6 +597,8 @@ fn the_return_flow_s_shear_and_fluctuations_at_the_edge_close_the_jet_s_momentum
     let (iz, is, ia) = (column(&head, "z"), column(&head, "edge_shear"), column(&head, "edge_advection"));
     let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
     for r in &bands {
+        let region = r[column(&head, "edge")];
+        assert!((region - face).abs() < 1e-9, "the jet region at {} ends at {region}, not {face}", r[iz]);
         let expected = c_s * amplitude(r[iz]);
         assert!(rel(r[is], expected) < 0.03, "edge shear at {}: {} against {expected}", r[iz], r[is]);
         assert!(rel(r[ia], a) < 0.03, "edge advection at {}: {} against {a}", r[iz], r[ia]);
@@ -928,25 +931,40 @@ fn write_restartable(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, par
     write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
 }
 
-/// `analyse --forces` over `(z0, z1)` on one restartable lattice snapshot: profiles.csv's column names
-/// and its rows in that range (at least 5).
-fn forces_in_range(
+/// `analyse --forces` over `(z0, z1)` on restartable lattice snapshots, one per entry of `frames`
+/// (0.5 apart in time from t = 0.5): the summary, profiles.csv's column names and its rows in that
+/// range (at least 5).
+fn forces_over_snapshots(
     tag: &str,
     scene: &str,
     dx: f64,
-    particles: &[P],
+    frames: &[Vec<P>],
     (z0, z1): (f64, f64),
-) -> (Vec<String>, Vec<Vec<f64>>) {
+) -> (Summary, Vec<String>, Vec<Vec<f64>>) {
     let dir = test_dir(tag);
-    write_restartable(&dir, 5, 0.5, scene, dx, particles);
+    for (i, particles) in frames.iter().enumerate() {
+        write_restartable(&dir, 5 * (i as u64 + 1), 0.5 * (i as f64 + 1.0), scene, dx, particles);
+    }
     let opts =
         AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
-    analyse(&dir, &opts).unwrap();
+    let summary = analyse(&dir, &opts).unwrap();
     let (head, rows) = read_profiles(&dir.join("analysis"));
     let iz = column(&head, "z");
     let bands: Vec<Vec<f64>> = rows.into_iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
     assert!(bands.len() >= 5, "{} bands", bands.len());
     let _ = std::fs::remove_dir_all(&dir);
+    (summary, head, bands)
+}
+
+/// The same on one snapshot: profiles.csv's column names and its rows in the range.
+fn forces_in_range(
+    tag: &str,
+    scene: &str,
+    dx: f64,
+    particles: &[P],
+    range: (f64, f64),
+) -> (Vec<String>, Vec<Vec<f64>>) {
+    let (_, head, bands) = forces_over_snapshots(tag, scene, dx, &[particles.to_vec()], range);
     (head, bands)
 }
 
@@ -1051,4 +1069,85 @@ fn the_solver_s_eddy_viscous_force_on_a_planar_jet_region_is_the_shear_at_both_i
         let expected = 2.0 * nu(z) * gaussian_slope(amplitude, b, radius);
         assert!(rel(r[iv], expected) < 0.05, "viscous force at {}: {} against {expected} (R = {radius})", r[iz], r[iv]);
     }
+}
+
+/// The round jet scene with the seed's artificial viscosity (its anti-penetration part, beta = 1).
+fn round_scene_with_artificial_viscosity() -> String {
+    let mut table = toml::value::Table::new();
+    table.insert("alpha".into(), 0.0.into());
+    table.insert("beta".into(), 1.0.into());
+    let scene = round_scene("jet_3d_quick.toml");
+    override_key(&scene, "effects.artificial_viscosity", toml::Value::Table(table)).unwrap()
+}
+
+/// The lattice jet w = A (e^-(r/b)^2 - e0) of the tests above at amplitude `a`.
+fn lattice_jet(a: f64) -> Vec<P> {
+    let (b, e0) = (0.08, 0.1);
+    round_lattice(|r, _| (a * ((-(r / b).powi(2)).exp() - e0), 0.0))
+}
+
+/// `analyse --forces` splits the solver's forces by term: on the same lattice jet at twice the
+/// amplitude, the eddy viscosity's force on the jet region doubles (Morris's operator is linear in
+/// u), the artificial viscosity's quadruples (with alpha = 0 Monaghan's Pi is beta mu^2, mu linear in
+/// u_ij . r_ij and the approaching pairs the same) and the others (the reference gravity's weight
+/// here) stay: each to rounding, in every band.
+#[test]
+fn the_artificial_viscosity_s_force_is_quadratic_in_the_flow_and_the_eddy_viscosity_s_linear() {
+    let scene = round_scene_with_artificial_viscosity();
+    let terms = |tag: &str, a: f64| {
+        let (head, bands) = forces_in_range(tag, &scene, ROUND_DX, &lattice_jet(a), (0.1, 0.3));
+        let pick = |name: &str| -> Vec<f64> { bands.iter().map(|r| r[column(&head, name)]).collect() };
+        (pick("viscous_force"), pick("artificial_force"), pick("other_force"))
+    };
+    let (v1, a1, o1) = terms("jet3d-av-1", 0.5);
+    let (v2, a2, o2) = terms("jet3d-av-2", 1.0);
+    for j in 0..v1.len() {
+        assert!(a1[j].abs() > 1e-3 * v1[j].abs(), "band {j}: artificial {} against viscous {}", a1[j], v1[j]);
+        assert!(rel(v2[j], 2.0 * v1[j]) < 1e-6, "band {j}: viscous {} at 2A against {} at A", v2[j], v1[j]);
+        assert!(rel(a2[j], 4.0 * a1[j]) < 1e-6, "band {j}: artificial {} at 2A against {} at A", a2[j], a1[j]);
+        assert!(rel(o2[j], o1[j]) < 1e-6, "band {j}: other {} at 2A against {} at A", o2[j], o1[j]);
+    }
+}
+
+/// M_force_residual and its standard error on two snapshots of the lattice jet, at amplitudes A and 2A:
+/// M is the same at every height and nothing crosses the edge, so the residual is minus the integral
+/// of the forces' mean profile over M_mean, and the two snapshots' residuals differ by the force the
+/// doubling adds, the eddy viscosity's V1 and three times the artificial viscosity's A1 (the test
+/// above: V2 = 2 V1, A2 = 4 A1, so the mean columns are 1.5 V1 and 2.5 A1): a standard error of half
+/// that difference's integral over M_mean.
+#[test]
+fn the_force_residual_s_standard_error_is_the_snapshots_spread() {
+    let scene = round_scene_with_artificial_viscosity();
+    let (z0, z1) = (0.1, 0.3);
+    let (s, head, bands) = forces_over_snapshots(
+        "jet3d-force-residual",
+        &scene,
+        ROUND_DX,
+        &[lattice_jet(0.5), lattice_jet(1.0)],
+        (z0, z1),
+    );
+    let (iz, iv, ia, io) = (
+        column(&head, "z"),
+        column(&head, "viscous_force"),
+        column(&head, "artificial_force"),
+        column(&head, "other_force"),
+    );
+    let integral = |q: &dyn Fn(&Vec<f64>) -> f64| -> f64 {
+        bands.windows(2).map(|w| 0.5 * (q(&w[0]) + q(&w[1])) * (w[1][iz] - w[0][iz])).sum()
+    };
+    let forces = integral(&|r| r[iv] + r[ia] + r[io]);
+    let added = integral(&|r| r[iv] / 1.5 + 3.0 * r[ia] / 2.5);
+    assert!(
+        (s.m_force_residual + forces / s.m_mean).abs() < 1e-6 * (forces / s.m_mean).abs(),
+        "residual {} against the forces' {}",
+        s.m_force_residual,
+        -forces / s.m_mean
+    );
+    let expected = 0.5 * (added / s.m_mean).abs();
+    assert!(expected > 0.01, "the doubling adds {expected} of M_mean");
+    assert!(
+        rel(s.m_force_residual_error, expected) < 1e-6,
+        "standard error {} against {expected}",
+        s.m_force_residual_error
+    );
 }
