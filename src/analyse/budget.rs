@@ -13,17 +13,19 @@
 
 use super::profiles::{Bins, Profiles};
 
-/// The mean w about band j's edge (where it first crosses zero): a quadratic fitted by least squares
-/// to the sampled bins, two either side of the crossing, at their mean radii (on a lattice a bin's
-/// fluid can sit a good part of a bin from its centre). The edge's curvature makes a two-bin chord's
-/// slope wrong by up to f'' dr / 2 (10 % for a Gaussian jet at dr = b/8); the fit's error is O(dr^2).
+/// The mean w about band j's edge: the two sampled bins either side of the region's outer face R (the
+/// last bin inside and the first with w <= 0), at their mean radii (on a lattice a bin's fluid can sit
+/// a good part of a bin from its centre). Their chord is a central difference about their midpoint,
+/// near the face: its slope error there is w''' dr^2 / 24. The curvature of a least-squares quadratic
+/// through them and one more bin either side moves it from the midpoint to R (the quadratic's own
+/// slope at R, a four-point fit's, would be wrong by about w''' dr^2 / 4).
 struct Edge {
-    /// The two-bin chord's root (the fit's origin) and slope, and the fit about it, None with too
-    /// few sampled bins.
-    origin: f64,
+    /// The chord's slope, about the midpoint of the two bins' mean radii, and the fitted curvature
+    /// (w'' / 2; None with too few sampled bins).
     chord: f64,
-    fit: Option<[f64; 3]>,
-    /// The sampled bins either side of the crossing and their mean radii.
+    midpoint: f64,
+    curvature: Option<f64>,
+    /// The sampled bins either side of the face and their mean radii.
     inner: usize,
     outer: usize,
     inner_radius: f64,
@@ -31,9 +33,9 @@ struct Edge {
 }
 
 impl Edge {
-    /// dw/dr at radius r (the chord's where the fit failed).
+    /// dw/dr at radius r near the face.
     fn slope_at(&self, r: f64) -> f64 {
-        self.fit.map_or(self.chord, |[_, c1, c2]| c1 + 2.0 * c2 * (r - self.origin))
+        self.chord + self.curvature.map_or(0.0, |c2| 2.0 * c2 * (r - self.midpoint))
     }
 }
 
@@ -48,12 +50,12 @@ fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
     let sampled = |i: &usize| w[*i].is_finite();
     let inner = (0..outer).rev().find(sampled)?;
     let chord = (w[outer] - w[inner]) / (radius[outer] - radius[inner]);
-    let origin = radius[inner] - w[inner] / chord;
+    let midpoint = 0.5 * (radius[inner] + radius[outer]);
     let mut points: Vec<usize> = (0..inner).rev().filter(sampled).take(1).collect();
     points.extend([inner, outer]);
     points.extend((outer + 1..bins.nr).filter(sampled).take(1));
-    let fit = quadratic(points.iter().map(|&i| (radius[i] - origin, w[i])));
-    Some(Edge { origin, chord, fit, inner, outer, inner_radius: radius[inner], outer_radius: radius[outer] })
+    let curvature = quadratic(points.iter().map(|&i| (radius[i] - midpoint, w[i]))).map(|[_, _, c2]| c2);
+    Some(Edge { chord, midpoint, curvature, inner, outer, inner_radius: radius[inner], outer_radius: radius[outer] })
 }
 
 /// Least-squares c0 + c1 x + c2 x^2 through the points; None with fewer than 3 or a singular system.
@@ -177,8 +179,9 @@ pub(crate) fn over_range(p: &Profiles, range: (f64, f64), m_mean: f64, dimension
 /// share of them, buoyancy_force + pressure_force from the mean fields; and the gap the solver's forces
 /// leave, the change of M less their integral and the edge's advection (a steady flow's is zero, a
 /// flow still accelerating has `unsteady`'s), and its standard error: the spread of the same residual
-/// taken in each snapshot alone, over the square root of their number (NaN with fewer than two; the
-/// snapshots' forces are treated as independent samples). NaN without `--forces`.
+/// taken with each snapshot's own forces and M (the edge's advection the window's mean in each: its
+/// own scatter is left out), over the square root of their number (NaN with fewer than two; the
+/// snapshots are treated as independent samples). NaN without `--forces`.
 pub(crate) struct ForceLosses {
     pub viscous: f64,
     pub artificial: f64,

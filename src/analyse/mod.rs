@@ -227,8 +227,9 @@ pub struct Summary {
     /// M_mean: zero for a steady flow whose momentum flux the bins measure, M_unsteady for one still
     /// accelerating. NaN without `--forces`.
     pub m_force_residual: f64,
-    /// Its standard error over the window's snapshots (each snapshot's residual alone; their spread is
-    /// the instantaneous forces' sound and turbulence). NaN without `--forces` or with one snapshot.
+    /// Its standard error over the window's snapshots (each snapshot's residual from its own forces and
+    /// M, the edge's advection the window's mean; their spread is the instantaneous forces' sound and
+    /// turbulence). NaN without `--forces` or with one snapshot.
     pub m_force_residual_error: f64,
     /// Stratified scenes: the highest rise of the tracer over the run (the 5th-highest marked particle
     /// of each snapshot), its mean over the window, the rise height of the time-averaged momentum flux

@@ -262,12 +262,13 @@ pub struct Profiles {
     /// The buoyancy force on the jet per unit height: the integral of b dA over the jet (out to
     /// `edge`), the source of the jet region's momentum budget (analyse::budget).
     pub buoyancy_force: Vec<f64>,
-    /// The eddy-viscous shear force on the jet per unit height at its edge (analyse::budget; negative
-    /// where the return flow drags it down). Filled by `analyse`; empty from [`Bins::profiles`] alone.
+    /// The eddy-viscous shear force on the jet region per unit height on its outer face, `edge`
+    /// (analyse::budget; negative where the return flow drags it down). Filled by `analyse`; empty
+    /// from [`Bins::profiles`] alone.
     pub edge_shear: Vec<f64>,
-    /// The vertical momentum carried out through the jet's edge per unit height by the radial flow,
-    /// minus perimeter x mean(u_r w) there: the resolved turbulence's u_r'w' (mean w is 0 at the edge).
-    /// Filled by `analyse`.
+    /// The vertical momentum carried out through that face per unit height by the radial flow, minus
+    /// perimeter x mean(u_r w) there: mostly the resolved turbulence's u_r'w' (the mean w is near zero
+    /// at the face), with the mean inflow's u_r w. Filled by `analyse`.
     pub edge_advection: Vec<f64>,
     /// The solver's own forces on the jet region per unit height (analyse::forces, `--forces`; NaN
     /// without): the eddy viscosity's, the artificial viscosity's and all the others' (pressure, body

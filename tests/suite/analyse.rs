@@ -548,18 +548,19 @@ fn the_return_flow_s_shear_and_fluctuations_at_the_edge_close_the_jet_s_momentum
     // A jet of fixed width whose mean profile crosses w = 0 at r_x into a return flow, w = A(z)
     // (e^-(r/b)^2 - e0), and two snapshots fluctuating about it by w' = +-delta, u_r' = +-eps (so that
     // mean(u_r w) = eps delta). The jet region ends at the face R of the bin holding the crossing
-    // (r_x = 0.1214 lies a seventh of a 0.01 bin past R = 0.12, so that bin's mean w is negative).
+    // (r_x = b ln(1/e0)^(1/2) = 0.124 lies 0.4 of a 0.01 bin past R = 0.12, and that bin's mean w is
+    // negative), where the shear differs from the crossing's by 6 %.
     // Out to R its M is c_M A^2 + delta^2 R^2 (the second term constant with height), the shear on
     // its face 2 R nu dw/dr(R) = c_S A and the advection out through it -2 R eps delta = a, with
     // s = (R/b)^2, c_M = b^2 ((1 - e^-2s)/2 - 2 e0 (1 - e^-s) + e0^2 s) and c_S = -4 nu s e^-s.
     // A(z) solving 2 c_M A dA/dz = c_S A + a makes the face's two terms take all the momentum the jet
-    // loses: the budget's residual is zero, to the bins' 1e-3 in M and the edge fit's O(dr^2) (a
-    // two-bin chord is 4-6 % off here: the profile's curvature at the edge).
+    // loses: the budget's residual is zero, to the bins' 1e-5 in M and the slope's 0.3 % at the face
+    // (the bins' chord moved from its midpoint by the fitted curvature, O(dr^2)): within 1 %.
     let scene = round_scene("jet_3d_quick.toml");
     let case = Case::from_text(Path::new("jet_3d_quick.toml"), &scene).unwrap();
     assert!(case.effects.eddy_profile.is_none(), "the round jet's nu_T is one constant");
     let nu = case.effects.viscosity.unwrap();
-    let (b, e0, delta, eps, face): (f64, f64, f64, f64, f64) = (0.08, 0.1, 0.05, 0.1, 0.12);
+    let (b, e0, delta, eps, face): (f64, f64, f64, f64, f64) = (0.0817, 0.1, 0.05, 0.1, 0.12);
     let s_face = (face / b).powi(2);
     let c_m = b * b * (0.5 * (1.0 - (-2.0 * s_face).exp()) - 2.0 * e0 * (1.0 - (-s_face).exp()) + e0 * e0 * s_face);
     let (c_s, a) = (-4.0 * nu * s_face * (-s_face).exp(), -2.0 * face * eps * delta);
@@ -600,23 +601,27 @@ fn the_return_flow_s_shear_and_fluctuations_at_the_edge_close_the_jet_s_momentum
         let region = r[column(&head, "edge")];
         assert!((region - face).abs() < 1e-9, "the jet region at {} ends at {region}, not {face}", r[iz]);
         let expected = c_s * amplitude(r[iz]);
-        assert!(rel(r[is], expected) < 0.03, "edge shear at {}: {} against {expected}", r[iz], r[is]);
-        assert!(rel(r[ia], a) < 0.03, "edge advection at {}: {} against {a}", r[iz], r[ia]);
+        assert!(rel(r[is], expected) < 0.01, "edge shear at {}: {} against {expected}", r[iz], r[is]);
+        assert!(rel(r[ia], a) < 0.01, "edge advection at {}: {} against {a}", r[iz], r[ia]);
     }
     assert!(bands.len() >= 5, "{} bands checked", bands.len());
     // The terms' integrals over the bands' span, over M_mean: each about a tenth of M here.
     let (za, zb) = (bands[0][iz], bands[bands.len() - 1][iz]);
-    let shear = -c_s * (zb - za) * (amplitude(za) + amplitude(zb)) / 2.0 / s.m_mean;
+    let shear = -c_s / s.m_mean
+        * bands
+            .windows(2)
+            .map(|w| 0.5 * (amplitude(w[0][iz]) + amplitude(w[1][iz])) * (w[1][iz] - w[0][iz]))
+            .sum::<f64>();
     let advection = -a * (zb - za) / s.m_mean;
-    assert!(rel(s.m_edge_shear_loss, shear) < 0.03, "shear loss {} against {shear}", s.m_edge_shear_loss);
+    assert!(rel(s.m_edge_shear_loss, shear) < 0.01, "shear loss {} against {shear}", s.m_edge_shear_loss);
     assert!(
-        rel(s.m_edge_advection_loss, advection) < 0.03,
+        rel(s.m_edge_advection_loss, advection) < 0.01,
         "advection loss {} against {advection}",
         s.m_edge_advection_loss
     );
     let lost = s.m_edge_shear_loss + s.m_edge_advection_loss;
     assert!(
-        s.m_budget_residual.abs() < 0.05 * lost,
+        s.m_budget_residual.abs() < 0.02 * lost,
         "the budget leaves {} of M_mean against {lost}",
         s.m_budget_residual
     );
@@ -1080,10 +1085,10 @@ fn round_scene_with_artificial_viscosity() -> String {
     override_key(&scene, "effects.artificial_viscosity", toml::Value::Table(table)).unwrap()
 }
 
-/// The lattice jet w = A (e^-(r/b)^2 - e0) of the tests above at amplitude `a`.
-fn lattice_jet(a: f64) -> Vec<P> {
+/// The lattice jet w = A(z) (e^-(r/b)^2 - e0) of the tests above, b = 0.08, e0 = 0.1.
+fn lattice_jet(amplitude: impl Fn(f64) -> f64) -> Vec<P> {
     let (b, e0) = (0.08, 0.1);
-    round_lattice(|r, _| (a * ((-(r / b).powi(2)).exp() - e0), 0.0))
+    round_lattice(|r, z| (amplitude(z) * ((-(r / b).powi(2)).exp() - e0), 0.0))
 }
 
 /// `analyse --forces` splits the solver's forces by term: on the same lattice jet at twice the
@@ -1095,7 +1100,7 @@ fn lattice_jet(a: f64) -> Vec<P> {
 fn the_artificial_viscosity_s_force_is_quadratic_in_the_flow_and_the_eddy_viscosity_s_linear() {
     let scene = round_scene_with_artificial_viscosity();
     let terms = |tag: &str, a: f64| {
-        let (head, bands) = forces_in_range(tag, &scene, ROUND_DX, &lattice_jet(a), (0.1, 0.3));
+        let (head, bands) = forces_in_range(tag, &scene, ROUND_DX, &lattice_jet(|_| a), (0.1, 0.3));
         let pick = |name: &str| -> Vec<f64> { bands.iter().map(|r| r[column(&head, name)]).collect() };
         (pick("viscous_force"), pick("artificial_force"), pick("other_force"))
     };
@@ -1109,45 +1114,34 @@ fn the_artificial_viscosity_s_force_is_quadratic_in_the_flow_and_the_eddy_viscos
     }
 }
 
-/// M_force_residual and its standard error on two snapshots of the lattice jet, at amplitudes A and 2A:
-/// M is the same at every height and nothing crosses the edge, so the residual is minus the integral
-/// of the forces' mean profile over M_mean, and the two snapshots' residuals differ by the force the
-/// doubling adds, the eddy viscosity's V1 and three times the artificial viscosity's A1 (the test
-/// above: V2 = 2 V1, A2 = 4 A1, so the mean columns are 1.5 V1 and 2.5 A1): a standard error of half
-/// that difference's integral over M_mean.
+/// M_force_residual and its standard error on two snapshots of the lattice jet whose amplitudes
+/// change with height in opposite senses, A1 = 0.5 (1 + z/0.4) and A2 = 1 - z/0.8 (the same edge in
+/// each and in their mean, where e^-(r/b)^2 = e0): each snapshot's residual is the one its own
+/// analysis gives (that M_force_residual times its own M_mean), the pair's M_force_residual their
+/// mean and its standard error half their difference (n = 2), over the pair's M_mean: to rounding.
 #[test]
 fn the_force_residual_s_standard_error_is_the_snapshots_spread() {
     let scene = round_scene_with_artificial_viscosity();
-    let (z0, z1) = (0.1, 0.3);
-    let (s, head, bands) = forces_over_snapshots(
-        "jet3d-force-residual",
-        &scene,
-        ROUND_DX,
-        &[lattice_jet(0.5), lattice_jet(1.0)],
-        (z0, z1),
-    );
-    let (iz, iv, ia, io) = (
-        column(&head, "z"),
-        column(&head, "viscous_force"),
-        column(&head, "artificial_force"),
-        column(&head, "other_force"),
-    );
-    let integral = |q: &dyn Fn(&Vec<f64>) -> f64| -> f64 {
-        bands.windows(2).map(|w| 0.5 * (q(&w[0]) + q(&w[1])) * (w[1][iz] - w[0][iz])).sum()
+    let range = (0.1, 0.3);
+    let frames = [lattice_jet(|z| 0.5 * (1.0 + z / 0.4)), lattice_jet(|z| 1.0 - z / 0.8)];
+    let (pair, ..) = forces_over_snapshots("jet3d-force-residual", &scene, ROUND_DX, &frames, range);
+    let alone = |i: usize| {
+        let (s, ..) =
+            forces_over_snapshots(&format!("jet3d-force-residual-{i}"), &scene, ROUND_DX, &frames[i..=i], range);
+        s.m_force_residual * s.m_mean
     };
-    let forces = integral(&|r| r[iv] + r[ia] + r[io]);
-    let added = integral(&|r| r[iv] / 1.5 + 3.0 * r[ia] / 2.5);
+    let (g1, g2) = (alone(0), alone(1));
+    let mean = 0.5 * (g1 + g2) / pair.m_mean;
     assert!(
-        (s.m_force_residual + forces / s.m_mean).abs() < 1e-6 * (forces / s.m_mean).abs(),
-        "residual {} against the forces' {}",
-        s.m_force_residual,
-        -forces / s.m_mean
+        rel(pair.m_force_residual, mean) < 1e-6,
+        "residual {} against the snapshots' mean {mean}",
+        pair.m_force_residual
     );
-    let expected = 0.5 * (added / s.m_mean).abs();
-    assert!(expected > 0.01, "the doubling adds {expected} of M_mean");
+    let expected = 0.5 * (g1 - g2).abs() / pair.m_mean;
+    assert!(expected > 0.01, "the snapshots' residuals {g1} and {g2} differ by {expected} of M_mean");
     assert!(
-        rel(s.m_force_residual_error, expected) < 1e-6,
+        rel(pair.m_force_residual_error, expected) < 1e-6,
         "standard error {} against {expected}",
-        s.m_force_residual_error
+        pair.m_force_residual_error
     );
 }
