@@ -11,7 +11,7 @@
 //! both edge terms -> 0 far out and MTT neither; in a periodic box the return flow crosses w = 0 with
 //! a finite slope and fluctuates, so both can take momentum MTT's M keeps.
 
-use super::profiles::{Bins, Profiles};
+use super::profiles::{Bins, Profiles, edge_bins};
 
 /// The mean w about band j's edge: the two sampled bins either side of the region's outer face R (the
 /// last bin inside and the first with w <= 0), at their mean radii (on a lattice a bin's fluid can sit
@@ -41,11 +41,7 @@ impl Edge {
 
 /// Band j's edge about the bins either side of `edge` (the region's outer face, on a bin boundary).
 fn edge_of(bins: &Bins, j: usize, edge: f64) -> Option<Edge> {
-    let outer = (edge / bins.dr).round();
-    if !(outer.is_finite() && outer >= 1.0 && (outer as usize) < bins.nr) {
-        return None;
-    }
-    let outer = outer as usize;
+    let outer = edge_bins(edge, bins.dr).filter(|&n| n >= 1 && n < bins.nr)?;
     let (w, radius) = (bins.radial_w(j), bins.radial_r(j));
     let sampled = |i: &usize| w[*i].is_finite();
     let inner = (0..outer).rev().find(sampled)?;

@@ -32,7 +32,6 @@ pub(crate) struct ForceSums {
     artificial: Vec<f64>,
     /// Everything else: pressure, body force, buoyancy (and a sponge's damping where the scene has one).
     other: Vec<f64>,
-    frames: usize,
     /// Each snapshot's whole force on the region and its M, per band (raw sums).
     per_frame: Vec<FrameForces>,
 }
@@ -60,7 +59,7 @@ fn accelerations<const D: usize>(case: &Case, snap: &Snapshot, geometry: &Geomet
 impl ForceSums {
     pub fn new(geometry: &Geometry) -> ForceSums {
         let zero = vec![0.0; geometry.nz];
-        ForceSums { viscous: zero.clone(), artificial: zero.clone(), other: zero, frames: 0, per_frame: Vec::new() }
+        ForceSums { viscous: zero.clone(), artificial: zero.clone(), other: zero, per_frame: Vec::new() }
     }
 
     /// Adds one snapshot's forces on the jet region, out to each band's edge (`edge`, in radial bins).
@@ -102,7 +101,6 @@ impl ForceSums {
             self.artificial[j] += artificial;
             self.other[j] += all[j] - viscous - artificial;
         }
-        self.frames += 1;
         Ok(())
     }
 
@@ -110,8 +108,8 @@ impl ForceSums {
     /// band has no jet, and everywhere when no snapshot was added.
     pub fn into_profiles(self, geometry: &Geometry, p: &mut Profiles) {
         let pi = if geometry.dimension == 2 { 1.0 } else { std::f64::consts::PI };
-        let per_area = 1.0 / (geometry.dz * self.frames.max(1) as f64 * pi);
-        let (frames, edge) = (self.frames, &p.edge);
+        let (frames, edge) = (self.per_frame.len(), &p.edge);
+        let per_area = 1.0 / (geometry.dz * frames.max(1) as f64 * pi);
         let per_snapshot = 1.0 / (geometry.dz * pi);
         p.force_frames = self
             .per_frame

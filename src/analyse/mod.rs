@@ -27,7 +27,7 @@ pub use stratified::FrameStats;
 
 use crate::scene::Case;
 use anyhow::{Context, Result, bail, ensure};
-use profiles::{Bins, Geometry};
+use profiles::{Bins, Geometry, edge_bins};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -417,7 +417,7 @@ impl Summary {
                 "M_force_residual_error",
                 self.m_force_residual_error,
                 "",
-                "standard error of M_force_residual: each snapshot's own residual, their spread over sqrt(n) (--forces)",
+                "standard error of M_force_residual: the spread of each snapshot's residual (its own forces and M) over sqrt(n) (--forces)",
             ),
         ];
         if self.kind == FlowKind::StratifiedPlume {
@@ -558,8 +558,7 @@ pub fn analyse(run_dir: &Path, options: &AnalyseOptions) -> Result<Summary> {
     // Third pass, on request: the solver's own forces on the jet region (analyse::forces).
     let mut forces = forces::ForceSums::new(&geometry);
     if options.forces {
-        let edge: Vec<usize> =
-            profiles.edge.iter().map(|e| if e.is_finite() { (e / geometry.dr).round() as usize } else { 0 }).collect();
+        let edge: Vec<usize> = profiles.edge.iter().map(|&e| edge_bins(e, geometry.dr).unwrap_or(0)).collect();
         for &entry in &in_window {
             let snap = run.read(entry)?;
             forces.add(case, &snap, &geometry, &edge).with_context(|| format!("{}", run.path(entry).display()))?;

@@ -186,6 +186,12 @@ impl Geometry {
 /// V u_r w (u_r the outward radial velocity), V r.
 const SUMS: usize = 11;
 
+/// The number of radial bins inside a jet region's `edge` radius (a whole number of bins dr wide);
+/// None where a band has no jet (NaN).
+pub(crate) fn edge_bins(edge: f64, dr: f64) -> Option<usize> {
+    edge.is_finite().then(|| (edge / dr).round() as usize)
+}
+
 /// The (band, radial bin) of height z and radius r in bins dz by dr, nz by nr; None outside (or NaN).
 fn bin_index(z: f64, r: f64, dz: f64, dr: f64, nz: usize, nr: usize) -> Option<(usize, usize)> {
     if z.is_nan() || z < 0.0 {
@@ -498,7 +504,7 @@ impl Bins {
                 if !edge[j].is_finite() {
                     return f64::NAN;
                 }
-                let inside = ((edge[j] / self.dr).round() as usize).min(self.nr);
+                let inside = edge_bins(edge[j], self.dr).map_or(0, |n| n.min(self.nr));
                 let gradient = |k: usize| {
                     let side = |at: Option<usize>| at.map(|a| (a, head(a, k))).filter(|(_, h)| h.is_finite());
                     let below = side(j.checked_sub(1)).unwrap_or((j, head(j, k)));

@@ -591,12 +591,8 @@ fn the_return_flow_s_shear_and_fluctuations_at_the_edge_close_the_jet_s_momentum
         }
         write(&dir, step, 0.25 * step as f64 - 0.75, &scene, ROUND_DX, &particles);
     }
-    let (z0, z1) = (0.05, 0.3);
-    let opts = AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), ..Default::default() };
-    let s = analyse(&dir, &opts).unwrap();
-    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (s, head, bands) = analyse_range(&dir, (0.05, 0.3), false);
     let (iz, is, ia) = (column(&head, "z"), column(&head, "edge_shear"), column(&head, "edge_advection"));
-    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
     for r in &bands {
         let region = r[column(&head, "edge")];
         assert!((region - face).abs() < 1e-9, "the jet region at {} ends at {region}, not {face}", r[iz]);
@@ -936,6 +932,17 @@ fn write_restartable(dir: &Path, step: u64, time: f64, scene: &str, dx: f64, par
     write_snapshot(&dir.join(format!("snap_{step:08}.h5")), &snap).unwrap();
 }
 
+/// `analyse` of a run directory with the fit range `(z0, z1)`, the window from t = 0.5, with or without
+/// `--forces`: the summary, profiles.csv's column names and its rows in that range.
+fn analyse_range(dir: &Path, (z0, z1): (f64, f64), forces: bool) -> (Summary, Vec<String>, Vec<Vec<f64>>) {
+    let opts =
+        AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces, ..Default::default() };
+    let summary = analyse(dir, &opts).unwrap();
+    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let iz = column(&head, "z");
+    (summary, head, rows.into_iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect())
+}
+
 /// `analyse --forces` over `(z0, z1)` on restartable lattice snapshots, one per entry of `frames`
 /// (0.5 apart in time from t = 0.5): the summary, profiles.csv's column names and its rows in that
 /// range (at least 5).
@@ -950,12 +957,7 @@ fn forces_over_snapshots(
     for (i, particles) in frames.iter().enumerate() {
         write_restartable(&dir, 5 * (i as u64 + 1), 0.5 * (i as f64 + 1.0), scene, dx, particles);
     }
-    let opts =
-        AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), forces: true, ..Default::default() };
-    let summary = analyse(&dir, &opts).unwrap();
-    let (head, rows) = read_profiles(&dir.join("analysis"));
-    let iz = column(&head, "z");
-    let bands: Vec<Vec<f64>> = rows.into_iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
+    let (summary, head, bands) = analyse_range(&dir, (z0, z1), true);
     assert!(bands.len() >= 5, "{} bands", bands.len());
     let _ = std::fs::remove_dir_all(&dir);
     (summary, head, bands)
@@ -1027,12 +1029,8 @@ fn a_head_rising_with_height_pushes_the_jet_region_down() {
     let pressure: Vec<f64> = particles.iter().map(|p| (kappa - g) * p.x[2]).collect();
     let dir = test_dir("jet3d-ambient-gradient");
     write_with_pressure(&dir, 5, 0.5, &scene, ROUND_DX, &particles, &pressure);
-    let (z0, z1) = (0.05, 0.3);
-    let opts = AnalyseOptions { plots: false, fit_range: Some((z0, z1)), from: Some(0.5), ..Default::default() };
-    let s = analyse(&dir, &opts).unwrap();
-    let (head, rows) = read_profiles(&dir.join("analysis"));
+    let (s, head, bands) = analyse_range(&dir, (0.05, 0.3), false);
     let (iz, iedge, ip) = (column(&head, "z"), column(&head, "edge"), column(&head, "M_pressure"));
-    let bands: Vec<&Vec<f64>> = rows.iter().filter(|r| r[iz] >= z0 && r[iz] <= z1).collect();
     assert!(bands.len() >= 5, "{} bands", bands.len());
     for r in &bands {
         assert!(r[ip].abs() < 1e-9 * s.m_mean, "M_pressure at {}: {}", r[iz], r[ip]);
