@@ -12,6 +12,7 @@
 //! a finite slope and fluctuates, so both can take momentum MTT's M keeps.
 
 use super::profiles::{Bins, Profiles, edge_bins};
+use super::series::standard_error_of_mean;
 
 /// The mean w about band j's edge: the two sampled bins either side of the region's outer face R (the
 /// last bin inside and the first with w <= 0), at their mean radii (on a lattice a bin's fluid can sit
@@ -176,8 +177,8 @@ pub(crate) fn over_range(p: &Profiles, range: (f64, f64), m_mean: f64, dimension
 /// leave, the change of M less their integral and the edge's advection (a steady flow's is zero, a
 /// flow still accelerating has `unsteady`'s), and its standard error: the spread of the same residual
 /// taken with each snapshot's own forces and M (the edge's advection the window's mean in each: its
-/// own scatter is left out), over the square root of their number (NaN with fewer than two; the
-/// snapshots are treated as independent samples). NaN without `--forces`.
+/// own scatter is left out), over the square root of their number times their autocorrelation time
+/// (series::standard_error_of_mean; NaN with fewer than two). NaN without `--forces`.
 pub(crate) struct ForceLosses {
     pub viscous: f64,
     pub artificial: f64,
@@ -209,20 +210,8 @@ pub(crate) fn forces_over_range(p: &Profiles, range: (f64, f64), m_mean: f64) ->
         artificial: -artificial / m_mean,
         other: -(other - continuum) / m_mean,
         residual: gain / m_mean,
-        residual_error: standard_error(&each),
+        residual_error: standard_error_of_mean(&each),
     }
-}
-
-/// The standard error of the mean of `samples` (their sample standard deviation over sqrt(n)); NaN
-/// with fewer than two.
-fn standard_error(samples: &[f64]) -> f64 {
-    let n = samples.len() as f64;
-    if samples.len() < 2 {
-        return f64::NAN;
-    }
-    let mean = samples.iter().sum::<f64>() / n;
-    let variance = samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (variance / n).sqrt()
 }
 
 /// Minus the integral over [z0, z1] of d/dt (integral of w dA over the jet) between the window's

@@ -19,6 +19,7 @@ mod plots;
 pub(crate) use plots::{FONT_NAME as PLOT_FONT, register_font as register_plot_font};
 mod profiles;
 mod run_dir;
+mod series;
 mod stratified;
 pub mod theory;
 
@@ -229,7 +230,8 @@ pub struct Summary {
     pub m_force_residual: f64,
     /// Its standard error over the window's snapshots (each snapshot's residual from its own forces and
     /// M, the edge's advection the window's mean; their spread is the instantaneous forces' sound and
-    /// turbulence). NaN without `--forces` or with one snapshot.
+    /// turbulence), with their autocorrelation (series::standard_error_of_mean). NaN without `--forces`
+    /// or with one snapshot.
     pub m_force_residual_error: f64,
     /// Stratified scenes: the highest rise of the tracer over the run (the 5th-highest marked particle
     /// of each snapshot), its mean over the window, the rise height of the time-averaged momentum flux
@@ -417,7 +419,7 @@ impl Summary {
                 "M_force_residual_error",
                 self.m_force_residual_error,
                 "",
-                "standard error of M_force_residual: the spread of each snapshot's residual (its own forces and M) over sqrt(n) (--forces)",
+                "standard error of M_force_residual: the spread of each snapshot's residual (its own forces and M) over sqrt(n/tau), tau their autocorrelation time in snapshots (--forces)",
             ),
         ];
         if self.kind == FlowKind::StratifiedPlume {
