@@ -177,7 +177,7 @@ pub(crate) fn over_range(p: &Profiles, range: (f64, f64), m_mean: f64, dimension
 /// leave, the change of M less their integral and the edge's advection (a steady flow's is zero, a
 /// flow still accelerating has `unsteady`'s), and its standard error: the spread of the same residual
 /// taken with each snapshot's own forces and M (the edge's advection the window's mean in each: its
-/// own scatter is left out), over the square root of their number times their autocorrelation time
+/// own scatter is left out), over sqrt(n/tau), n their number and tau their autocorrelation time
 /// (series::standard_error_of_mean; NaN with fewer than two). NaN without `--forces`.
 pub(crate) struct ForceLosses {
     pub viscous: f64,

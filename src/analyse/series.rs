@@ -5,9 +5,10 @@
 /// The standard error of the mean of a series of snapshots: sqrt(s^2 tau / n), s^2 the sample
 /// variance and tau = 1 + 2 sum_{k=1}^{W} rho_k the integrated autocorrelation time, summed over the
 /// smallest window W >= 5 tau(W) (Sokal 1997, "Monte Carlo methods in statistical mechanics",
-/// section 3; the window emcee uses). tau is held at 1 or more: a window on a short series can sum
-/// to below 1 by chance, and the mean of correlated snapshots is never known better than that of
-/// independent ones. NaN with fewer than two samples.
+/// section 3; the window emcee uses). tau is held at 1 or more: on a series of tens of snapshots a
+/// sum below 1 (an anti-correlation, as an oscillation sampled at about half its period gives) is
+/// as much the estimate's noise as the flow's, so the error claimed is never below independent
+/// samples'. NaN with fewer than two samples.
 pub fn standard_error_of_mean(samples: &[f64]) -> f64 {
     let n = samples.len();
     if n < 2 {
@@ -17,10 +18,10 @@ pub fn standard_error_of_mean(samples: &[f64]) -> f64 {
     let d: Vec<f64> = samples.iter().map(|x| x - mean).collect();
     let autocovariance = |k: usize| d.iter().zip(&d[k..]).map(|(a, b)| a * b).sum::<f64>() / n as f64;
     let c0 = autocovariance(0);
-    let variance = c0 * n as f64 / (n - 1) as f64;
     if c0 == 0.0 {
         return 0.0;
     }
+    let variance = c0 * n as f64 / (n - 1) as f64;
     let mut tau = 1.0;
     for k in 1..n {
         tau += 2.0 * autocovariance(k) / c0;
