@@ -45,12 +45,16 @@ struct Pivot {
     phi: vec2<f32>,
     eddy: f32,
     rho_dd: f32,
+    // Morris's operator's normalisation n_i (NORMALISED).
+    norm: f32,
 }
 
-// One pair (i, j), with x_ij = r, u_ij = v and grad_i W_ij = f r.
+// One pair (i, j), with x_ij = r, u_ij = v and grad_i W_ij = f r; with CORRECTION, f g in the pressure
+// and continuity terms, g = (L_i + L_j)/2 r (r without).
 struct Pair {
     j: u32,
     r: vec3<f32>,
+    g: vec3<f32>,
     r2: f32,
     f: f32,
     m_j: f32,
@@ -71,6 +75,8 @@ struct Pair {
 @group(0) @binding(9) var<storage, read> scal: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read_write> dscal: array<vec2<f32>>;
 @group(0) @binding(11) var<storage, read> diffusion_density: array<f32>;
+// Three vec4 per particle, the rows of its kernel gradient correction (stage `correction`).
+@group(0) @binding(12) var<storage, read> correction: array<vec4<f32>>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -89,7 +95,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let xi = pos[i].xyz;
     let vi = pred[i].xyz;
     let fluid_i = kind[i] == FLUID;
-    var me = Pivot(pred[i].w, 0.0, fluid_i, xi[params.axes.x] - params.column.x, vec2<f32>(0.0), 1.0, 0.0);
+    var me = Pivot(pred[i].w, 0.0, fluid_i, xi[params.axes.x] - params.column.x, vec2<f32>(0.0), 1.0, 0.0, 1.0);
     if (PRESSURE) {
         me.p_term = p_term[i];
     }
@@ -101,6 +107,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     if (EDDY) {
         me.eddy = eddy_factor(xi[params.axes.x]);
+    }
+    var li = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+    if (CORRECTION) {
+        li = mat3x3<f32>(correction[3u * i].xyz, correction[3u * i + 1u].xyz, correction[3u * i + 2u].xyz);
+    }
+    if (NORMALISED) {
+        me.norm = correction[3u * i].w;
     }
     let c = cell_coords(grid, pos[i]);
     var drho = 0.0;
@@ -124,7 +137,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                     let r2 = dot(r, r);
                     if (r2 >= params.kernel.support.x || j == i) { continue; }
                     let v = vi - pred[j].xyz;
-                    let q = Pair(j, r, r2, kernel_gradient_factor(params.kernel, sqrt(r2)), pos[j].w, v, dot(v, r),
+                    var g = r;
+                    if (CORRECTION) {
+                        g = corrected(li, j, r);
+                    }
+                    let q = Pair(j, r, g, r2, kernel_gradient_factor(params.kernel, sqrt(r2)), pos[j].w, v, dot(v, r),
                                  pred[j].w);
                     drho = drho + continuity(me, q);
                     if (!fluid_i) { continue; }
@@ -137,7 +154,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                     // The x_ij coefficient, then the u_ij coefficient (CPU twin: terms::Composed).
                     var c_r = 0.0;
                     if (PRESSURE) {
-                        c_r = c_r + pressure(me, q);
+                        if (CORRECTION) {
+                            a = a + pressure(me, q) * g;
+                        } else {
+                            c_r = c_r + pressure(me, q);
+                        }
                     }
                     if (ARTIFICIAL_VISCOSITY) {
                         c_r = c_r + artificial_viscosity(me, q);

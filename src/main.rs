@@ -461,12 +461,15 @@ fn verify_taylor_green_command(args: VerifyTaylorGreenArgs) -> Result<()> {
     let rows = plumesph::commands::verify::taylor_green_errors(&scene, &times)
         .map_err(|b| anyhow::anyhow!("the run blew up: {b}"))?;
     println!(
-        "| t | max-u error | L1 error of u | L1 error of |u| (PySPH's l1) |  ({particles}^2 particles, {})",
+        "| t | max-u error | L1 error of u | L1 error of |u| (PySPH's l1) | kinetic energy error (signed) |  ({particles}^2 particles, {})",
         case.display()
     );
-    println!("|---|---|---|---|");
+    println!("|---|---|---|---|---|");
     for r in rows {
-        println!("| {:.1} | {:.4} | {:.4} | {:.4} |", r.time, r.amplitude_error, r.l1_error, r.speed_l1_error);
+        println!(
+            "| {:.1} | {:.4} | {:.4} | {:.4} | {:+.4} |",
+            r.time, r.amplitude_error, r.l1_error, r.speed_l1_error, r.energy_error
+        );
     }
     Ok(())
 }

@@ -5,6 +5,8 @@
 // min((1 + (z - column.y)^+ column.z)^p, eddy.x), p = column.w: 1/2 (planar jet), 1 (line plume, the
 // round jet's potential core), 2/3 (round plume).
 override EDDY: bool = false;
+// `[effects.gradient_correction] laplacian`: the operator times (n_i + n_j)/2 (shaders/correction.wgsl).
+override NORMALISED: bool = false;
 
 fn eddy_factor(z: f32) -> f32 {
     let x = 1.0 + max(z - params.column.y, 0.0) * params.column.z;
@@ -22,7 +24,10 @@ fn eddy_factor(z: f32) -> f32 {
 
 fn morris(me: Pivot, q: Pair) -> vec2<f32> {
     let h = params.kernel.h.x;
-    let coefficient = q.m_j * q.f * q.r2 * (me.rho + q.rho_j) / (me.rho * q.rho_j * (q.r2 + 0.01 * h * h));
+    var coefficient = q.m_j * q.f * q.r2 * (me.rho + q.rho_j) / (me.rho * q.rho_j * (q.r2 + 0.01 * h * h));
+    if (NORMALISED) {
+        coefficient = coefficient * 0.5 * (me.norm + correction[3u * q.j].w);
+    }
     var eddy = 1.0;
     if (EDDY) {
         eddy = 0.5 * (me.eddy + eddy_factor(pos[q.j][params.axes.x]));

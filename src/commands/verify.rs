@@ -93,6 +93,9 @@ pub struct TaylorGreenRow {
     /// PySPH's l1 (its examples/taylor_green.py): sum_i ||u_i| - |u_exact(x_i)|| / sum_i |u_exact(x_i)|,
     /// of the speeds, so blind to a wrong direction; given for the side-by-side with PySPH.
     pub speed_l1_error: f64,
+    /// sum_i |u_i|^2 / sum_i |u_exact(x_i)|^2 - 1, signed (equal masses): below zero the vortex decays
+    /// too fast, above too slowly.
+    pub energy_error: f64,
 }
 
 /// The errors of a Taylor-Green state at time t against the analytic field: (|max|u| - U(t)| / U(t),
@@ -118,6 +121,7 @@ pub fn taylor_green_all_errors(
     let u_exact = taylor_green_amplitude(case, t);
     let amp = u_exact / case.profile_velocity;
     let (mut max_speed, mut num, mut den, mut speed_num, mut speed_den) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    let (mut energy, mut exact_energy) = (0.0, 0.0);
     for (x, u) in states {
         let (u0, _) = taylor_green(case, x[0], x[1]);
         let exact = [u0[0] * amp, u0[1] * amp];
@@ -128,12 +132,15 @@ pub fn taylor_green_all_errors(
         den += exact[0].abs() + exact[1].abs();
         speed_num += (speed - exact_speed).abs();
         speed_den += exact_speed;
+        energy += speed * speed;
+        exact_energy += exact_speed * exact_speed;
     }
     TaylorGreenRow {
         time: t,
         amplitude_error: (max_speed - u_exact).abs() / u_exact,
         l1_error: num / den,
         speed_l1_error: speed_num / speed_den,
+        energy_error: energy / exact_energy - 1.0,
     }
 }
 

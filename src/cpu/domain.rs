@@ -93,6 +93,13 @@ fn split_pinned<T: Real, const D: usize>(
     };
     let too_many =
         |why: String| anyhow::anyhow!("{}: {size} ranks cannot split this domain: {why}", case.path.display());
+    if size > 1 && case.effects.gradient_correction.is_some() {
+        // A halo particle's correction needs its whole support, which the halo's outer layers lack.
+        anyhow::bail!(
+            "{}: effects.gradient_correction runs on one rank only (the halo's particles would need their own correction matrices from beyond the halo): remove [effects.gradient_correction] or run without mpirun",
+            case.path.display()
+        );
+    }
     let mut slabs = split(counts, size, min_layers).map_err(|e| too_many(e.to_string()))?;
     if size > 1 {
         let s = &mut slabs.starts;

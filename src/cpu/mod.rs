@@ -5,6 +5,7 @@ pub mod ambient;
 pub mod bin;
 pub mod buoyancy;
 pub mod control;
+pub mod correction;
 pub mod domain;
 pub mod eos;
 pub mod gather;

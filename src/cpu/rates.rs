@@ -29,6 +29,7 @@
 //! The GPU twin (shaders/rates.wgsl) gathers over all neighbours instead, as a thread per particle
 //! must; the two agree to round-off (tests/suite/gpu_stages.rs).
 
+use super::correction::{corrected, identity, laplacian_of, stride};
 use super::grid::{Grid, REACH};
 use super::particles::{Neighbour, Rates, ShiftGradients};
 use super::terms::{
@@ -109,6 +110,9 @@ pub struct RatesInput<'a, T, const D: usize> {
     pub scalars: &'a [T],
     /// rho - rho_H per particle (the `eos` stage), in cell order; empty without density diffusion.
     pub diffusion_density: &'a [T],
+    /// Each particle's kernel gradient correction and Laplacian normalisation (the `correction`
+    /// stage), `correction::stride(D)` values in cell order; empty without it.
+    pub correction: &'a [T],
 }
 
 /// Runs the pass composed of the scene's terms: each is a type (the term or `Off`), so the loop a
@@ -336,7 +340,7 @@ fn pairs_of<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize
     sums: &mut [T],
     shifts: &mut [ShiftGradients<T, D>],
 ) {
-    let RatesInput { params, grid, start, kind, neighbours, scalars, diffusion_density } = *input;
+    let RatesInput { params, grid, start, kind, neighbours, scalars, diffusion_density, correction } = *input;
     let shifting = params.shifting.is_some();
     let w = 1 + D + NS;
     let support_sq = params.kernel.support_sq;
@@ -352,6 +356,12 @@ fn pairs_of<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize
         phi: std::array::from_fn(|s| scalars[i * NS + s]),
         eddy: params.morris.eddy.map(|e| e.at(me.pos[D - 1])),
         rho_dd: if C::DENSITY_DIFFUSION { diffusion_density[i] } else { T::ZERO },
+        laplacian: if correction.is_empty() { T::ONE } else { laplacian_of::<T, D>(correction, i) },
+        correction: if correction.is_empty() {
+            identity()
+        } else {
+            std::array::from_fn(|a| std::array::from_fn(|b| correction[i * stride(D) + a * D + b]))
+        },
     };
     let mut own = Own { drho: T::ZERO, acc: [T::ZERO; D], ds: [T::ZERO; NS], shift: ShiftGradients::<T, D>::default() };
     let cell = grid.coords(&pivot.pos);
@@ -367,7 +377,7 @@ fn pairs_of<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize
             let r: Vector<T, D> = std::array::from_fn(|k| xi[k] - nj.pos[k]);
             (r, dot(&r, &r))
         };
-        let at = |j: usize, r: Vector<T, D>, r2: T| Located { j, r, r2, kind, scalars, diffusion_density };
+        let at = |j: usize, r: Vector<T, D>, r2: T| Located { j, r, r2, kind, scalars, diffusion_density, correction };
         if across_seam {
             let (mut sink, mut sink_shift) = ([T::ZERO; MAX_RECORD], ShiftGradients::default());
             for (o, nj) in neighbours[a..b].iter().enumerate() {
@@ -419,6 +429,7 @@ struct Located<'a, T, const D: usize> {
     kind: &'a [u8],
     scalars: &'a [T],
     diffusion_density: &'a [T],
+    correction: &'a [T],
 }
 
 /// One pair's terms (src/cpu/terms/), added to i's sums and, when BOTH, j's to its record (`rec`:
@@ -437,7 +448,7 @@ fn pair<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize, co
     rec: &mut [T],
     sj: &mut ShiftGradients<T, D>,
 ) {
-    let Located { j, r, r2, kind, scalars, diffusion_density } = at;
+    let Located { j, r, r2, kind, scalars, diffusion_density, correction } = at;
     let kernel = &params.kernel;
     let h = kernel.h;
     let f = kernel.gradient_factor_of::<K>(r2.sqrt());
@@ -446,6 +457,7 @@ fn pair<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize, co
         v[k] = p.vel[k] - nj.vel[k];
     }
     let fluid_j = kind[j] == FLUID;
+    let g = if correction.is_empty() { r } else { corrected(&p.correction, &correction[j * stride(D)..], &r) };
     let mut pair = Pair {
         kernel,
         pivot: p,
@@ -454,7 +466,9 @@ fn pair<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize, co
         fluid_j,
         scalars,
         diffusion_density,
+        correction,
         r,
+        g,
         r2,
         f,
         v,

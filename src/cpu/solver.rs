@@ -4,6 +4,7 @@
 use super::bin::bin;
 use super::buoyancy::{BuoyancyInput, buoyancy};
 use super::control::{control, locate};
+use super::correction::correction;
 use super::domain::{Domain, keep_range, split_state};
 use super::eos::{DiffusionReference, EquationOfState, diffusion_density, eos};
 use super::gather::{gather, gather_one, gather_strided};
@@ -68,6 +69,8 @@ pub struct Solver<T: Real, const D: usize> {
     diffusion_density: Vec<T>,
     /// Neighbour records (position, predicted velocity and density, mass, p/rho^2) from the `eos` stage.
     neighbours: Vec<Neighbour<T, D>>,
+    /// Each particle's kernel gradient correction, D x D values in cell order (the `correction` stage).
+    correction: Vec<T>,
     cell: Vec<u32>,
     count: Vec<u32>,
     start: Vec<u32>,
@@ -232,6 +235,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
             diffusion_reference: e.density_diffusion.map(|_| DiffusionReference::new(case)),
             diffusion_density: if e.density_diffusion.is_some() { vec![T::ZERO; n] } else { Vec::new() },
             neighbours: vec![Neighbour::default(); n],
+            correction: Vec::new(),
             cell: vec![0; n],
             count: vec![0; cells],
             start: vec![0; cells + 1],
@@ -357,6 +361,14 @@ impl<T: Real, const D: usize> Solver<T, D> {
                     diffusion_density(reference, &self.state.pos, &self.pred.rho, &mut self.diffusion_density);
                 }
             }
+            Stage::Correction => correction(
+                &self.params.kernel,
+                &self.grid,
+                &self.start,
+                &self.state.kind,
+                &self.neighbours,
+                &mut self.correction,
+            ),
             Stage::Rates => {
                 let input = RatesInput {
                     params: &self.params,
@@ -366,6 +378,7 @@ impl<T: Real, const D: usize> Solver<T, D> {
                     neighbours: &self.neighbours,
                     scalars: &self.pred.scalars,
                     diffusion_density: &self.diffusion_density,
+                    correction: &self.correction,
                 };
                 rates(self.scalars.count(), &input, &mut self.rates);
             }

@@ -6,6 +6,7 @@ pub mod buoyancy;
 pub mod compare;
 pub mod context;
 pub mod control;
+pub mod correction;
 pub mod dispatch;
 pub mod domain;
 pub mod eos;

@@ -96,12 +96,14 @@ pub struct RatesBuffers<'a> {
     pub scalars: Option<(&'a wgpu::Buffer, &'a wgpu::Buffer)>,
     /// rho - rho_H per particle from the `eos` stage (`GpuEos::diffusion`).
     pub diffusion: &'a wgpu::Buffer,
+    /// The kernel gradient corrections from the `correction` stage, when the scene has it.
+    pub correction: Option<&'a wgpu::Buffer>,
 }
 
 pub struct GpuRates {
     rates: Dispatch,
     /// Uniforms and the unused-binding stand-ins.
-    _uniforms: [wgpu::Buffer; 5],
+    _uniforms: [wgpu::Buffer; 6],
 }
 
 impl GpuRates {
@@ -125,6 +127,12 @@ impl GpuRates {
         // Two placeholders: one buffer cannot be bound read-only and read-write in one dispatch.
         let no_scalars = (ctx.storage_buffer("unused scalars", 16), ctx.storage_buffer("unused scalar rates", 16));
         let (scal, dscal) = b.scalars.unwrap_or((&no_scalars.0, &no_scalars.1));
+        let no_correction = ctx.storage_buffer("unused kernel gradient corrections", 16);
+        let correction = match (e.gradient_correction.is_some(), b.correction) {
+            (false, _) => &no_correction,
+            (true, Some(c)) => c,
+            (true, None) => anyhow::bail!("the scene corrects the kernel gradient but no correction buffer was given"),
+        };
         let bindings = [
             (0, &grid_u),
             (1, &rates_u),
@@ -138,9 +146,10 @@ impl GpuRates {
             (9, scal),
             (10, dscal),
             (11, b.diffusion),
+            (12, correction),
         ];
         let rates = Dispatch::entry(ctx, "rates", "main", &bindings, n, &constants)?;
-        Ok(GpuRates { rates, _uniforms: [grid_u, rates_u, unused, no_scalars.0, no_scalars.1] })
+        Ok(GpuRates { rates, _uniforms: [grid_u, rates_u, unused, no_scalars.0, no_scalars.1, no_correction] })
     }
 
     /// Bytes of the buffers this stage allocated.

@@ -16,6 +16,7 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("common/counters.wgsl", include_str!("../../shaders/common/counters.wgsl")),
     ("common/record.wgsl", include_str!("../../shaders/common/record.wgsl")),
     ("eos.wgsl", include_str!("../../shaders/eos.wgsl")),
+    ("correction.wgsl", include_str!("../../shaders/correction.wgsl")),
     ("rates.wgsl", include_str!("../../shaders/rates.wgsl")),
     ("terms/continuity.wgsl", include_str!("../../shaders/terms/continuity.wgsl")),
     ("terms/pressure.wgsl", include_str!("../../shaders/terms/pressure.wgsl")),

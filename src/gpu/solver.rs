@@ -12,6 +12,7 @@ use super::GpuContext;
 use super::bin::GpuBin;
 use super::buoyancy::{BuoyancyBuffers, GpuBuoyancy};
 use super::control::{self, BaseLayer, Clock, ControlBuffers, ControlResult, GpuControl, TimeStepRule};
+use super::correction::{CorrectionBuffers, GpuCorrection};
 use super::dispatch::PingPong;
 use super::domain::{Exchange, GpuDomain};
 use super::eos::{EosBuffers, GpuEos};
@@ -79,6 +80,7 @@ pub struct GpuSolver<'a, const D: usize> {
     scatter: GpuScatter,
     gathers: Vec<GpuGather>,
     eos: GpuEos,
+    correction: Option<GpuCorrection>,
     rates: GpuRates,
     shift: Option<(GpuShift, wgpu::Buffer)>,
     control: GpuControl,
@@ -554,6 +556,15 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
         let shift_grad =
             case.effects.particle_shifting.map(|_| ctx.storage_buffer("shift gradients", slots as u64 * 80));
         let eos = GpuEos::new(ctx, &case, slots, &EosBuffers { pred: &pred, p_term: &p_term, pos: &pos })?;
+        let correction = match case.effects.gradient_correction.is_some() {
+            true => Some(GpuCorrection::new(
+                ctx,
+                &case,
+                grid_u,
+                &CorrectionBuffers { start: &start, pos: &pos, pred: &pred, kind: &kind },
+            )?),
+            false => None,
+        };
         let rates = GpuRates::new(
             ctx,
             &case,
@@ -568,6 +579,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
                 acc: &acc,
                 shift_grad: shift_grad.as_ref(),
                 scalars: scal_pair,
+                correction: correction.as_ref().map(|c| &c.matrices),
             },
         )?;
         let buoyancy = match (&case.effects.buoyancy, &scalars, Scalars::of(&case).buoyancy) {
@@ -661,6 +673,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             scatter,
             gathers,
             eos,
+            correction,
             rates,
             shift,
             control,
@@ -853,6 +866,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             }
             Stage::Outlet => planned(&self.outlet, stage).record(e),
             Stage::Eos => self.eos.record(e),
+            Stage::Correction => planned(&self.correction, Stage::Correction).record(e),
             Stage::Rates => self.rates.record(e),
             Stage::Buoyancy => planned(&self.buoyancy, stage).record(e),
             Stage::Sponge => planned(&self.sponge, stage).record(e),
@@ -1160,6 +1174,7 @@ impl<'a, const D: usize> GpuSolver<'a, D> {
             + self.scatter.bytes()
             + self.gathers.iter().map(GpuGather::bytes).sum::<u64>()
             + self.eos.bytes()
+            + self.correction.as_ref().map_or(0, GpuCorrection::bytes)
             + self.rates.bytes()
             + self.control.bytes()
     }

@@ -30,6 +30,9 @@ pub struct Effects {
     pub buoyancy: Option<Buoyancy>,
     pub tracer: Option<Tracer>,
     pub density_diffusion: Option<DensityDiffusion>,
+    /// Kernel gradient correction of the pressure term, and of the continuity term's where it says so
+    /// (`[effects.gradient_correction]`).
+    pub gradient_correction: Option<GradientCorrection>,
     pub sponge: Option<Sponge>,
     pub outlet: Option<Outlet>,
 }
@@ -46,6 +49,7 @@ impl Effects {
             (self.buoyancy.is_some(), "buoyancy"),
             (self.tracer.is_some(), "tracer"),
             (self.density_diffusion.is_some(), "density_diffusion"),
+            (self.gradient_correction.is_some(), "gradient_correction"),
             (self.sponge.is_some(), "sponge"),
             (self.outlet.is_some(), "outlet"),
         ]
@@ -67,6 +71,16 @@ pub struct Outlet {
 pub struct Sponge {
     pub thickness: f64,
     pub rate: f64,
+}
+
+/// The kernel gradient correction (docs/physics.md): always of the pressure term.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GradientCorrection {
+    /// Also of the continuity term (the energy-consistent pair).
+    pub continuity: bool,
+    /// Morris's diffusion operator (viscosity, scalar diffusion) normalised per particle so that it is
+    /// exact for quadratic fields (`cpu::correction`).
+    pub laplacian: bool,
 }
 
 /// Density diffusion (delta-SPH) in the continuity equation (docs/physics.md, docs/stability.md).

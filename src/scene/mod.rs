@@ -27,7 +27,7 @@ pub mod spec;
 mod time_step;
 mod validate;
 
-pub use case::{Buoyancy, Case, DensityDiffusion, Effects, Eos, Outlet, Sponge, Tracer};
+pub use case::{Buoyancy, Case, DensityDiffusion, Effects, Eos, GradientCorrection, Outlet, Sponge, Tracer};
 pub use density::HydrostaticProfile;
 pub use eddy::{
     CORE_DIAMETERS, EddyProfile, Similarity, eddy_viscosity, planar_plume_coefficient, planar_plume_similarity,

@@ -139,6 +139,7 @@ pub struct EffectsSpec {
     pub buoyancy: Option<BuoyancySpec>,
     pub tracer: Option<TracerSpec>,
     pub density_diffusion: Option<DensityDiffusionSpec>,
+    pub gradient_correction: Option<GradientCorrectionSpec>,
     pub sponge: Option<SpongeSpec>,
     pub outlet: Option<OutletSpec>,
 }
@@ -220,6 +221,26 @@ pub struct ShiftingSpec {
 
 fn default_shift_coefficient() -> f64 {
     2.0
+}
+
+/// Kernel gradient correction (Bonet & Lok 1999, CMAME 180, 97) of the pressure term: each particle's
+/// kernel gradient is multiplied by the inverse of its moment matrix sum_j V_j x_ji (x) grad_i W_ij, so
+/// that the gradient of a linear field is exact on a disordered particle set; a pair uses the mean of
+/// its two particles' matrices, which keeps the pair forces antisymmetric (momentum is conserved)
+/// (docs/physics.md).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GradientCorrectionSpec {
+    /// Correct the continuity term's gradient too, with the same pair vector, so that the pressure's
+    /// work and the compression still balance (the energy-consistent form) [default: true]; false
+    /// corrects the pressure term alone.
+    #[serde(default = "default_true")]
+    pub continuity: bool,
+    /// Normalise Morris's diffusion operator (viscosity, scalar diffusion) per particle so that it is
+    /// exact for quadratic fields on the particles as they are, removing the lattice's and the
+    /// 0.01 h^2 regularisation's deficit of a few per cent [default: false].
+    #[serde(default)]
+    pub laplacian: bool,
 }
 
 /// Density diffusion (delta-SPH; Molteni & Colagrossi 2009, CPC 180, 861) in the continuity equation:

@@ -30,6 +30,8 @@ pub enum Stage {
     Outlet,
     /// Equation of state: the neighbour records the rates pass reads.
     Eos,
+    /// Kernel gradient correction: each particle's correction matrix, which the pressure term uses.
+    Correction,
     /// The fused neighbour pass: every pair term of the scene's effects.
     Rates,
     /// Buoyancy along the vertical and -w N^2.
@@ -64,6 +66,7 @@ impl Stage {
             Stage::Gather => "gather",
             Stage::Outlet => "outlet",
             Stage::Eos => "eos",
+            Stage::Correction => "correction",
             Stage::Rates => "rates",
             Stage::Buoyancy => "buoyancy",
             Stage::Sponge => "sponge",
@@ -85,6 +88,7 @@ impl Stage {
                 | Stage::Gather
                 | Stage::Outlet
                 | Stage::Eos
+                | Stage::Correction
                 | Stage::Rates
                 | Stage::Buoyancy
                 | Stage::Sponge
@@ -127,6 +131,7 @@ impl Stage {
                 });
                 s
             }
+            Stage::Correction => "correction (each fluid particle's kernel gradient correction, the inverse of sum_j V_j x_ji (x) grad_i W_ij)".into(),
             Stage::Rates => format!("rates, one neighbour pass ({})", super::terms::describe(case)),
             Stage::Buoyancy => match &e.buoyancy {
                 Some(b) if b.stratification > 0.0 => "buoyancy (b along the vertical, -w N^2)".into(),
@@ -165,7 +170,9 @@ impl Plan {
         stages.extend(optional(case.open_top, Stage::Remove));
         stages.extend([Stage::Bin, Stage::Scan, Stage::Scatter, Stage::Gather]);
         stages.extend(optional(e.outlet.is_some(), Stage::Outlet));
-        stages.extend([Stage::Eos, Stage::Rates]);
+        stages.push(Stage::Eos);
+        stages.extend(optional(e.gradient_correction.is_some(), Stage::Correction));
+        stages.push(Stage::Rates);
         stages.extend(optional(e.buoyancy.is_some(), Stage::Buoyancy));
         stages.extend(optional(e.sponge.is_some(), Stage::Sponge));
         stages.push(Stage::Kick);

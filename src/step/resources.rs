@@ -55,6 +55,9 @@ pub fn cpu_arrays(case: &Case) -> Vec<Array> {
     if case.effects.density_diffusion.is_some() {
         a.push(Array::new("density diffusion: rho - rho_H (cell order)", 1, 0));
     }
+    if case.effects.gradient_correction.is_some() {
+        a.push(Array::new("kernel gradient correction: L (D x D) and the Laplacian's n (cell order)", d * d + 1, 0));
+    }
     let names = [(case.effects.buoyancy.is_some(), "buoyancy"), (case.effects.tracer.is_some(), "tracer")];
     for (_, name) in names.iter().filter(|(on, _)| *on) {
         a.push(Array::new(&format!("{name}: value, prediction (+ sorted copies), rate"), 5, 0));
@@ -79,6 +82,9 @@ pub fn gpu_arrays(case: &Case) -> Vec<Array> {
     }
     if case.effects.density_diffusion.is_some() {
         a.push(Array::new("density diffusion: rho - rho_H (f32)", 0, 4));
+    }
+    if case.effects.gradient_correction.is_some() {
+        a.push(Array::new("kernel gradient correction: rows of L (3 vec4 f32)", 0, 48));
     }
     a
 }
@@ -107,10 +113,12 @@ pub const GPU_VEC4_BYTES: u64 = 16;
 
 /// The largest single GPU buffer of a run with `slots` particle slots, which the adapter's
 /// max_storage_buffer_binding_size must hold: the widest per-slot array (particle shifting's five
-/// gradient vec4s, else a vec4) or the cell counts of a large grid.
+/// gradient vec4s, the gradient correction's three, else a vec4) or the cell counts of a large grid.
 pub fn gpu_largest_buffer(case: &Case, slots: u64) -> (u64, &'static str) {
     let per_slot = if case.effects.particle_shifting.is_some() {
         (5 * GPU_VEC4_BYTES, "the shifting gradients, 80 B per slot")
+    } else if case.effects.gradient_correction.is_some() {
+        (3 * GPU_VEC4_BYTES, "the kernel gradient corrections, 48 B per slot")
     } else {
         (GPU_VEC4_BYTES, "a vec4 array, 16 B per slot")
     };

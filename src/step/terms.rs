@@ -101,8 +101,15 @@ impl Term {
         let e = &case.effects;
         match self {
             Term::Continuity => vec!["continuity".into()],
-            Term::Pressure => vec!["pressure".into()],
+            Term::Pressure => match e.gradient_correction {
+                Some(g) if g.continuity => vec!["pressure (kernel gradient corrected, as continuity's)".into()],
+                Some(_) => vec!["pressure (kernel gradient corrected)".into()],
+                None => vec!["pressure".into()],
+            },
             Term::ArtificialViscosity => vec!["artificial viscosity".into()],
+            Term::Viscosity if e.gradient_correction.is_some_and(|g| g.laplacian) => {
+                vec!["viscosity (normalised Laplacian)".into()]
+            }
             Term::Viscosity => vec!["viscosity".into()],
             Term::DensityDiffusion => match &e.density_diffusion {
                 Some(dd) if dd.hydrostatic => vec!["density diffusion (delta-SPH, hydrostatic correction)".into()],
@@ -125,11 +132,16 @@ pub fn describe(case: &Case) -> String {
 }
 
 /// The override constants that specialise shaders/rates.wgsl to the scene: one per switchable term,
-/// then the two that are not terms (the kernel, the eddy profile of the viscosity term).
+/// then those that are not terms (the kernel, the eddy profile of the viscosity term, the pressure
+/// term's gradient correction).
 pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
     let mut constants: Vec<_> = Term::ALL.iter().filter_map(|t| t.shader_constant(case)).collect();
     constants.push(("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }));
     constants.push(("EDDY", if case.effects.eddy_profile.is_some() { 1.0 } else { 0.0 }));
+    let correction = case.effects.gradient_correction;
+    constants.push(("CORRECTION", if correction.is_some() { 1.0 } else { 0.0 }));
+    constants.push(("CORRECT_CONTINUITY", if correction.is_some_and(|g| g.continuity) { 1.0 } else { 0.0 }));
+    constants.push(("NORMALISED", if correction.is_some_and(|g| g.laplacian) { 1.0 } else { 0.0 }));
     constants
 }
 

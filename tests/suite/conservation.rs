@@ -35,7 +35,30 @@ fn momentum(s: &Solver<f64, 2>) -> ([f64; 2], f64) {
 
 #[test]
 fn momentum_to_round_off_and_mass_exactly() {
-    let case = disordered_periodic_case();
+    momentum_and_mass_of(&disordered_periodic_case());
+}
+
+/// The kernel gradient correction's pair force uses (L_i + L_j)/2, which keeps it antisymmetric: the
+/// momentum stays to round-off, though each particle's L differs on the disordered lattice.
+#[test]
+fn momentum_to_round_off_with_the_kernel_gradient_correction() {
+    let plain = disordered_periodic_case();
+    let text =
+        override_key(&plain.text, "effects.gradient_correction", toml::Value::Table(toml::Table::new())).unwrap();
+    let corrected = Case::from_text(&plain.path, &text).unwrap();
+    assert!(corrected.effects.gradient_correction.is_some_and(|g| g.continuity));
+    // The correction changes the accelerations (by several per cent on this lattice), so the bound below
+    // tests a pass that applies it.
+    let (a, b) = (solver::<f64, 2>(&plain), solver::<f64, 2>(&corrected));
+    let scale = a.rates.acc.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    let change =
+        a.rates.acc.iter().flatten().zip(b.rates.acc.iter().flatten()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(change > 0.01 * scale, "the correction changed the accelerations by {change:.2e} of {scale:.2e}");
+    momentum_and_mass_of(&corrected);
+}
+
+fn momentum_and_mass_of(case: &Case) {
+    let case = case.clone();
     let mut s = solver::<f64, 2>(&case);
     let (p0, scale) = momentum(&s);
     let mass0: f64 = s.state.mass.iter().sum();

@@ -345,6 +345,7 @@ fn check_rates_of<const D: usize>(
         acc: &acc,
         shift_grad: None,
         scalars: None,
+        correction: None,
     };
     let stage = GpuRates::new(g, case, GridUniform::new(&grid, n as u32, 0), &b).unwrap();
     let mut encoder = g.device.create_command_encoder(&Default::default());
@@ -631,6 +632,38 @@ fn every_stage_of_a_step_matches_its_cpu_twin() {
     walk_stages::<2>(g, &stratified, 150, 2);
     let vortex = crate::common::load("taylor_green_2d.toml");
     walk_stages::<2>(g, &vortex, 20, 2);
+}
+
+#[test]
+fn the_kernel_gradient_correction_matches_its_cpu_twin_in_2d_and_3d() {
+    let Some(g) = gpu() else { return };
+    // The correction stage's 2 x 2 and 3 x 3 inverses and the rates pass's corrected pressure (and
+    // continuity) terms, on a disordered vortex and on a coarse round jet (its base, inflow and outlet
+    // keep the identity).
+    // The vortex with the normalised diffusion operator as well (`laplacian = true`).
+    let mut all = toml::Table::new();
+    all.insert("laplacian".into(), toml::Value::Boolean(true));
+    let on = ("effects.gradient_correction", toml::Value::Table(all));
+    let vortex =
+        crate::common::variant("taylor_green_2d.toml", &[("particles.fill.perturbation", toml::Value::Float(0.2)), on]);
+    assert!(vortex.effects.gradient_correction.is_some_and(|g| g.continuity && g.laplacian));
+    walk_stages::<2>(g, &vortex, 5, 2);
+    // The round jet with the pressure term's correction alone (`continuity = false`).
+    let mut alone = toml::Table::new();
+    alone.insert("continuity".into(), toml::Value::Boolean(false));
+    let jet = crate::common::variant(
+        "jet_3d_quick.toml",
+        &[
+            ("particles.spacing", toml::Value::Float(0.04)),
+            ("source.width", toml::Value::Float(0.16)),
+            ("effects.gradient_correction", toml::Value::Table(alone)),
+        ],
+    );
+    assert!(
+        jet.effects.gradient_correction.is_some()
+            && plumesph::step::Plan::of(&jet).contains(plumesph::step::Stage::Correction)
+    );
+    walk_stages::<3>(g, &jet, 20, 2);
 }
 
 #[test]

@@ -148,6 +148,45 @@ fn density_diffusion_is_planned_in_both_twins_and_sets_a_time_step_limit() {
     assert!(!Plan::of(&plain).describe(&plain).join("\n").contains("density diffusion"));
 }
 
+#[test]
+fn the_kernel_gradient_correction_is_planned_in_both_twins_before_the_rates() {
+    let case = variant("taylor_green_2d.toml", &[("effects.gradient_correction", Value::Table(toml::Table::new()))]);
+    let plan = Plan::of(&case);
+    let at = |s: Stage| plan.stages().iter().position(|&x| x == s);
+    assert_eq!(at(Stage::Correction).map(|c| c + 1), at(Stage::Rates), "correction just before the rates");
+    assert!(at(Stage::Eos) < at(Stage::Correction), "the volumes come from the eos stage's records");
+    assert!(plan.start().any(|s| s == Stage::Correction), "the start's rates are corrected too");
+    let stages = plan.describe(&case).join("\n");
+    assert!(stages.contains("pressure (kernel gradient corrected, as continuity's)"), "{stages}");
+    assert!(cpu_arrays(&case).iter().any(|a| a.name.contains("kernel gradient correction")));
+    assert!(plumesph::step::resources::gpu_arrays(&case).iter().any(|a| a.name.contains("kernel gradient correction")));
+    assert!(plumesph::step::terms::rates_constants(&case).contains(&("CORRECTION", 1.0)));
+    assert!(plumesph::step::terms::rates_constants(&case).contains(&("CORRECT_CONTINUITY", 1.0)));
+    // The pressure term alone.
+    let mut alone = toml::Table::new();
+    alone.insert("continuity".into(), Value::Boolean(false));
+    let alone = variant("taylor_green_2d.toml", &[("effects.gradient_correction", Value::Table(alone))]);
+    assert!(Plan::of(&alone).contains(Stage::Correction));
+    assert!(plumesph::step::terms::rates_constants(&alone).contains(&("CORRECT_CONTINUITY", 0.0)));
+    let stages = Plan::of(&alone).describe(&alone).join("\n");
+    assert!(stages.contains("pressure (kernel gradient corrected)"), "{stages}");
+    assert!(stages.contains("viscosity,") && !stages.contains("normalised"), "{stages}");
+    assert!(plumesph::step::terms::rates_constants(&alone).contains(&("NORMALISED", 0.0)));
+    // The normalised diffusion operator.
+    let mut normalised = toml::Table::new();
+    normalised.insert("laplacian".into(), Value::Boolean(true));
+    let normalised = variant("taylor_green_2d.toml", &[("effects.gradient_correction", Value::Table(normalised))]);
+    assert!(plumesph::step::terms::rates_constants(&normalised).contains(&("NORMALISED", 1.0)));
+    let stages = Plan::of(&normalised).describe(&normalised).join("\n");
+    assert!(stages.contains("viscosity (normalised Laplacian)"), "{stages}");
+    assert!(case.effects.names().contains(&"gradient_correction"));
+    // Without it, nothing of it is planned.
+    let plain = load("taylor_green_2d.toml");
+    assert!(!Plan::of(&plain).contains(Stage::Correction));
+    assert!(plumesph::step::terms::rates_constants(&plain).contains(&("CORRECTION", 0.0)));
+    assert!(!cpu_arrays(&plain).iter().any(|a| a.name.contains("kernel gradient correction")));
+}
+
 /// The stages a solver ran in one step, as its stage clock recorded them (in the order they first ran).
 fn laps(clock: &plumesph::step::StageClock) -> Vec<&'static str> {
     clock.per_step().iter().map(|s| s.0).collect()

@@ -321,6 +321,24 @@ fn too_many_ranks_for_the_box_are_refused_with_the_most_it_takes() {
 }
 
 #[test]
+fn the_kernel_gradient_correction_over_ranks_is_refused_naming_the_effect() {
+    let dir = temp_dir("ranks-correction");
+    let text = std::fs::read_to_string(case_path("taylor_green_2d.toml")).unwrap();
+    let text =
+        plumesph::scene::override_key(&text, "effects.gradient_correction", toml::Value::Table(toml::Table::new()))
+            .unwrap();
+    let scene = dir.join("corrected_taylor_green.toml");
+    std::fs::write(&scene, text).unwrap();
+    let o = run_on(2, &scene, &dir.join("out"), &["--steps", "1"]);
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "the corrected scene ran on 2 ranks");
+    assert!(text.contains("effects.gradient_correction runs on one rank only"), "{text}");
+    // One rank runs it.
+    ran(1, &scene, &dir.join("one"), &["--steps", "1"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn slabs_split_again_during_the_run_keep_one_ranks_bits() {
     split_again_keeps_one_ranks_bits(Backend::Cpu);
 }

@@ -36,3 +36,28 @@ fn taylor_green_stays_as_accurate_as_pysph_edac_to_t_1() {
     assert!(e.amplitude_error < 0.049, "max|u| error {} above EDAC's 0.049", e.amplitude_error);
     assert!(e.speed_l1_error < 0.036, "l1 error of the speed {} above EDAC's 0.036", e.speed_l1_error);
 }
+
+#[test]
+fn the_corrected_scheme_converges_faster_over_the_long_run() {
+    // With the kernel gradient correction and the normalised diffusion operator (docs/verification.md,
+    // session 35) the shipped scheme's viscous deficit is gone, and the field error at t = 1 falls by
+    // 3.3x from 25^2 to 50^2 (an order of 1.7) where the shipped scheme's falls by 2.0x. 2.5x fails the
+    // shipped scheme and leaves room for platform round-off.
+    let corrected = |n: usize| {
+        let mut on = toml::Table::new();
+        on.insert("laplacian".into(), toml::Value::Boolean(true));
+        let case = variant(
+            "taylor_green_2d.toml",
+            &[
+                ("particles.spacing", toml::Value::Float(1.0 / n as f64)),
+                ("effects.gradient_correction", toml::Value::Table(on)),
+            ],
+        );
+        taylor_green_errors(&case, &[1.0]).unwrap()[0]
+    };
+    let (e25, e50) = (corrected(25), corrected(50));
+    let (s25, s50) = (errors_at(25, 1.0), errors_at(50, 1.0));
+    println!("Taylor-Green at t = 1, corrected: 25^2 {e25:?}, 50^2 {e50:?}; shipped: 25^2 {s25:?}, 50^2 {s50:?}");
+    assert!(e50.l1_error < e25.l1_error / 2.5, "corrected: 25^2 {e25:?}, 50^2 {e50:?}");
+    assert!(e50.l1_error < s50.l1_error, "corrected {e50:?} against shipped {s50:?}");
+}

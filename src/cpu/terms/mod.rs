@@ -25,6 +25,7 @@ pub use scalar_diffusion::ScalarDiffusion;
 pub use shifting::ShiftingGradients;
 pub use viscosity::Viscosity;
 
+use super::correction::Matrix;
 use super::particles::{Neighbour, ShiftGradients};
 use crate::kernel::{Kernel, Shape};
 use crate::real::{Real, Vector};
@@ -45,6 +46,10 @@ pub struct Pivot<T, const D: usize, const NS: usize> {
     pub eddy: Option<T>,
     /// rho - rho_H, with density diffusion.
     pub rho_dd: T,
+    /// The kernel gradient correction L_i (the identity without `[effects.gradient_correction]`).
+    pub correction: Matrix<T, D>,
+    /// Morris's operator's normalisation n_i (1 without the correction stage).
+    pub laplacian: T,
 }
 
 /// Particle i's sums, kept in registers over its pairs.
@@ -65,7 +70,13 @@ pub struct Pair<'a, T, const D: usize, const NS: usize> {
     /// Every particle's scalars (NS each) and rho - rho_H, in cell order.
     pub scalars: &'a [T],
     pub diffusion_density: &'a [T],
+    /// Every particle's L (D x D, row-major) and n (`correction::stride`), in cell order; empty
+    /// without gradient correction.
+    pub correction: &'a [T],
     pub r: Vector<T, D>,
+    /// With `[effects.gradient_correction]`, (L_i + L_j)/2 x_ij: grad_i W_ij = f g in the pressure and
+    /// continuity terms (`Pressure::corrected`). Unset (x_ij) without it.
+    pub g: Vector<T, D>,
     pub r2: T,
     pub f: T,
     pub v: Vector<T, D>,

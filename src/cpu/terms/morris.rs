@@ -4,9 +4,12 @@
 //! eddy viscosity nu(z) = nu0 phi(z) (`effects.viscosity.profile`): a pair uses the mean of its two
 //! particles' values, phi_ij = (phi_i + phi_j) / 2 (Morris et al.'s (mu_i + mu_j) form, which keeps the
 //! pair terms antisymmetric, so momentum is conserved); the scalar diffusivities that follow nu use the
-//! same phi_ij. WGSL twin: shaders/terms/morris.wgsl.
+//! same phi_ij. With `[effects.gradient_correction] laplacian = true` the coefficient is multiplied by
+//! (n_i + n_j)/2, the operator's normalisation (src/cpu/correction.rs). WGSL twin:
+//! shaders/terms/morris.wgsl.
 
 use super::Pair;
+use crate::cpu::correction::laplacian_of;
 use crate::real::Real;
 use crate::scene::{Case, EddyProfile};
 
@@ -14,6 +17,9 @@ use crate::scene::{Case, EddyProfile};
 #[derive(Clone, Copy, Debug)]
 pub struct Morris<T> {
     pub eddy: Option<EddyFactor<T>>,
+    /// Normalised by the pair's (n_i + n_j)/2 (`[effects.gradient_correction] laplacian`,
+    /// src/cpu/correction.rs).
+    pub normalised: bool,
 }
 
 /// One pair's values of the operator.
@@ -33,13 +39,19 @@ impl<T: Real> Default for MorrisPair<T> {
 
 impl<T: Real> Morris<T> {
     pub fn of(case: &Case) -> Self {
-        Morris { eddy: case.effects.eddy_profile.as_ref().map(EddyFactor::new) }
+        Morris {
+            eddy: case.effects.eddy_profile.as_ref().map(EddyFactor::new),
+            normalised: case.effects.gradient_correction.is_some_and(|g| g.laplacian),
+        }
     }
 
     #[inline(always)]
     pub fn pair<const D: usize, const NS: usize>(&self, pair: &Pair<'_, T, D, NS>) -> MorrisPair<T> {
         let (rho_i, rho_j, r2) = (pair.pivot.rho, pair.nj.rho, pair.r2);
-        let coefficient = pair.f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + pair.eps_h2));
+        let mut coefficient = pair.f * r2 * (rho_i + rho_j) / (rho_i * rho_j * (r2 + pair.eps_h2));
+        if self.normalised {
+            coefficient *= T::from_f64(0.5) * (pair.pivot.laplacian + laplacian_of::<T, D>(pair.correction, pair.j));
+        }
         let eddy = match (self.eddy, pair.pivot.eddy) {
             (Some(e), Some(at_i)) => T::from_f64(0.5) * (at_i + e.at(pair.nj.pos[D - 1])),
             _ => T::ONE,

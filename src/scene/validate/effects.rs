@@ -1,10 +1,10 @@
 //! The effects' first tables, in the order they are checked: `[effects.pressure]`,
-//! `[effects.artificial_viscosity]`, `[effects.body_force]`, `[effects.particle_shifting]` and
-//! `[effects.density_diffusion]`.
+//! `[effects.artificial_viscosity]`, `[effects.body_force]`, `[effects.particle_shifting]`,
+//! `[effects.density_diffusion]` and `[effects.gradient_correction]`.
 
 use super::Validator;
 use crate::scene::spec::{self, EffectsSpec, EosKind, FluidSpec};
-use crate::scene::{DensityDiffusion, Eos, Num, SceneError};
+use crate::scene::{DensityDiffusion, Eos, GradientCorrection, Num, SceneError};
 
 impl Validator<'_> {
     pub(super) fn pressure(&self, e: &EffectsSpec, fl: &FluidSpec, c0: f64) -> Result<Option<Eos>, SceneError> {
@@ -117,5 +117,21 @@ impl Validator<'_> {
                 Some(DensityDiffusion { delta: dd.delta, hydrostatic: dd.hydrostatic })
             }
         })
+    }
+
+    pub(super) fn gradient_correction(
+        &self,
+        e: &EffectsSpec,
+        pressure: Option<&Eos>,
+    ) -> Result<Option<GradientCorrection>, SceneError> {
+        if e.gradient_correction.is_some() && pressure.is_none() {
+            return Err(self.err(
+                "effects.gradient_correction",
+                "corrects the pressure term's kernel gradient, and the scene has no pressure: add [effects.pressure] or remove it",
+            ));
+        }
+        Ok(e.gradient_correction
+            .as_ref()
+            .map(|g| GradientCorrection { continuity: g.continuity, laplacian: g.laplacian }))
     }
 }

@@ -77,6 +77,7 @@ impl Validator<'_> {
         let body_force = self.body_force(e, d)?;
         let particle_shifting = self.particle_shifting(e)?;
         let density_diffusion = self.density_diffusion(e, pressure.as_ref())?;
+        let gradient_correction = self.gradient_correction(e, pressure.as_ref())?;
         self.open_top(dom, d)?;
         let source = match &s.source {
             None => None,
@@ -129,6 +130,7 @@ impl Validator<'_> {
                 sponge,
                 outlet,
                 density_diffusion,
+                gradient_correction,
             },
             source,
             open_top: dom.open_top,
