@@ -59,7 +59,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let c = cell_coords(grid, pos[i]);
         var m = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
         var quartic = 0.0;
-        let eps_h2 = 0.01 * params.kernel.h.x * params.kernel.h.x;
+        let eps_h2 = REGULARISATION * params.kernel.h.x * params.kernel.h.x;
         for (var oz = -REACH; oz <= REACH; oz = oz + 1) {
             let nz = neighbour_axis(grid, c.z, oz, 2u);
             if (nz.x < 0.0) { continue; }
@@ -88,7 +88,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             norm = f32(params.counts.x) / quartic;
         }
     }
-    // m and l are symmetric: columns are rows.
+    // m and l are symmetric (to round-off: this M is the transpose of the CPU twin's): columns are rows.
     correction[3u * i] = vec4<f32>(l[0], norm);
     correction[3u * i + 1u] = vec4<f32>(l[1], 0.0);
     correction[3u * i + 2u] = vec4<f32>(l[2], 0.0);

@@ -12,6 +12,12 @@ use crate::real::Real;
 use serde::Deserialize;
 use std::f64::consts::PI;
 
+/// The pair terms' regularisation of 1/r^2, eps = REGULARISATION h^2 (Monaghan 1992; Morris, Fox & Zhu
+/// 1997): Morris's operator, the artificial viscosity, density diffusion and the normalisation of
+/// Morris's operator (`cpu::correction`), which is exact only with the operator's own value. WGSL twin:
+/// shaders/common/kernel.wgsl.
+pub const REGULARISATION: f64 = 0.01;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum KernelKind {

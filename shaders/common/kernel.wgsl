@@ -2,6 +2,9 @@
 // KERNEL selects the shape when the pipeline is built: 0 Wendland C2, 1 cubic spline.
 override KERNEL: u32 = 0u;
 
+// The pair terms' regularisation of 1/r^2, eps = REGULARISATION h^2 (CPU twin: src/kernel.rs).
+const REGULARISATION: f32 = 0.01;
+
 struct KernelParams {
     // x: h, y: 1/h, z: sigma/h^d (value), w: sigma/h^(d+2) (gradient)
     h: vec4<f32>,

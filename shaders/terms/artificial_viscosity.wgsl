@@ -7,7 +7,7 @@ fn artificial_viscosity(me: Pivot, q: Pair) -> f32 {
         return 0.0;
     }
     let h = params.kernel.h.x;
-    let mu = h * q.v_dot_r / (q.r2 + 0.01 * h * h);
+    let mu = h * q.v_dot_r / (q.r2 + REGULARISATION * h * h);
     let pi = (-params.physics.y * params.physics.x * mu + params.physics.z * mu * mu) / (0.5 * (me.rho + q.rho_j));
     return -(q.m_j * pi * q.f);
 }

@@ -8,5 +8,5 @@ fn density_diffusion(me: Pivot, q: Pair) -> f32 {
         return 0.0;
     }
     let h = params.kernel.h.x;
-    return -(2.0 * (diffusion_density[q.j] - me.rho_dd) * q.f * q.r2 / (q.r2 + 0.01 * h * h) * q.m_j / q.rho_j);
+    return -(2.0 * (diffusion_density[q.j] - me.rho_dd) * q.f * q.r2 / (q.r2 + REGULARISATION * h * h) * q.m_j / q.rho_j);
 }

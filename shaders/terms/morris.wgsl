@@ -24,7 +24,7 @@ fn eddy_factor(z: f32) -> f32 {
 
 fn morris(me: Pivot, q: Pair) -> vec2<f32> {
     let h = params.kernel.h.x;
-    var coefficient = q.m_j * q.f * q.r2 * (me.rho + q.rho_j) / (me.rho * q.rho_j * (q.r2 + 0.01 * h * h));
+    var coefficient = q.m_j * q.f * q.r2 * (me.rho + q.rho_j) / (me.rho * q.rho_j * (q.r2 + REGULARISATION * h * h));
     if (NORMALISED) {
         coefficient = coefficient * 0.5 * (me.norm + correction[3u * q.j].w);
     }

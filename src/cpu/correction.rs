@@ -3,8 +3,8 @@
 //! M_i = sum_j V_j x_ji (x) grad_i W_ij = -sum_j V_j F_ij x_ij (x) x_ij (V_j = m_j / rho_j, x_ji =
 //! x_j - x_i) is the identity on a full, regular support and is not on a disordered or cut one; its
 //! inverse L_i makes sum_j V_j (phi_j - phi_i) L_i grad_i W_ij exact for every linear phi. The
-//! pressure term (src/cpu/terms/pressure.rs) uses (L_i + L_j)/2 grad_i W_ij, so its pair forces stay
-//! antisymmetric and momentum is conserved.
+//! pressure term (src/cpu/terms/pressure.rs) and, unless `continuity = false`, the continuity term use
+//! (L_i + L_j)/2 grad_i W_ij, so the pair forces stay antisymmetric and momentum is conserved.
 //!
 //! With `laplacian = true` the stage also gives each fluid particle the normalisation of Morris's
 //! diffusion operator (src/cpu/terms/morris.rs): per unit diffusivity and with rho_i = rho_j the
@@ -19,14 +19,17 @@
 
 use super::grid::Grid;
 use super::particles::Neighbour;
-use crate::kernel::Kernel;
+use crate::kernel::{Kernel, REGULARISATION};
 use crate::real::{Real, Vector, dot};
 use crate::step::layout::FLUID;
 use rayon::prelude::*;
 
 /// det M below which a particle keeps the uncorrected gradient. M is the identity on a full support
-/// (to the lattice sums' few per cent, docs/accuracy-cost.md); half a support gives 0.25 in 2-D and
-/// 0.125 in 3-D, a quarter 0.06 and 0.016: those are corrected, emptier ones are not.
+/// (to the lattice sums' few per cent, docs/accuracy-cost.md); in the continuum half a support gives
+/// det 0.25 in 2-D and 0.125 in 3-D (corrected), a quarter (a corner) about 0.037 in 2-D (corrected)
+/// and 0.009 in 3-D (not). A bound on det does not bound L's largest eigenvalue (up to 1/SINGULAR in
+/// one direction); the scenes so far give every fluid particle a full support (periodic sides, the
+/// base below, the outlet above), where this never binds.
 pub const SINGULAR: f64 = 0.01;
 
 /// A particle's correction matrix, row-major.
@@ -123,7 +126,7 @@ pub fn correction<T: Real, const D: usize>(
     let n = neighbours.len();
     out.resize(n * stride(D), T::ZERO);
     let support_sq = kernel.support_sq;
-    let eps_h2 = T::from_f64(0.01) * kernel.h * kernel.h;
+    let eps_h2 = T::from_f64(REGULARISATION) * kernel.h * kernel.h;
     out.par_chunks_mut(stride(D)).enumerate().for_each(|(i, l)| {
         let (matrix, norm) = if kind[i] == FLUID {
             let me = &neighbours[i];
@@ -240,7 +243,7 @@ mod tests {
         normalise: bool,
     ) -> f64 {
         let kernel = Kernel::<f64>::new(KernelKind::WendlandC2, 1.3, D);
-        let eps_h2 = 0.01 * kernel.h * kernel.h;
+        let eps_h2 = REGULARISATION * kernel.h * kernel.h;
         let near: Vec<_> = points.iter().filter(|p| dot(p, p) < kernel.support_sq).collect();
         let (mut sum, mut quartic) = (0.0, 0.0);
         for p in &near {

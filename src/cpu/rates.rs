@@ -36,7 +36,7 @@ use super::terms::{
     ArtificialViscosity, Composed, Continuity, DensityDiffusion, Morris, MorrisPair, Off, Own, Pair, PairTerm, Pivot,
     Pressure, ScalarDiffusion, ShiftingGradients, Sums, TermSet, Viscosity,
 };
-use crate::kernel::{CubicSpline, Kernel, KernelKind, Shape, WendlandC2};
+use crate::kernel::{CubicSpline, Kernel, KernelKind, REGULARISATION, Shape, WendlandC2};
 use crate::real::{Real, Vector, dot};
 use crate::scene::Case;
 use crate::step::layout::{FLUID, INFLOW, OUTLET};
@@ -473,7 +473,7 @@ fn pair<T: Real, const D: usize, K: Shape, C: TermSet<T, D>, const NS: usize, co
         f,
         v,
         v_dot_r: dot(&v, &r),
-        eps_h2: T::from_f64(0.01) * h * h,
+        eps_h2: T::from_f64(REGULARISATION) * h * h,
         morris: MorrisPair::default(),
     };
     let mut sums = Sums { own, rec, sj, c_r: T::ZERO, c_v: T::ZERO };

@@ -69,7 +69,8 @@ pub struct Solver<T: Real, const D: usize> {
     diffusion_density: Vec<T>,
     /// Neighbour records (position, predicted velocity and density, mass, p/rho^2) from the `eos` stage.
     neighbours: Vec<Neighbour<T, D>>,
-    /// Each particle's kernel gradient correction, D x D values in cell order (the `correction` stage).
+    /// Each particle's kernel gradient correction and diffusion normalisation, `correction::stride(D)`
+    /// values in cell order (the `correction` stage).
     correction: Vec<T>,
     cell: Vec<u32>,
     count: Vec<u32>,

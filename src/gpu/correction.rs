@@ -1,5 +1,6 @@
 //! Host of stage `correction` (shaders/correction.wgsl; CPU twin src/cpu/correction.rs): each
-//! particle's kernel gradient correction, three vec4 rows per particle, which the rates stage reads.
+//! particle's kernel gradient correction, three vec4 rows per particle (row 0's w: the normalisation n
+//! of Morris's operator), which the rates stage reads.
 
 use super::GpuContext;
 use super::dispatch::Dispatch;
@@ -29,7 +30,7 @@ pub struct CorrectionBuffers<'a> {
 pub struct GpuCorrection {
     correction: Dispatch,
     uniforms: [wgpu::Buffer; 2],
-    /// Three vec4 per slot: the rows of L (read by the rates stage).
+    /// Three vec4 per slot: the rows of L, row 0's w n (read by the rates stage).
     pub matrices: wgpu::Buffer,
 }
 

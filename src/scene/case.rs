@@ -30,8 +30,8 @@ pub struct Effects {
     pub buoyancy: Option<Buoyancy>,
     pub tracer: Option<Tracer>,
     pub density_diffusion: Option<DensityDiffusion>,
-    /// Kernel gradient correction of the pressure term, and of the continuity term's where it says so
-    /// (`[effects.gradient_correction]`).
+    /// Kernel gradient correction (`[effects.gradient_correction]`): of the pressure term, and of the
+    /// continuity term and Morris's operator where its keys say so.
     pub gradient_correction: Option<GradientCorrection>,
     pub sponge: Option<Sponge>,
     pub outlet: Option<Outlet>,
@@ -73,7 +73,8 @@ pub struct Sponge {
     pub rate: f64,
 }
 
-/// The kernel gradient correction (docs/physics.md): always of the pressure term.
+/// The kernel gradient correction (docs/physics.md): always of the pressure term; of the continuity
+/// term and Morris's diffusion operator as its keys say.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GradientCorrection {
     /// Also of the continuity term (the energy-consistent pair).

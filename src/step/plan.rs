@@ -30,7 +30,8 @@ pub enum Stage {
     Outlet,
     /// Equation of state: the neighbour records the rates pass reads.
     Eos,
-    /// Kernel gradient correction: each particle's correction matrix, which the pressure term uses.
+    /// Kernel gradient correction: each particle's correction matrix (for the pressure and continuity
+    /// terms) and normalisation of Morris's diffusion operator.
     Correction,
     /// The fused neighbour pass: every pair term of the scene's effects.
     Rates,
@@ -131,6 +132,7 @@ impl Stage {
                 });
                 s
             }
+            Stage::Correction if e.gradient_correction.is_some_and(|g| g.laplacian) => "correction (each fluid particle's kernel gradient correction, the inverse of sum_j V_j x_ji (x) grad_i W_ij, and the normalisation of Morris's diffusion operator)".into(),
             Stage::Correction => "correction (each fluid particle's kernel gradient correction, the inverse of sum_j V_j x_ji (x) grad_i W_ij)".into(),
             Stage::Rates => format!("rates, one neighbour pass ({})", super::terms::describe(case)),
             Stage::Buoyancy => match &e.buoyancy {

@@ -116,7 +116,11 @@ impl Term {
                 _ => vec!["density diffusion (delta-SPH)".into()],
             },
             Term::ShiftingGradients => vec!["shifting gradients".into()],
-            Term::ScalarDiffusion => scalar_names(case).iter().map(|name| format!("{name} diffusion")).collect(),
+            Term::ScalarDiffusion => {
+                let normalised =
+                    if e.gradient_correction.is_some_and(|g| g.laplacian) { " (normalised Laplacian)" } else { "" };
+                scalar_names(case).iter().map(|name| format!("{name} diffusion{normalised}")).collect()
+            }
         }
     }
 }
@@ -132,8 +136,9 @@ pub fn describe(case: &Case) -> String {
 }
 
 /// The override constants that specialise shaders/rates.wgsl to the scene: one per switchable term,
-/// then those that are not terms (the kernel, the eddy profile of the viscosity term, the pressure
-/// term's gradient correction).
+/// then those that are not terms (the kernel, the eddy profile of the viscosity term, and the
+/// gradient correction's three: of the pressure term, of the continuity term, Morris's operator
+/// normalised).
 pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
     let mut constants: Vec<_> = Term::ALL.iter().filter_map(|t| t.shader_constant(case)).collect();
     constants.push(("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }));

@@ -41,8 +41,9 @@ fn taylor_green_stays_as_accurate_as_pysph_edac_to_t_1() {
 fn the_corrected_scheme_converges_faster_over_the_long_run() {
     // With the kernel gradient correction and the normalised diffusion operator (docs/verification.md,
     // session 35) the shipped scheme's viscous deficit is gone, and the field error at t = 1 falls by
-    // 3.3x from 25^2 to 50^2 (an order of 1.7) where the shipped scheme's falls by 2.0x. 2.5x fails the
-    // shipped scheme and leaves room for platform round-off.
+    // 3.3x from 25^2 to 50^2 (an order of 1.7) where the shipped scheme's falls by 2.0x (`plumesph
+    // verify-taylor-green SCENE --particles 25|50 --until 1`, and printed here). 2.5x fails the shipped
+    // scheme and leaves room for platform round-off.
     let corrected = |n: usize| {
         let mut on = toml::Table::new();
         on.insert("laplacian".into(), toml::Value::Boolean(true));

@@ -75,7 +75,7 @@ pub struct Pair<'a, T, const D: usize, const NS: usize> {
     pub correction: &'a [T],
     pub r: Vector<T, D>,
     /// With `[effects.gradient_correction]`, (L_i + L_j)/2 x_ij: grad_i W_ij = f g in the pressure and
-    /// continuity terms (`Pressure::corrected`). Unset (x_ij) without it.
+    /// continuity terms (`Pressure::corrected`, `Continuity::corrected`); x_ij without it.
     pub g: Vector<T, D>,
     pub r2: T,
     pub f: T,
