@@ -19,7 +19,7 @@
 
 use super::grid::Grid;
 use super::particles::Neighbour;
-use crate::kernel::{Kernel, REGULARISATION};
+use crate::kernel::{CubicSpline, Kernel, KernelKind, REGULARISATION, Shape, WendlandC2};
 use crate::real::{Real, Vector, dot};
 use crate::step::layout::FLUID;
 use rayon::prelude::*;
@@ -123,6 +123,21 @@ pub fn correction<T: Real, const D: usize>(
     neighbours: &[Neighbour<T, D>],
     out: &mut Vec<T>,
 ) {
+    match kernel.kind {
+        KernelKind::WendlandC2 => correction_for::<T, D, WendlandC2>(kernel, grid, start, kind, neighbours, out),
+        KernelKind::CubicSpline => correction_for::<T, D, CubicSpline>(kernel, grid, start, kind, neighbours, out),
+    }
+}
+
+/// The stage for a kernel shape known at compile time (as the rates pass is specialised).
+fn correction_for<T: Real, const D: usize, K: Shape>(
+    kernel: &Kernel<T>,
+    grid: &Grid<T, D>,
+    start: &[u32],
+    kind: &[u8],
+    neighbours: &[Neighbour<T, D>],
+    out: &mut Vec<T>,
+) {
     let n = neighbours.len();
     out.resize(n * stride(D), T::ZERO);
     let support_sq = kernel.support_sq;
@@ -138,7 +153,7 @@ pub fn correction<T: Real, const D: usize>(
                     let r: Vector<T, D> = std::array::from_fn(|k| xi[k] - nj.pos[k]);
                     let r2 = dot(&r, &r);
                     if r2 < support_sq && start[first] as usize + o != i {
-                        let (f, volume) = (kernel.gradient_factor(r2.sqrt()), nj.mass / nj.rho);
+                        let (f, volume) = (kernel.gradient_factor_of::<K>(r2.sqrt()), nj.mass / nj.rho);
                         add_moment(&mut m, &r, f, volume);
                         quartic -= volume * f * r2 * r2 / (r2 + eps_h2);
                     }
@@ -161,7 +176,6 @@ pub fn correction<T: Real, const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kernel::KernelKind;
 
     /// A disordered cloud about the origin: a lattice of spacing 1 with each site moved by up to
     /// `disorder` in each direction (a fixed linear congruential sequence).

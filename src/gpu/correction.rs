@@ -47,14 +47,13 @@ impl GpuCorrection {
         };
         let grid_u = ctx.uniform("grid", &grid);
         let params = ctx.uniform("correction params", &uniform);
-        let kernel_kind = crate::step::terms::rates_constants(case).into_iter().filter(|(name, _)| *name == "KERNEL");
         let correction = Dispatch::entry(
             ctx,
             "correction",
             "main",
             &[(0, &grid_u), (1, &params), (2, b.start), (3, b.pos), (4, b.pred), (5, b.kind), (6, &matrices)],
             n,
-            &kernel_kind.collect::<Vec<_>>(),
+            &[crate::step::terms::kernel_constant(case)],
         )?;
         Ok(GpuCorrection { correction, uniforms: [grid_u, params], matrices })
     }

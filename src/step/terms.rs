@@ -141,13 +141,18 @@ pub fn describe(case: &Case) -> String {
 /// normalised).
 pub fn rates_constants(case: &Case) -> Vec<(&'static str, f64)> {
     let mut constants: Vec<_> = Term::ALL.iter().filter_map(|t| t.shader_constant(case)).collect();
-    constants.push(("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 }));
+    constants.push(kernel_constant(case));
     constants.push(("EDDY", if case.effects.eddy_profile.is_some() { 1.0 } else { 0.0 }));
     let correction = case.effects.gradient_correction;
     constants.push(("CORRECTION", if correction.is_some() { 1.0 } else { 0.0 }));
     constants.push(("CORRECT_CONTINUITY", if correction.is_some_and(|g| g.continuity) { 1.0 } else { 0.0 }));
     constants.push(("NORMALISED", if correction.is_some_and(|g| g.laplacian) { 1.0 } else { 0.0 }));
     constants
+}
+
+/// The override constant that picks the kernel's shape in shaders/common/kernel.wgsl.
+pub fn kernel_constant(case: &Case) -> (&'static str, f64) {
+    ("KERNEL", if case.kernel == KernelKind::WendlandC2 { 0.0 } else { 1.0 })
 }
 
 /// The CPU rates pass's monomorphised variant (src/cpu/rates.rs), as `check --plan` prints it.
