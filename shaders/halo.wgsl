@@ -1,6 +1,6 @@
 // Stage `halo` (CPU twin: src/cpu/domain.rs, `Domain::halo`; host: src/gpu/domain.rs): on one rank of
-// several, copies of its particles within REACH layers of a face go to the neighbouring rank whose
-// window holds them, and the neighbours' copies arrive. `mark` flags a particle with a bit per
+// several, copies of its particles within the halo's depth of a face go to the neighbouring rank
+// whose window holds them, and the neighbours' copies arrive. `mark` flags a particle with a bit per
 // neighbour that needs it; `pack` writes the records in one rank's order (the scan numbers slots in
 // slot order; the arrivals from lower ranks, which one rank's order puts first, are rotated to the
 // front as the sort's `order_key` does); after the exchange, `unpack` puts the copies in the last
@@ -43,15 +43,15 @@ fn mark(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     var to = 0u;
     if (kind[i] != FREE) {
-        let l = global_layer(grid, pos[i]);
-        if (l < params.counts.y + u32(REACH) || l + u32(REACH) >= params.counts.z) {
-            let w = params.windows;
-            if (params.counts.w > 0u && holds(w.x, w.y, i32(l))) {
-                to = to | 1u;
-            }
-            if (params.counts.w > 1u && holds(w.z, w.w, i32(l))) {
-                to = to | 2u;
-            }
+        // The neighbours' windows reach as deep into this slab as its halo goes (REACH layers, twice
+        // that with the gradient correction: src/cpu/domain.rs, `halo_layers`).
+        let l = i32(global_layer(grid, pos[i]));
+        let w = params.windows;
+        if (params.counts.w > 0u && holds(w.x, w.y, l)) {
+            to = to | 1u;
+        }
+        if (params.counts.w > 1u && holds(w.z, w.w, l)) {
+            to = to | 2u;
         }
     }
     flags[i] = select(0u, 1u, to != 0u);

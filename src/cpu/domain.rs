@@ -8,9 +8,10 @@
 //!   lower ranks before a rank's own and those from higher ranks after (what one rank's array holds
 //!   between them), injection appends (as one rank's does), and the sort keeps each cell's
 //!   particles in the order they were stored, so each cell lists its particles as one rank does.
-//! - `halo` appends copies of the particles within REACH layers of a slab's faces (the neighbours'
-//!   halo, in their order) before the sort; positions stay as they are and the grid's window gives
-//!   the periodic image offsets (`cpu::grid::Window`), so a pair's separation is the same float.
+//! - `halo` appends copies of the particles within [`halo_layers`] of a slab's faces (the
+//!   neighbours' halo, in their order) before the sort; positions stay as they are and the grid's
+//!   window gives the periodic image offsets (`cpu::grid::Window`), so a pair's separation is the
+//!   same float.
 //! - The rates pass chunks by fixed layers of the whole grid (`cpu::rates::chunk_layers`), so each
 //!   particle's sums are added in the same order; `trim` then drops the copies.
 //! - dt and the guard are reduced with maxima, which do not depend on the order (`Solver::control`);
@@ -38,6 +39,8 @@ pub struct Domain {
     pub layer_cells: usize,
     /// Copies appended by the last `halo` (dropped by `trim`).
     pub ghosts: usize,
+    /// The window's depth beyond each face ([`halo_layers`]).
+    pub halo_layers: usize,
     /// What this rank has sent: particle records of the halo and of the migration, and the steps.
     pub sent: Traffic,
     /// The busiest rank's load over the mean above which the slabs are split again
@@ -69,6 +72,14 @@ struct Scratch {
 /// a step, while the counts change over many steps (`step::slabs::REBALANCE_ABOVE`).
 pub const REBALANCE_EVERY: u64 = 100;
 
+/// How many cell layers beyond its slab's faces a rank's window holds: REACH (one kernel support),
+/// or twice that with `[effects.gradient_correction]`, whose pair terms need the neighbours' own
+/// correction matrices, each from that neighbour's whole support: the inner REACH layers of the
+/// deeper halo then get the same matrices as on one rank (the outer layers' are cut and unused).
+pub fn halo_layers(case: &Case) -> usize {
+    if case.effects.gradient_correction.is_some() { 2 * REACH } else { REACH }
+}
+
 /// Splits the layers by their particle counts with the faces clear of the base and the outlet (module
 /// notes); too many ranks for the box is refused with the most it takes.
 fn split_pinned<T: Real, const D: usize>(
@@ -79,27 +90,21 @@ fn split_pinned<T: Real, const D: usize>(
 ) -> anyhow::Result<Slabs> {
     let layers = counts.len();
     let periodic = grid.periodic[D - 1];
-    // A periodic axis cut in two: each slab's window (slab and REACH each side) must not wrap onto
+    let halo = halo_layers(case);
+    // A periodic axis cut in two: each slab's window (slab and a halo each side) must not wrap onto
     // itself, so each half needs two halos' thickness.
-    let min_layers = if periodic && size == 2 { 2 * REACH } else { REACH };
+    let min_layers = if periodic && size == 2 { 2 * halo } else { halo };
     let at = |z: f64| grid.layer_of(&std::array::from_fn(|k| if k == D - 1 { T::from_f64(z) } else { grid.lo[k] }));
     let v = D - 1;
     // Faces above the base's top (where inflow particles cross) by more than the halo, and below the
     // outlet's sampling reach (its bottom less h, less the kernel's 2h) by more than the halo.
-    let lowest_face = if case.source.is_some() || case.base_layers > 0 { at(case.lo[v]) + REACH + 1 } else { 0 };
+    let lowest_face = if case.source.is_some() || case.base_layers > 0 { at(case.lo[v]) + halo + 1 } else { 0 };
     let highest_face = match case.effects.outlet {
-        Some(o) => at(case.hi[v] - o.depth - 3.0 * case.h).saturating_sub(REACH),
+        Some(o) => at(case.hi[v] - o.depth - 3.0 * case.h).saturating_sub(halo),
         None => layers,
     };
     let too_many =
         |why: String| anyhow::anyhow!("{}: {size} ranks cannot split this domain: {why}", case.path.display());
-    if size > 1 && case.effects.gradient_correction.is_some() {
-        // A halo particle's correction needs its whole support, which the halo's outer layers lack.
-        anyhow::bail!(
-            "{}: effects.gradient_correction runs on one rank only (the halo's particles would need their own correction matrices from beyond the halo): remove [effects.gradient_correction] or run without mpirun",
-            case.path.display()
-        );
-    }
     let mut slabs = split(counts, size, min_layers).map_err(|e| too_many(e.to_string()))?;
     if size > 1 {
         let s = &mut slabs.starts;
@@ -152,6 +157,7 @@ impl Domain {
             periodic: grid.periodic[D - 1],
             layer_cells: grid.cells[..D - 1].iter().product(),
             ghosts: 0,
+            halo_layers: halo_layers(case),
             sent: Traffic::default(),
             rebalance_above: REBALANCE_ABOVE,
             rebalanced: 0,
@@ -207,11 +213,11 @@ impl Domain {
         self.slabs.starts[self.rank + 1]
     }
 
-    /// The layers (unwrapped) rank r's grid holds: its slab and REACH layers each side, clipped at
+    /// The layers (unwrapped) rank r's grid holds: its slab and `halo_layers` each side, clipped at
     /// the ends of a closed axis.
     pub fn window(&self, r: usize) -> (isize, isize) {
         let (first, end) = (self.slabs.starts[r] as isize, self.slabs.starts[r + 1] as isize);
-        let reach = REACH as isize;
+        let reach = self.halo_layers as isize;
         if self.periodic {
             (first - reach, end + reach)
         } else {
@@ -307,7 +313,7 @@ impl Domain {
         (arrived_below, left)
     }
 
-    /// Appends copies of the neighbours' particles within REACH layers of this slab, in their
+    /// Appends copies of the neighbours' particles within `halo_layers` of this slab, in their
     /// ranks' order and each rank's array order; returns how many.
     pub fn halo<T: Real, const D: usize>(
         &mut self,
@@ -329,7 +335,7 @@ impl Domain {
         sc.second.clear();
         for i in 0..s.len() {
             let l = grid.layer_of(&s.pos[i]);
-            if l >= first + REACH && l + REACH < end {
+            if l >= first + self.halo_layers && l + self.halo_layers < end {
                 continue;
             }
             for (k, &r) in near.iter().enumerate() {

@@ -30,7 +30,7 @@ use super::sponge::{GpuSponge, SpongeBuffers};
 use crate::cpu::Solver;
 use crate::cpu::domain::{Domain, split_state};
 use crate::cpu::eos::EquationOfState;
-use crate::cpu::grid::{Grid, REACH};
+use crate::cpu::grid::Grid;
 use crate::output::{Field, Snapshot};
 use crate::scene::{Case, DtLimit};
 use crate::step::guard::{self, BlowUp, Locate, NonFinite, Particle, Reduction};
@@ -1321,11 +1321,11 @@ fn rank_slots(d: &Domain, layers: &[u64], own: usize, inflow: usize) -> usize {
     own + inflow + 2 * halo + layer + 64
 }
 
-/// Records an exchange holds: REACH layers of cells at each of two faces, 8 particles a cell (a
-/// cell is h wide: 2.2 particles at h/dx = 1.3 in 3-D, 4.1 at 1.6; the rest for compression and for
-/// the particles a rebalancing moves).
+/// Records an exchange holds: the halo's layers of cells at each of two faces, 8 particles a cell
+/// (a cell is h wide: 2.2 particles at h/dx = 1.3 in 3-D, 4.1 at 1.6; the rest for compression and
+/// for the particles a rebalancing moves).
 fn exchange_capacity(d: &Domain) -> u32 {
-    (2 * REACH * d.layer_cells * 8 + 1024) as u32
+    (2 * d.halo_layers * d.layer_cells * 8 + 1024) as u32
 }
 
 /// The CPU's cell starts of a rank's window (cpu::domain::split_state: the window's cells in layer

@@ -148,7 +148,10 @@ impl Stage {
             Stage::Shift => "shift (Fickian particle shifting with Taylor correction)".into(),
             Stage::Control => "control (the next time step and the step guard)".into(),
             Stage::Migrate => "migrate (particles that crossed a slab face go to the rank that holds them)".into(),
-            Stage::Halo => "halo (copies of the neighbouring ranks' particles within REACH cell layers of the slab)".into(),
+            Stage::Halo if e.gradient_correction.is_some() => {
+                "halo (copies of the neighbouring ranks' particles within two kernel supports of the slab: their correction matrices need their own supports)".into()
+            }
+            Stage::Halo => "halo (copies of the neighbouring ranks' particles within a kernel support of the slab)".into(),
             Stage::Trim => "trim (the halo's copies are dropped)".into(),
         }
     }

@@ -185,6 +185,19 @@ fn the_2d_jet_on_the_gpu_over_two_and_three_ranks_is_its_one_rank_run_to_the_bit
 }
 
 #[test]
+fn the_kernel_gradient_correction_on_the_gpu_over_two_ranks_is_its_one_rank_run_to_the_bit() {
+    // The GPU's halo marks what the neighbours' deeper windows hold (shaders/halo.wgsl).
+    if !gpu_here() {
+        return;
+    }
+    let dir = temp_dir("ranks-gpu-correction");
+    let scene = corrected(&case_path("taylor_green_2d.toml"), &dir);
+    let (_, sent) = same_on_ranks_with(Backend::Gpu, &scene, &dir.join("tg"), 300, &[2]);
+    assert!(migrated(&sent), "no particle crossed a face: {sent}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn the_3d_plume_on_two_ranks_is_one_ranks_to_the_bit() {
     let dir = temp_dir("ranks-plume-3d");
     let (one, _) = same_on_ranks(&case_path("plume_3d_quick.toml"), &dir, 150, &[2]);
@@ -320,21 +333,29 @@ fn too_many_ranks_for_the_box_are_refused_with_the_most_it_takes() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `scene` with the kernel gradient correction and the normalised diffusion operator switched on.
+fn corrected(scene: &Path, dir: &Path) -> PathBuf {
+    let mut table = toml::Table::new();
+    table.insert("laplacian".into(), toml::Value::Boolean(true));
+    let text = std::fs::read_to_string(scene).unwrap();
+    let text = plumesph::scene::override_key(&text, "effects.gradient_correction", toml::Value::Table(table)).unwrap();
+    let path = dir.join(format!("corrected_{}", scene.file_name().unwrap().to_str().unwrap()));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 #[test]
-fn the_kernel_gradient_correction_over_ranks_is_refused_naming_the_effect() {
+fn the_kernel_gradient_correction_on_two_and_three_ranks_is_one_ranks_to_the_bit() {
+    // The halo twice as deep (cpu::domain::halo_layers): a neighbour's correction matrix needs that
+    // neighbour's whole support. Periodic along the split axis (Taylor-Green), and with the source,
+    // the base and the outlet (the short jet).
     let dir = temp_dir("ranks-correction");
-    let text = std::fs::read_to_string(case_path("taylor_green_2d.toml")).unwrap();
-    let text =
-        plumesph::scene::override_key(&text, "effects.gradient_correction", toml::Value::Table(toml::Table::new()))
-            .unwrap();
-    let scene = dir.join("corrected_taylor_green.toml");
-    std::fs::write(&scene, text).unwrap();
-    let o = run_on(2, &scene, &dir.join("out"), &["--steps", "1"]);
-    let text = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "the corrected scene ran on 2 ranks");
-    assert!(text.contains("effects.gradient_correction runs on one rank only"), "{text}");
-    // One rank runs it.
-    ran(1, &scene, &dir.join("one"), &["--steps", "1"]);
+    let (_, sent) = same_on_ranks(&corrected(&case_path("taylor_green_2d.toml"), &dir), &dir.join("tg"), 300, &[2, 3]);
+    assert!(migrated(&sent), "no particle crossed a face: {sent}");
+    let jet = corrected(&short_jet(&dir, 0.05), &dir);
+    let (one, sent) = same_on_ranks(&jet, &dir.join("jet"), 1000, &[2, 3]);
+    assert!(counter(&one, "injected") > 0, "the source injected nothing in the steps compared");
+    assert!(migrated(&sent), "no particle crossed a face: {sent}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
