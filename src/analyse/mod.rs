@@ -172,6 +172,13 @@ pub struct Summary {
     /// tracer flux C = integral of w c dA (Q0 where the tracer is conserved).
     pub m_mean: f64,
     pub m_deviation: f64,
+    /// The largest |(M + M_pressure)/mean - 1| over the fit range (the flow force, which a
+    /// boundary-layer jet conserves where its pressure departs from the ambient's), and the means of
+    /// M_pressure/M and lateral_stress/M there: a jet whose pressure deficit is its resolved
+    /// turbulence's has the two shares equal and opposite (`Profiles::lateral_stress`).
+    pub flow_force_deviation: f64,
+    pub pressure_share: f64,
+    pub lateral_stress_share: f64,
     pub f_mean: f64,
     pub f_deviation: f64,
     pub c_mean: f64,
@@ -334,6 +341,24 @@ impl Summary {
             row("exponent_wc", self.exponent_wc, "", "fitted n in w_c ~ z^n"),
             row("M_mean", self.m_mean, "", "mean momentum flux over the fit range"),
             row("M_deviation", self.m_deviation, "", "max |M/mean - 1| over the fit range"),
+            row(
+                "flow_force_deviation",
+                self.flow_force_deviation,
+                "",
+                "max |(M + M_pressure)/mean - 1| over the fit range: the flow force, momentum flux and pressure excess",
+            ),
+            row(
+                "pressure_share",
+                self.pressure_share,
+                "",
+                "mean M_pressure/M over the fit range: the jet's pressure excess",
+            ),
+            row(
+                "lateral_stress_share",
+                self.lateral_stress_share,
+                "",
+                "mean lateral_stress/M over the fit range: the resolved fluctuations' <u_r'^2>, which a jet's own pressure deficit equals",
+            ),
             row("F_mean", self.f_mean, "", "mean buoyancy flux over the fit range"),
             row("F_deviation", self.f_deviation, "", "max |F/mean - 1| over the fit range"),
             row("C_mean", self.c_mean, flux, "mean tracer flux over the fit range (Q0 if conserved)"),
@@ -809,6 +834,9 @@ fn summarise(
         exponent_wc: fit.exponent_wc,
         m_mean: fit.m.0,
         m_deviation: fit.m.1,
+        flow_force_deviation: fit.flow_force.1,
+        pressure_share: fit.pressure_share,
+        lateral_stress_share: fit.lateral_stress_share,
         f_mean: fit.f.0,
         f_deviation: fit.f.1,
         c_mean: fit.c.0,

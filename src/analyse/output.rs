@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "plumesph-analysis-1";
 
 /// Columns of profiles.csv and datasets of analysis.h5's `profiles` group.
-fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 34] {
+fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 36] {
     [
         ("z", &p.z),
         ("Q", &p.q),
@@ -31,6 +31,8 @@ fn profile_columns(p: &Profiles) -> [(&'static str, &[f64]); 34] {
         ("b_c", &p.b_c),
         ("c_c", &p.c_c),
         ("M_pressure", &p.m_pressure),
+        ("M_mean_flow", &p.m_mean_flow),
+        ("lateral_stress", &p.lateral_stress),
         ("ambient_head", &p.ambient_head),
         ("buoyancy_force", &p.buoyancy_force),
         ("pressure_force", &p.pressure_force),

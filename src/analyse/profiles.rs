@@ -183,8 +183,8 @@ impl Geometry {
 }
 
 /// Volume-weighted sums per bin: V, V w, V w^2, V w b, V b, V c, V w c, particle count, V head,
-/// V u_r w (u_r the outward radial velocity), V r.
-const SUMS: usize = 11;
+/// V u_r w (u_r the outward radial velocity), V r, V u_r, V u_r^2.
+const SUMS: usize = 13;
 
 /// The number of radial bins inside a jet region's `edge` radius (a whole number of bins dr wide);
 /// None where a band has no jet (NaN).
@@ -285,6 +285,14 @@ pub struct Profiles {
     /// Per snapshot (`--forces`), per band: the solver's whole force on the jet region and the region's
     /// M in that snapshot alone, for the force residual's spread over the snapshots (`budget`).
     pub force_frames: Vec<FrameForces>,
+    /// The momentum flux of the mean flow, the integral of <w>^2 dA over the jet: M less the resolved
+    /// fluctuations' integral of <w'^2> dA.
+    pub m_mean_flow: Vec<f64>,
+    /// The resolved fluctuations' lateral normal stress, the integral of <u_r'^2> dA over the jet. A
+    /// boundary-layer jet's mean lateral momentum equation, integrated across, gives p - p_a =
+    /// -rho <u_r'^2> (Hussein, Capp & George 1994, J. Fluid Mech. 258, 31, their momentum integral),
+    /// so a jet whose pressure is the turbulence's has M_pressure = -lateral_stress.
+    pub lateral_stress: Vec<f64>,
     /// Full width, return flow included: the net volume flux, the momentum flux and the vertical
     /// momentum budget integral of (w^2 + p/rho + g z) dA.
     pub q_net: Vec<f64>,
@@ -369,6 +377,8 @@ impl Bins {
                 v * s.head,
                 v * u_r * s.w,
                 v * s.r,
+                v * u_r,
+                v * u_r * u_r,
             ];
             for (a, x) in acc.iter_mut().zip(terms) {
                 *a += x;
@@ -423,6 +433,7 @@ impl Bins {
             let mean = |k: usize, q: usize| if row[k][0] > 0.0 { row[k][q] / row[k][0] } else { f64::NAN };
             let w_c = mean(0, 1);
             let (mut q, mut m, mut f, mut c, mut g) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            let (mut m_mean_flow, mut lateral_stress) = (0.0, 0.0);
             let mut edge = self.nr;
             let mut b_half = f64::NAN;
             if w_c > 0.0 {
@@ -446,10 +457,13 @@ impl Bins {
                     f += bin[3] * per_area;
                     c += bin[6] * per_area;
                     g += bin[4] * per_area;
+                    m_mean_flow += bin[1] * w * per_area;
+                    lateral_stress += (bin[12] - bin[11] * bin[11] / bin[0]) * per_area;
                     previous = (self.r(k), w);
                 }
             } else {
                 (q, m, f, c, g) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+                (m_mean_flow, lateral_stress) = (f64::NAN, f64::NAN);
             }
             let b_top_hat = if self.dimension == 2 { q * q / m } else { q / m.sqrt() };
             p.z.push(self.z(j));
@@ -474,6 +488,8 @@ impl Bins {
             p.b_c.push(mean(0, 4));
             p.c_c.push(mean(0, 5));
             p.buoyancy_force.push(g);
+            p.m_mean_flow.push(m_mean_flow);
+            p.lateral_stress.push(lateral_stress);
             let (excess, ambient) = if w_c > 0.0 { pressure_excess(row, edge) } else { (f64::NAN, f64::NAN) };
             p.m_pressure.push(excess * per_area);
             p.ambient_head.push(ambient);
@@ -532,4 +548,36 @@ fn pressure_excess(row: &[[f64; SUMS]], edge: usize) -> (f64, f64) {
     };
     let Some(ambient) = outer(2 * edge).or_else(|| outer(edge)) else { return (f64::NAN, f64::NAN) };
     (row[..edge.min(row.len())].iter().map(|b| b[8] - ambient * b[0]).sum(), ambient)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two snapshots of a planar band: bins 0 and 1 (r < 0.2) hold the jet, w = w_k +- dw and u =
+    /// +-du in turn (one particle a bin a snapshot, on the x > 0 side, so u_r = u), bin 2 the return flow.
+    #[test]
+    fn the_mean_flow_and_the_fluctuations_split_the_momentum_flux() {
+        let (dz, dr, volume, dw, du) = (0.1, 0.1, 0.01, 0.2, 0.3);
+        let mut bins = Bins { nz: 1, nr: 4, dz, dr, dimension: 2, frames: 0, sums: vec![[0.0; SUMS]; 4] };
+        let at = |k: usize, w: f64, u: f64| {
+            let x = (k as f64 + 0.5) * dr;
+            Sample { z: 0.5 * dz, x, r: x, w, u, volume, ..Sample::default() }
+        };
+        for sign in [1.0, -1.0] {
+            bins.add_samples(&[
+                at(0, 1.0 + sign * dw, sign * du),
+                at(1, 0.5 + sign * dw, -sign * du),
+                at(2, -0.1, 0.0),
+            ]);
+        }
+        let p = bins.profiles();
+        // Each bin inside the edge has the area 2 V / (2 dz) = V / dz.
+        let area = volume / dz;
+        assert_eq!(p.edge[0], 2.0 * dr);
+        let mean_flow = area * (1.0f64.powi(2) + 0.5f64.powi(2));
+        assert!((p.m_mean_flow[0] - mean_flow).abs() < 1e-12, "{} against {mean_flow}", p.m_mean_flow[0]);
+        assert!((p.m[0] - p.m_mean_flow[0] - 2.0 * area * dw * dw).abs() < 1e-12, "M less the mean flow's");
+        assert!((p.lateral_stress[0] - 2.0 * area * du * du).abs() < 1e-12, "{}", p.lateral_stress[0]);
+    }
 }
