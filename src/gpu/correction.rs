@@ -5,7 +5,7 @@
 use super::GpuContext;
 use super::dispatch::Dispatch;
 use super::grid::GridUniform;
-use super::rates::RatesUniform;
+use super::rates::kernel_uniform;
 use crate::scene::Case;
 use anyhow::Result;
 use glam::{UVec4, Vec4};
@@ -39,12 +39,8 @@ impl GpuCorrection {
         let n = grid.counts[0];
         ctx.check_binding("the kernel gradient corrections", n as u64 * 48)?;
         let matrices = ctx.storage_buffer("kernel gradient corrections", n as u64 * 48);
-        let kernel = RatesUniform::new(case);
-        let uniform = CorrectionUniform {
-            h: kernel.h,
-            support: kernel.support,
-            counts: UVec4::new(case.dimension as u32, 0, 0, 0),
-        };
+        let (h, support) = kernel_uniform(case);
+        let uniform = CorrectionUniform { h, support, counts: UVec4::new(case.dimension as u32, 0, 0, 0) };
         let grid_u = ctx.uniform("grid", &grid);
         let params = ctx.uniform("correction params", &uniform);
         let correction = Dispatch::entry(

@@ -30,11 +30,26 @@ pub struct RatesUniform {
     pub eddy: Vec4,
 }
 
+/// The kernel's uniforms (common/kernel.wgsl's KernelParams): h, 1/h, sigma/h^D, sigma/h^(D+2); (2h)^2,
+/// 1/W(dx). The rates and correction stages share them.
+pub fn kernel_uniform(case: &Case) -> (Vec4, Vec4) {
+    let d = case.dimension as i32;
+    let sigma = case.kernel.sigma(case.dimension);
+    let h = case.h;
+    (
+        Vec4::new(h as f32, (1.0 / h) as f32, (sigma / h.powi(d)) as f32, (sigma / h.powi(d + 2)) as f32),
+        Vec4::new(
+            (4.0 * h * h) as f32,
+            (1.0 / Kernel::<f64>::new(case.kernel, h, case.dimension).value(case.dx)) as f32,
+            0.0,
+            0.0,
+        ),
+    )
+}
+
 impl RatesUniform {
     pub fn new(case: &Case) -> Self {
-        let d = case.dimension as i32;
-        let sigma = case.kernel.sigma(case.dimension);
-        let h = case.h;
+        let (h, support) = kernel_uniform(case);
         let (alpha, beta) = case.effects.artificial_viscosity.unwrap_or((0.0, 0.0));
         let mut body = Vec4::ZERO;
         if let Some(g) = &case.effects.body_force {
@@ -54,13 +69,8 @@ impl RatesUniform {
         }
         let eddy = case.effects.eddy_profile.as_ref();
         RatesUniform {
-            h: Vec4::new(h as f32, (1.0 / h) as f32, (sigma / h.powi(d)) as f32, (sigma / h.powi(d + 2)) as f32),
-            support: Vec4::new(
-                (4.0 * h * h) as f32,
-                (1.0 / Kernel::<f64>::new(case.kernel, h, case.dimension).value(case.dx)) as f32,
-                0.0,
-                0.0,
-            ),
+            h,
+            support,
             physics: Vec4::new(case.c0 as f32, alpha as f32, beta as f32, case.effects.viscosity.unwrap_or(0.0) as f32),
             body_force: body,
             kappa,
