@@ -30,7 +30,7 @@ pub(crate) struct Fit {
     pub exponent_wc: f64,
     /// (mean, max |value/mean - 1|) over the range.
     pub m: (f64, f64),
-    /// The same for the flow force M + M_pressure (NaN where the profiles carry no pressure).
+    /// The same for the flow force M + M_pressure.
     pub flow_force: (f64, f64),
     /// Means over the range of M_pressure / M and of lateral_stress / M.
     pub pressure_share: f64,
@@ -68,14 +68,9 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
     };
     let (zf, f) = pick(&p.f);
     let (_, c) = pick(&p.c);
-    let per_m = |v: &[f64]| -> Vec<f64> {
-        if v.len() == p.z.len() { p.m.iter().zip(v).map(|(m, x)| x / m).collect() } else { vec![f64::NAN; p.z.len()] }
-    };
-    let flow_force: Vec<f64> = if p.m_pressure.len() == p.z.len() {
-        p.m.iter().zip(&p.m_pressure).map(|(m, e)| m + e).collect()
-    } else {
-        vec![]
-    };
+    // Bins::profiles fills M_pressure and lateral_stress for every band, as it does M.
+    let per_m = |v: &[f64]| -> Vec<f64> { p.m.iter().zip(v).map(|(m, x)| x / m).collect() };
+    let flow_force: Vec<f64> = p.m.iter().zip(&p.m_pressure).map(|(m, e)| m + e).collect();
     // The Gaussian fluxes exist where the half-width does.
     let gauss: Vec<usize> = idx.iter().copied().filter(|&j| p.q_gauss[j] > 0.0 && p.m_gauss[j] > 0.0).collect();
     let at = |v: &[f64]| -> Vec<f64> { gauss.iter().map(|&j| v[j]).collect() };
@@ -109,7 +104,7 @@ pub(crate) fn fit(p: &Profiles, dimension: usize, (z0, z1): (f64, f64)) -> Fit {
         exponent_f: power_exponent(&zf, &f),
         exponent_wc: power_exponent(&zw, &wc),
         m: deviation(&m),
-        flow_force: if flow_force.is_empty() { (f64::NAN, f64::NAN) } else { deviation(&pick(&flow_force).1) },
+        flow_force: deviation(&pick(&flow_force).1),
         pressure_share: deviation(&pick(&per_m(&p.m_pressure)).1).0,
         lateral_stress_share: deviation(&pick(&per_m(&p.lateral_stress)).1).0,
         f: deviation(&f),
